@@ -1,0 +1,119 @@
+"""A car as the simulator sees it: mass properties, wheel layout, outline, evidence on the body."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .units import G
+
+WHEEL_NAMES = ("LF", "RF", "LR", "RR")
+"""Wheel order used everywhere: left front, right front, left rear, right rear."""
+
+CORNERING_STIFFNESS_PER_N = 16.0
+"""Cornering stiffness of one tyre per newton of load, 1/rad (passenger-car tyres: about 12-20).
+
+The scenario format carries no tyre data; this typical value is an assumption and is reported
+as one. It only matters for wheels that roll: a locked wheel slides whatever its stiffness."""
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A planar pose: CG position in metres (ground frame) and heading in degrees CCW from +X."""
+
+    x: float
+    y: float
+    heading_deg: float
+
+    @property
+    def heading_rad(self) -> float:
+        """Heading in radians."""
+        return math.radians(self.heading_deg)
+
+
+@dataclass(frozen=True)
+class Mark:
+    """Where the second impact left its mark on a body.
+
+    ``side`` is left, right, front or rear. For a side mark ``offset`` is the distance along the
+    body from the CG (+ forward); for a front or rear mark it is the distance across (+ left).
+    """
+
+    side: str
+    offset: float
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """One car of a scenario: its data, its lock states and the evidence found for it."""
+
+    id: str
+    mass: float
+    yaw_radius_of_gyration: float
+    cg_to_front_axle: float
+    wheelbase: float
+    track: float
+    length: float
+    width: float
+    front_overhang: float
+    impact: Pose
+    wheels_locked: tuple[bool, bool, bool, bool] | None = None
+    """LF, RF, LR, RR; ``None`` when the scenario says the lock states are unknown."""
+    cg_height: float | None = None
+    rest: Pose | None = None
+    second_impact_mark: Mark | None = None
+    measured_speed_kmh: float | None = None
+    """Ground truth for validation only: never an input to the simulation or the search."""
+
+    @property
+    def yaw_inertia(self) -> float:
+        """Yaw moment of inertia about the CG, kg m^2."""
+        return self.mass * self.yaw_radius_of_gyration**2
+
+    @property
+    def cg_to_rear_axle(self) -> float:
+        """Distance from the CG back to the rear axle, m."""
+        return self.wheelbase - self.cg_to_front_axle
+
+    @property
+    def front_x(self) -> float:
+        """Body-frame x of the front bumper, m."""
+        return self.cg_to_front_axle + self.front_overhang
+
+    @property
+    def rear_x(self) -> float:
+        """Body-frame x of the rear bumper, m (negative)."""
+        return self.front_x - self.length
+
+    def outline(self) -> np.ndarray:
+        """The undeformed outline, body frame, counter-clockwise, shape (4, 2)."""
+        f, r, h = self.front_x, self.rear_x, self.width / 2.0
+        return np.array([[f, h], [r, h], [r, -h], [f, -h]])
+
+    def wheel_positions(self) -> np.ndarray:
+        """Tyre contact patches in the body frame, order LF, RF, LR, RR, shape (4, 2)."""
+        a, b, h = self.cg_to_front_axle, self.cg_to_rear_axle, self.track / 2.0
+        return np.array([[a, h], [a, -h], [-b, h], [-b, -h]])
+
+    def static_wheel_loads(self) -> np.ndarray:
+        """Static normal load of each tyre, N, order LF, RF, LR, RR."""
+        w = self.mass * G
+        front = w * self.cg_to_rear_axle / self.wheelbase / 2.0
+        rear = w * self.cg_to_front_axle / self.wheelbase / 2.0
+        return np.array([front, front, rear, rear])
+
+    def mark_point(self) -> np.ndarray | None:
+        """Body-frame point of the second-impact mark, or ``None`` without a mark."""
+        m = self.second_impact_mark
+        if m is None:
+            return None
+        h = self.width / 2.0
+        if m.side == "left":
+            return np.array([m.offset, h])
+        if m.side == "right":
+            return np.array([m.offset, -h])
+        if m.side == "front":
+            return np.array([self.front_x, m.offset])
+        return np.array([self.rear_x, m.offset])
