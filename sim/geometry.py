@@ -1,0 +1,118 @@
+"""Planar polygon tools for the first impact: overlap, crush cut-out, default plane.
+
+Polygons are (n, 2) arrays, counter-clockwise. Everything here runs once per scenario (the
+impact poses are fixed evidence), never inside the simulation step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+AREA_EPS = 1e-6
+
+
+def to_world(points: np.ndarray, x: float, y: float, heading_rad: float) -> np.ndarray:
+    """Body-frame points to the ground frame."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    p = np.asarray(points, float)
+    return np.column_stack((x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1]))
+
+
+def to_body(points: np.ndarray, x: float, y: float, heading_rad: float) -> np.ndarray:
+    """Ground-frame points to the body frame."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    p = np.asarray(points, float) - (x, y)
+    return np.column_stack((c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1]))
+
+
+def area(poly: np.ndarray) -> float:
+    """Signed area (positive for counter-clockwise)."""
+    if len(poly) < 3:
+        return 0.0
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def centroid(poly: np.ndarray) -> np.ndarray:
+    """Area centroid of a simple polygon."""
+    x, y = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cr = x * yn - xn * y
+    a = 0.5 * cr.sum()
+    return np.array([((x + xn) * cr).sum(), ((y + yn) * cr).sum()]) / (6.0 * a)
+
+
+def clip_halfplane(poly: np.ndarray, p0: np.ndarray, d: np.ndarray, keep_left: bool = True) -> np.ndarray:
+    """Part of a convex polygon left (or right) of the directed line through p0 along d."""
+    out = []
+    n = len(poly)
+    if n == 0:
+        return poly
+    side = d[0] * (poly[:, 1] - p0[1]) - d[1] * (poly[:, 0] - p0[0])
+    if not keep_left:
+        side = -side
+    for i in range(n):
+        j = (i + 1) % n
+        si, sj = side[i], side[j]
+        if si >= 0:
+            out.append(poly[i])
+        if (si >= 0) != (sj >= 0):
+            f = si / (si - sj)
+            out.append(poly[i] + f * (poly[j] - poly[i]))
+    return np.array(out) if out else np.zeros((0, 2))
+
+
+def intersect_convex(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Intersection of two convex counter-clockwise polygons."""
+    out = a
+    for i in range(len(b)):
+        out = clip_halfplane(out, b[i], b[(i + 1) % len(b)] - b[i])
+        if len(out) == 0:
+            break
+    return out
+
+
+def subtract_convex(a: np.ndarray, b: np.ndarray) -> list[np.ndarray]:
+    """``a`` minus convex ``b`` as convex pieces.
+
+    Piece i is the part of ``a`` outside edge i of ``b`` and inside edges 0..i-1, so the pieces
+    tile the difference without overlapping.
+    """
+    pieces = []
+    rest = a
+    for i in range(len(b)):
+        p0, d = b[i], b[(i + 1) % len(b)] - b[i]
+        outside = clip_halfplane(rest, p0, d, keep_left=False)
+        if len(outside) >= 3 and area(outside) > AREA_EPS:
+            pieces.append(_dedupe(outside))
+        rest = clip_halfplane(rest, p0, d, keep_left=True)
+        if len(rest) < 3:
+            break
+    return pieces
+
+
+def _dedupe(poly: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    keep = [p for i, p in enumerate(poly) if np.linalg.norm(p - poly[i - 1]) > tol]
+    return np.array(keep)
+
+
+def edge_inside_length(a: np.ndarray, i: int, b: np.ndarray) -> float:
+    """Length of edge i of polygon ``a`` that lies inside convex polygon ``b``."""
+    p, q = a[i], a[(i + 1) % len(a)]
+    t0, t1 = 0.0, 1.0
+    for j in range(len(b)):
+        e0, d = b[j], b[(j + 1) % len(b)] - b[j]
+        # inside = left of each edge: cross(d, x - e0) >= 0, linear in t along p->q
+        f0 = d[0] * (p[1] - e0[1]) - d[1] * (p[0] - e0[0])
+        f1 = d[0] * (q[1] - e0[1]) - d[1] * (q[0] - e0[0])
+        if f0 < 0 and f1 < 0:
+            return 0.0
+        if f0 < 0 or f1 < 0:
+            t = f0 / (f0 - f1)
+            if f0 < 0:
+                t0 = max(t0, t)
+            else:
+                t1 = min(t1, t)
+    return max(0.0, t1 - t0) * float(np.linalg.norm(q - p))

@@ -1,0 +1,237 @@
+"""The compiled simulation step: both cars' equations of motion with per-wheel tyre forces.
+
+This is the hot path (a reconstruction runs it hundreds of thousands of times), so it is one
+numba function that advances both cars through many steps and returns only at an event: both
+cars at rest, the bodies newly interpenetrating (a possible impact), or the time limit.
+Integration is Heun's second-order method; tyre loads use the previous step's accelerations.
+
+Array layout (see :mod:`sim.trajectory`): ``state[c] = [x, y, heading, vx, vy, yaw_rate]``.
+``car[c] = [mass, inertia, cg_height, wheelbase, track]``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .tyre import wheel_force
+
+EV_REST, EV_CONTACT, EV_LIMIT = 0, 1, 2
+"""Event codes returned by :func:`advance`."""
+
+M, INERTIA, H, WB, TRACK = range(5)
+
+
+@njit(cache=True)
+def _car_forces(s, c, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, forces_out, slide_out):
+    """Ground-frame force and yaw moment on car ``c``; fills per-wheel forces and sliding flags."""
+    x, y, th, vx, vy, w = s[c, 0], s[c, 1], s[c, 2], s[c, 3], s[c, 4], s[c, 5]
+    ct, st = math.cos(th), math.sin(th)
+    ub = ct * vx + st * vy
+    vb = -st * vx + ct * vy
+    m = car[c, M]
+    mw = 0.25 * m
+    h = car[c, H]
+    fxb = 0.0
+    fyb = 0.0
+    mz = 0.0
+    # load transfer from the previous step's body-frame acceleration (zero without a CG height)
+    d_long = -m * acc[c, 0] * h / car[c, WB]
+    d_lat = -m * acc[c, 1] * h / car[c, TRACK]
+    fzf = fz0[c, 0] + fz0[c, 1]
+    frac_f = fzf / (fzf + fz0[c, 2] + fz0[c, 3])
+    for i in range(4):
+        px, py = wpos[c, i, 0], wpos[c, i, 1]
+        u = ub - w * py
+        sv = vb + w * px
+        front = i < 2
+        left = i % 2 == 0
+        fz = fz0[c, i] + (0.5 * d_long if front else -0.5 * d_long)
+        lat = d_lat * (frac_f if front else 1.0 - frac_f)
+        fz += lat if left else -lat
+        if fz < 0.0:
+            fz = 0.0
+        fx, fy = wheel_force(u, sv, fz, mu, locked[c, i], calpha[c, i], f_roll, v_eps)
+        # at crawl speed a tyre can at most stop its share of the car within the step: this keeps
+        # friction from overshooting zero velocity, so nothing chatters or creeps at rest
+        if locked[c, i]:
+            vp = math.sqrt(u * u + sv * sv)
+            f = math.sqrt(fx * fx + fy * fy)
+            lim = mw * vp / dt
+            if f > lim:
+                fx *= lim / f
+                fy *= lim / f
+            slide_out[c, i] = vp > v_eps
+        else:
+            lim = mw * abs(u) / dt
+            if abs(fx) > lim:
+                fx = math.copysign(lim, fx)
+            lim = mw * abs(sv) / dt
+            if abs(fy) > lim:
+                fy = math.copysign(lim, fy)
+            # a rolling tyre leaves a mark once its patch slides across (slip past adhesion)
+            slide_out[c, i] = abs(sv) > 0.2 and abs(sv) > 0.25 * abs(u)
+        fxb += fx
+        fyb += fy
+        mz += px * fy - py * fx
+        forces_out[c, i, 0] = ct * fx - st * fy
+        forces_out[c, i, 1] = st * fx + ct * fy
+    return ct * fxb - st * fyb, st * fxb + ct * fyb, mz, fxb / m, fyb / m
+
+
+@njit(cache=True)
+def _deriv(s, rest, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, ds, forces, slide, acc_new):
+    for c in range(2):
+        if rest[c]:
+            for k in range(6):
+                ds[c, k] = 0.0
+            for i in range(4):
+                forces[c, i, 0] = 0.0
+                forces[c, i, 1] = 0.0
+                slide[c, i] = False
+            acc_new[c, 0] = 0.0
+            acc_new[c, 1] = 0.0
+            continue
+        fx, fy, mz, axb, ayb = _car_forces(s, c, car, wpos, fz0, locked, calpha, acc, mu, f_roll,
+                                           v_eps, dt, forces, slide)
+        ds[c, 0] = s[c, 3]
+        ds[c, 1] = s[c, 4]
+        ds[c, 2] = s[c, 5]
+        ds[c, 3] = fx / car[c, M]
+        ds[c, 4] = fy / car[c, M]
+        ds[c, 5] = mz / car[c, INERTIA]
+        acc_new[c, 0] = axb
+        acc_new[c, 1] = ayb
+
+
+@njit(cache=True)
+def _convex_depth(a, na, b, nb):
+    """Penetration depth of two convex CCW polygons (separating-axis test); <= 0 when apart."""
+    depth = 1e30
+    for pass_ in range(2):
+        p = a if pass_ == 0 else b
+        n = na if pass_ == 0 else nb
+        for i in range(n):
+            j = (i + 1) % n
+            ex = p[j, 0] - p[i, 0]
+            ey = p[j, 1] - p[i, 1]
+            ln = math.sqrt(ex * ex + ey * ey)
+            if ln < 1e-12:
+                continue
+            nx, ny = ey / ln, -ex / ln
+            amin, amax = 1e30, -1e30
+            for k in range(na):
+                d = a[k, 0] * nx + a[k, 1] * ny
+                amin = min(amin, d)
+                amax = max(amax, d)
+            bmin, bmax = 1e30, -1e30
+            for k in range(nb):
+                d = b[k, 0] * nx + b[k, 1] * ny
+                bmin = min(bmin, d)
+                bmax = max(bmax, d)
+            ov = min(amax - bmin, bmax - amin)
+            if ov <= 0.0:
+                return ov
+            depth = min(depth, ov)
+    return depth
+
+
+@njit(cache=True)
+def penetration(s, pieces, npieces, nverts, radius, wa, wb):
+    """Deepest penetration between the two cars' convex pieces at state ``s``, m (0 if apart)."""
+    dx = s[1, 0] - s[0, 0]
+    dy = s[1, 1] - s[0, 1]
+    if dx * dx + dy * dy > (radius[0] + radius[1]) ** 2:
+        return 0.0
+    for c in range(2):
+        ct, st = math.cos(s[c, 2]), math.sin(s[c, 2])
+        w = wa if c == 0 else wb
+        for p in range(npieces[c]):
+            for k in range(nverts[c, p]):
+                bx, by = pieces[c, p, k, 0], pieces[c, p, k, 1]
+                w[p, k, 0] = s[c, 0] + ct * bx - st * by
+                w[p, k, 1] = s[c, 1] + st * bx + ct * by
+    best = 0.0
+    for p in range(npieces[0]):
+        for q in range(npieces[1]):
+            d = _convex_depth(wa[p], nverts[0, p], wb[q], nverts[1, q])
+            if d > best:
+                best = d
+    return best
+
+
+@njit(cache=True)
+def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha, mu, f_roll,
+            v_eps, v_stop, w_stop, pieces, npieces, nverts, radius, detect, contact, prev,
+            prev_rest, prev_acc, out_t, out_s, out_f, out_sl, idx):
+    """Advance both cars from ``state`` at ``t0`` by steps of ``dt`` until an event.
+
+    ``state``, ``rest`` and ``acc`` are updated in place. ``contact`` is ``[armed, depth_ref,
+    threshold, rearm_margin]``: an armed detector fires when the penetration exceeds the
+    threshold; after an impact it is disarmed, fires again only if the bodies dig in by the margin
+    beyond ``depth_ref``, and re-arms once they have parted. Each step's starting state is recorded
+    at ``out_*[idx]``. Returns ``(event, time, next_idx, steps_taken)``; for a contact the state
+    is the one after the penetrating step and ``prev``, ``prev_rest``, ``prev_acc`` hold the
+    state before it (to locate the first touch with a finer step).
+    """
+    ds1 = np.zeros((2, 6))
+    ds2 = np.zeros((2, 6))
+    mid = np.zeros((2, 6))
+    f_tmp = np.zeros((2, 4, 2))
+    sl_tmp = np.zeros((2, 4), dtype=np.bool_)
+    acc1 = np.zeros((2, 2))
+    acc2 = np.zeros((2, 2))
+    wa = np.zeros((pieces.shape[1], pieces.shape[2], 2))
+    wb = np.zeros((pieces.shape[1], pieces.shape[2], 2))
+    t = t0
+    cap = out_t.shape[0]
+    for step in range(max_steps):
+        if rest[0] and rest[1]:
+            if idx < cap:
+                out_t[idx] = t
+                out_s[idx] = state
+                out_f[idx] = 0.0
+                out_sl[idx] = False
+                idx += 1
+            return EV_REST, t, idx, step
+        prev[:, :] = state
+        prev_rest[:] = rest
+        prev_acc[:, :] = acc
+        _deriv(state, rest, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, ds1,
+               out_f[min(idx, cap - 1)], out_sl[min(idx, cap - 1)], acc1)
+        if idx < cap:
+            out_t[idx] = t
+            out_s[idx] = state
+            idx += 1
+        for c in range(2):
+            for k in range(6):
+                mid[c, k] = state[c, k] + dt * ds1[c, k]
+        _deriv(mid, rest, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, ds2, f_tmp,
+               sl_tmp, acc2)
+        for c in range(2):
+            if rest[c]:
+                continue
+            for k in range(6):
+                state[c, k] += 0.5 * dt * (ds1[c, k] + ds2[c, k])
+            acc[c, 0] = 0.5 * (acc1[c, 0] + acc2[c, 0])
+            acc[c, 1] = 0.5 * (acc1[c, 1] + acc2[c, 1])
+            if (state[c, 3] ** 2 + state[c, 4] ** 2 < v_stop * v_stop and abs(state[c, 5]) < w_stop):
+                state[c, 3] = 0.0
+                state[c, 4] = 0.0
+                state[c, 5] = 0.0
+                acc[c, 0] = 0.0
+                acc[c, 1] = 0.0
+                rest[c] = True
+        t += dt
+        if detect:
+            d = penetration(state, pieces, npieces, nverts, radius, wa, wb)
+            if contact[0] > 0.5:
+                if d > contact[2]:
+                    return EV_CONTACT, t, idx, step + 1
+            elif d < contact[2]:
+                contact[0] = 1.0
+            elif d > contact[1] + contact[3]:
+                return EV_CONTACT, t, idx, step + 1
+    return EV_LIMIT, t, idx, max_steps
