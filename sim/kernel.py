@@ -108,7 +108,11 @@ def _deriv(s, rest, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, 
 
 @njit(cache=True)
 def _convex_depth(a, na, b, nb):
-    """Penetration depth of two convex CCW polygons (separating-axis test); <= 0 when apart."""
+    """Signed penetration of two convex CCW polygons by the separating-axis test.
+
+    Positive: depth of interpenetration. Negative: the gap along the best separating axis (equal
+    to the distance for edge-to-edge approaches, a lower bound for corner-to-corner ones).
+    """
     depth = 1e30
     for pass_ in range(2):
         p = a if pass_ == 0 else b
@@ -131,20 +135,21 @@ def _convex_depth(a, na, b, nb):
                 d = b[k, 0] * nx + b[k, 1] * ny
                 bmin = min(bmin, d)
                 bmax = max(bmax, d)
-            ov = min(amax - bmin, bmax - amin)
-            if ov <= 0.0:
-                return ov
-            depth = min(depth, ov)
+            depth = min(depth, min(amax - bmin, bmax - amin))
     return depth
 
 
 @njit(cache=True)
 def penetration(s, pieces, npieces, nverts, radius, wa, wb):
-    """Deepest penetration between the two cars' convex pieces at state ``s``, m (0 if apart)."""
+    """Signed penetration between the two cars' convex pieces at state ``s``, m.
+
+    The deepest pair counts; a negative value is the gap between the closest pieces.
+    """
     dx = s[1, 0] - s[0, 0]
     dy = s[1, 1] - s[0, 1]
-    if dx * dx + dy * dy > (radius[0] + radius[1]) ** 2:
-        return 0.0
+    dist = math.sqrt(dx * dx + dy * dy)
+    if dist > radius[0] + radius[1]:
+        return radius[0] + radius[1] - dist
     for c in range(2):
         ct, st = math.cos(s[c, 2]), math.sin(s[c, 2])
         w = wa if c == 0 else wb
@@ -153,7 +158,7 @@ def penetration(s, pieces, npieces, nverts, radius, wa, wb):
                 bx, by = pieces[c, p, k, 0], pieces[c, p, k, 1]
                 w[p, k, 0] = s[c, 0] + ct * bx - st * by
                 w[p, k, 1] = s[c, 1] + st * bx + ct * by
-    best = 0.0
+    best = -1e30
     for p in range(npieces[0]):
         for q in range(npieces[1]):
             d = _convex_depth(wa[p], nverts[0, p], wb[q], nverts[1, q])
@@ -169,9 +174,10 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
     """Advance both cars from ``state`` at ``t0`` by steps of ``dt`` until an event.
 
     ``state``, ``rest`` and ``acc`` are updated in place. ``contact`` is ``[armed, depth_ref,
-    threshold, rearm_margin]``: an armed detector fires when the penetration exceeds the
-    threshold; after an impact it is disarmed, fires again only if the bodies dig in by the margin
-    beyond ``depth_ref``, and re-arms once they have parted. Each step's starting state is recorded
+    threshold, rearm_margin, widest_gap]``: an armed detector fires when the penetration exceeds
+    the threshold; after an impact it is disarmed, fires again only if the bodies dig in by the
+    margin beyond ``depth_ref``, and re-arms once they no longer interpenetrate. ``widest_gap``
+    tracks the largest gap seen (the caller resets it), which tells whether the bodies parted. Each step's starting state is recorded
     at ``out_*[idx]``. Returns ``(event, time, next_idx, steps_taken)``; for a contact the state
     is the one after the penetrating step and ``prev``, ``prev_rest``, ``prev_acc`` hold the
     state before it (to locate the first touch with a finer step).
@@ -227,6 +233,8 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
         t += dt
         if detect:
             d = penetration(state, pieces, npieces, nverts, radius, wa, wb)
+            if -d > contact[4]:
+                contact[4] = -d
             if contact[0] > 0.5:
                 if d > contact[2]:
                     return EV_CONTACT, t, idx, step + 1

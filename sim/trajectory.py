@@ -45,6 +45,11 @@ class ImpactEvent:
     """Kinetic energy lost; negative means the impulse created energy (flagged, never hidden)."""
     source: str = "pymunk"
     """How the contact was found: "scenario" (given), "overlap" (first impact) or "pymunk"."""
+    contacts: int = 1
+    """Impulses merged into this impact: while the bodies keep touching after an impulse (a
+    sliding, oblique impact), each renewed penetration is resolved as part of the same impact."""
+    end_time_s: float | None = None
+    """Time of the last merged impulse (``None`` for a single impulse)."""
 
     @property
     def energy_gain(self) -> bool:
@@ -185,7 +190,7 @@ def impact_to_dict(e: ImpactEvent) -> dict:
         "delta_omega_rad_s": {k: e.delta_omega(k) for k in e.pre},
         "pre": {k: list(v) for k, v in e.pre.items()}, "post": {k: list(v) for k, v in e.post.items()},
         "energy_dissipated_j": round(e.energy_dissipated_j, 3), "energy_gain": e.energy_gain,
-        "source": e.source,
+        "source": e.source, "contacts": e.contacts, "end_time_s": e.end_time_s,
     }
 
 
@@ -197,4 +202,5 @@ def impact_from_dict(d: dict) -> ImpactEvent:
         restitution_tangential=float(d["restitution_tangential"]), impulse=tuple(d["impulse_ns"]),
         pre={k: tuple(v) for k, v in d["pre"].items()}, post={k: tuple(v) for k, v in d["post"].items()},
         energy_dissipated_j=float(d["energy_dissipated_j"]), source=d.get("source", "pymunk"),
+        contacts=int(d.get("contacts", 1)), end_time_s=d.get("end_time_s"),
     )

@@ -45,6 +45,9 @@ class SimConfig:
     v_eps_ms: float = 1e-3
     contact_threshold_m: float = 1e-3
     rearm_margin_m: float = 0.02
+    part_gap_m: float = 0.02
+    """Bodies count as parted once a gap this wide has opened; a contact before that continues
+    the previous impact instead of starting a new one."""
     max_impacts: int = 6
 
 
@@ -282,7 +285,7 @@ class World:
         rest = np.zeros(2, dtype=np.bool_)
         acc = np.zeros((2, 2))
         prev, prev_rest, prev_acc = np.zeros((2, 6)), np.zeros(2, dtype=np.bool_), np.zeros((2, 2))
-        contact = np.array([1.0, 0.0, cfg.contact_threshold_m, cfg.rearm_margin_m])
+        contact = np.array([1.0, 0.0, cfg.contact_threshold_m, cfg.rearm_margin_m, 0.0])
         mu, fr = scn.road.friction, scn.road.rolling_resistance
         t, idx = 0.0, 0
         arrays = (self._car, self._wpos, self._fz0, locked, self._calpha, mu, fr, cfg.v_eps_ms,
@@ -316,12 +319,21 @@ class World:
             dmin, _, normal = min(pts, key=lambda p: p[0])
             center = tuple(np.mean([p[1] for p in pts], axis=0))
             vel = (tuple(state[0, 3:]), tuple(state[1, 3:]))
-            e = second_restitution
+            continues = bool(impacts) and contact[4] <= cfg.part_gap_m
+            if continues:
+                last = impacts[-1]
+                e = (last.restitution_normal, last.restitution_tangential)
+            else:
+                e = second_restitution
             hit = self._impulse(len(impacts) + 1, t, state, vel, center, normal, e, "pymunk")
             contact[0], contact[1] = 0.0, -dmin
             if hit is None:
                 continue
-            impacts.append(hit[0])
+            if continues:
+                impacts[-1] = _merge(impacts[-1], hit[0])
+            else:
+                impacts.append(hit[0])
+                contact[4] = 0.0
             state[0, 3:], state[1, 3:] = hit[1].post_a, hit[1].post_b
             rest[:] = False
         if not record:
@@ -360,6 +372,13 @@ class World:
                          pre={ids[0]: r.pre_a, ids[1]: r.pre_b}, post={ids[0]: r.post_a, ids[1]: r.post_b},
                          energy_dissipated_j=r.energy_dissipated_j, source=source)
         return ev, r
+
+
+def _merge(first: ImpactEvent, more: ImpactEvent) -> ImpactEvent:
+    """One impact made of two impulses: the first's pre-state, the second's post-state."""
+    return replace(first, impulse=(first.impulse[0] + more.impulse[0], first.impulse[1] + more.impulse[1]),
+                   post=more.post, energy_dissipated_j=first.energy_dissipated_j + more.energy_dissipated_j,
+                   contacts=first.contacts + 1, end_time_s=more.time_s)
 
 
 def simulate(scenario: Scenario, speeds_kmh: dict[str, float], wheels: dict[str, tuple[bool, ...]] | None = None,
