@@ -78,6 +78,7 @@ class FrameRenderer:
         self._t = t
         st = np.asarray(traj.states, float)
         self._cg_px = view.to_px_array(st[:, :, [X, Y]])                      # (n, 2, 2)
+        self._cg_list = [self._cg_px[:, c].tolist() for c in range(2)]
         self._wheel_px = np.stack(
             [view.to_px_array(body_to_world_many(traj.wheel_positions[c], st[:, c]))
              for c in range(2)], axis=1)                                      # (n, 2, 4, 2)
@@ -127,7 +128,7 @@ class FrameRenderer:
     # ------------------------------------------------------------ trails
 
     def _extend_trail(self, k: int) -> None:
-        """Draw paths and tyre marks of the steps up to sample ``k`` into the trail layer."""
+        """Draw the tyre marks of the steps up to sample ``k`` into the trail layer."""
         if k < self._trail_k:
             self._trail = self._base.copy()
             self._trail_k = 0
@@ -143,24 +144,27 @@ class FrameRenderer:
                     if lo <= hi:
                         pygame.draw.lines(surf, TYRE_MARK_COLOUR, False,
                                           pts[lo - 1:hi + 1].tolist(), self._mark_width)
-        for c in range(2):
-            pygame.draw.lines(surf, PATH_COLOURS[c], False, self._cg_px[k0:k + 1, c].tolist(), 2)
         self._trail_k = k
 
-    def _tail(self, surf: pygame.Surface, k: int, state: np.ndarray) -> None:
-        """The part of the last step between sample ``k`` and the interpolated ``state``."""
-        if k + 1 >= len(self._t):
-            return
+    def _paths(self, surf: pygame.Surface, k: int, state: np.ndarray) -> None:
+        """CG paths up to ``state``, and tyre marks of the last, partial step after sample ``k``.
+
+        The paths are redrawn whole on every frame (one call per car) so that they stay on top
+        of the tyre marks, which would otherwise bury them where the two cross.
+        """
+        if k + 1 < len(self._t):
+            for c in range(2):
+                s = state[c]
+                wheels = self.view.to_px_array(body_to_world(self.traj.wheel_positions[c],
+                                                             s[X], s[Y], s[TH]))
+                for w in range(4):
+                    if self._sliding[k + 1, c, w]:
+                        pygame.draw.line(surf, TYRE_MARK_COLOUR, self._wheel_px[k, c, w].tolist(),
+                                         wheels[w].tolist(), self._mark_width)
         for c in range(2):
-            s = state[c]
-            wheels = self.view.to_px_array(body_to_world(self.traj.wheel_positions[c],
-                                                         s[X], s[Y], s[TH]))
-            for w in range(4):
-                if self._sliding[k + 1, c, w]:
-                    pygame.draw.line(surf, TYRE_MARK_COLOUR, self._wheel_px[k, c, w].tolist(),
-                                     wheels[w].tolist(), self._mark_width)
-            pygame.draw.line(surf, PATH_COLOURS[c], self._cg_px[k, c].tolist(),
-                             self.view.to_px(s[X], s[Y]), 2)
+            pts = self._cg_list[c][:k + 1]
+            pts.append(self.view.to_px(state[c, X], state[c, Y]))
+            pygame.draw.lines(surf, PATH_COLOURS[c], False, pts, 2)
 
     # ------------------------------------------------------------ moving parts
 
@@ -197,7 +201,7 @@ class FrameRenderer:
         self._extend_trail(k)
         state = self.traj.state_at(time_s)
         surf = self._trail.copy()
-        self._tail(surf, k, state)
+        self._paths(surf, k, state)
         for c in range(2):
             self._car(surf, c, state[c])
         for colour, dashes in self._rest_dashes:

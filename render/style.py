@@ -32,7 +32,7 @@ TYRE_MARK_COLOUR: Colour = (72, 72, 72)
 """Dark grey: marks of sliding tyres."""
 LOCKED_WHEEL_COLOUR: Colour = (20, 20, 20)
 """Fill of a locked wheel; a rolling wheel is white with an edge of this colour."""
-ROLLING_WHEEL_COLOUR: Colour = (252, 252, 252)
+ROLLING_WHEEL_COLOUR: Colour = (255, 255, 255)
 IMPACT_COLOUR: Colour = (255, 204, 0)
 """Yellow fill of the impact-centre stars."""
 IMPACT_EDGE_COLOUR: Colour = (110, 80, 0)

@@ -43,7 +43,7 @@ def frame(normal: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
     """Unit vectors (tau, eta) of the contact frame for a normal pointing from A to B."""
     eta = np.asarray(normal, float)
     eta = eta / math.hypot(eta[0], eta[1])
-    return np.array([-eta[1], eta[0]]), eta
+    return np.array([eta[1], -eta[0]]), eta  # right-handed: tau x eta = +1
 
 
 def kinetic_energy(body: Body2D, vel: tuple[float, float, float]) -> float:
@@ -81,11 +81,11 @@ def relative_contact_velocity(a: Body2D, va, b: Body2D, vb, center, tau, eta) ->
     return np.array([u @ tau, u @ eta])
 
 
-def _finish(a: Body2D, b: Body2D, pre_a, pre_b, center, tau, eta, p_frame) -> tuple:
+def _to_ground(a: Body2D, b: Body2D, center, tau, eta, p_frame) -> tuple:
+    # the impulse in the ground frame and both lever arms
     p = p_frame[0] * tau + p_frame[1] * eta
     c = np.asarray(center, float)
-    ra, rb = c - np.asarray(a.cg), c - np.asarray(b.cg)
-    return p, ra, rb
+    return p, c - np.asarray(a.cg), c - np.asarray(b.cg)
 
 
 def solve_forward(a: Body2D, va, b: Body2D, vb, center, normal, e_n: float, e_t: float) -> ImpulseResult:
@@ -94,7 +94,7 @@ def solve_forward(a: Body2D, va, b: Body2D, vb, center, normal, e_n: float, e_t:
     k = compliance(a, *_lever(a, center, tau, eta)) + compliance(b, *_lever(b, center, tau, eta))
     u = relative_contact_velocity(a, va, b, vb, center, tau, eta)
     p_frame = np.linalg.solve(k, np.array([(1.0 + e_t) * u[0], (1.0 + e_n) * u[1]]))
-    p, ra, rb = _finish(a, b, va, vb, center, tau, eta, p_frame)
+    p, ra, rb = _to_ground(a, b, center, tau, eta, p_frame)
     post_a = apply_impulse(a, va, ra, p)
     post_b = apply_impulse(b, vb, rb, -p)
     lost = kinetic_energy(a, va) + kinetic_energy(b, vb) - kinetic_energy(a, post_a) - kinetic_energy(b, post_b)
@@ -114,7 +114,7 @@ def solve_backward(a: Body2D, va_post, b: Body2D, vb_post, center, normal, e_n: 
     k = compliance(a, *_lever(a, center, tau, eta)) + compliance(b, *_lever(b, center, tau, eta))
     u_post = relative_contact_velocity(a, va_post, b, vb_post, center, tau, eta)
     p_frame = -np.linalg.solve(k, np.array([(1.0 + 1.0 / e_t) * u_post[0], (1.0 + 1.0 / e_n) * u_post[1]]))
-    p, ra, rb = _finish(a, b, va_post, vb_post, center, tau, eta, p_frame)
+    p, ra, rb = _to_ground(a, b, center, tau, eta, p_frame)
     pre_a = apply_impulse(a, va_post, ra, -p)
     pre_b = apply_impulse(b, vb_post, rb, p)
     lost = kinetic_energy(a, pre_a) + kinetic_energy(b, pre_b) - kinetic_energy(a, va_post) - kinetic_energy(b, vb_post)

@@ -231,11 +231,11 @@ class World:
     def wheel_states(self, wheels: dict[str, tuple[bool, ...]] | None) -> tuple[tuple[bool, ...], ...]:
         """Lock states per car: given ones override the scenario's; unknown ones are an error."""
         out = []
-        for v in self.scenario.vehicles:
+        for c, v in enumerate(self.scenario.vehicles):
             w = (wheels or {}).get(v.id, v.wheels_locked)
             if w is None:
-                raise SimulationError(f"{self.scenario.source}: vehicle {v.id}: wheels_locked is "
-                                      f'"unknown": give the lock state (locked, free, front, rear or bits like 1100)')
+                raise SimulationError(f'{self.scenario.source}: vehicle[{c}] ({v.id}).wheels_locked: "unknown"; '
+                                      f"give it, e.g. --wheels {v.id}=locked (locked, free, front, rear or bits like 1100)")
             out.append(tuple(bool(b) for b in w))
         return tuple(out)
 

@@ -1,0 +1,235 @@
+"""The ``crashrecon`` command line: simulate, reconstruct, validate, render.
+
+Bad input of any kind ends with one line on stderr naming the file or flag and the field, exit
+status 2, and nothing written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from sim.scenario import Scenario, ScenarioError, load_scenario
+from sim.world import SimConfig, SimulationError, World, initial_velocity, Motion, parse_wheels
+
+from . import report
+
+EXIT_BAD_INPUT = 2
+
+
+class UsageError(ValueError):
+    """A command-line value that cannot be used."""
+
+
+def _per_car(values: list[str] | None, flag: str, scn: Scenario, conv) -> dict:
+    out = {}
+    for item in values or []:
+        if "=" not in item:
+            raise UsageError(f"{flag} {item!r}: expected ID=VALUE, e.g. {flag} {scn.ids[0]}=...")
+        vid, val = item.split("=", 1)
+        if vid not in scn.ids:
+            raise UsageError(f"{flag} {item!r}: no vehicle {vid!r} in {scn.source} (vehicles: {', '.join(scn.ids)})")
+        try:
+            out[vid] = conv(val)
+        except ValueError as e:
+            raise UsageError(f"{flag} {item!r}: {e}") from None
+    return out
+
+
+def _number(lo: float | None = None):
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise ValueError(f"{text!r} is not a number") from None
+        if v != v or v in (float("inf"), float("-inf")):
+            raise ValueError(f"{text!r} is not finite")
+        if lo is not None and v < lo:
+            raise ValueError(f"must be >= {lo:g}")
+        return v
+    return conv
+
+
+def _pair(text: str, flag: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        e_n, e_t = (float(p) for p in parts)
+    except ValueError:
+        raise UsageError(f"{flag} {text!r}: expected E_N,E_T such as 0.1,-0.5") from None
+    if not 0.0 <= e_n <= 1.0 or not -1.0 <= e_t <= 1.0:
+        raise UsageError(f"{flag} {text!r}: e_n must lie in [0, 1] and e_t in [-1, 1]")
+    return e_n, e_t
+
+
+def _check_outputs(args) -> None:
+    for flag in ("json", "gif", "mp4", "png"):
+        path = getattr(args, flag, None)
+        if path is None:
+            continue
+        parent = Path(path).parent
+        if not parent.is_dir():
+            raise UsageError(f"--{flag} {path}: folder {parent} does not exist")
+        suffix = {"json": ".json", "gif": ".gif", "mp4": ".mp4", "png": ".png"}[flag]
+        if flag != "json" and Path(path).suffix.lower() != suffix:
+            raise UsageError(f"--{flag} {path}: the file name must end in {suffix}")
+
+
+def _write_media(args, traj, scn: Scenario, speeds: dict[str, float], title: str) -> None:
+    if not (args.gif or args.mp4 or args.png):
+        return
+    from render import write_animation, write_plate  # noqa: PLC0415 - pygame only when asked
+
+    measured = {v.id: v.rest for v in scn.vehicles if v.rest is not None}
+    progress = None if not args.quiet else False
+    for path in (args.gif, args.mp4):
+        if path:
+            n = write_animation(traj, path, fps=args.fps, speed_factor=args.speed_factor,
+                                measured_rest=measured, title=title, progress=progress)
+            print(f"wrote {path} ({n} frames, {args.fps} fps, speed factor {args.speed_factor:g})")
+    if args.png:
+        write_plate(traj, args.png, measured_rest=measured, title=title, speeds_kmh=speeds)
+        print(f"wrote {args.png}")
+
+
+def cmd_simulate(args) -> int:
+    """Forward simulation from given pre-impact speeds."""
+    scn = load_scenario(args.scenario)
+    _check_outputs(args)
+    speeds = _per_car(args.speed, "--speed", scn, _number(0.0))
+    missing = [v for v in scn.ids if v not in speeds]
+    if missing:
+        raise UsageError(f"--speed: give every car's pre-impact speed in km/h (missing: {', '.join(missing)})")
+    wheels = _per_car(args.wheels, "--wheels", scn, parse_wheels)
+    headings = _per_car(args.heading_of_travel, "--heading-of-travel", scn, _number())
+    yaw = _per_car(args.yaw_rate, "--yaw-rate", scn, _number())
+    cfg = SimConfig(dt_s=args.dt) if args.dt else SimConfig()
+    if not 1e-4 <= cfg.dt_s <= 0.05:
+        raise UsageError(f"--dt {cfg.dt_s}: must lie between 0.0001 and 0.05 s")
+    world = World(scn, cfg)
+    locks = world.wheel_states(wheels)
+    e1 = _pair(args.restitution, "--restitution") if args.restitution else None
+    e2 = _pair(args.second_restitution, "--second-restitution") if args.second_restitution else None
+    vel = tuple(initial_velocity(v, Motion(speeds[v.id], headings.get(v.id), yaw.get(v.id, 0.0)))
+                for v in scn.vehicles)
+    traj = world.run(vel, locks, e1, e2)
+    assumptions = simulation_assumptions(scn, world, locks, wheels, e1, e2, headings, yaw)
+    print(f"{scn.name}: forward simulation, {scn.source}")
+    for line in assumption_lines(assumptions):
+        print(f"  {line}")
+    for line in report.format_impacts(scn, traj):
+        print(line)
+    for line in report.format_rest_table(scn, traj):
+        print(line)
+    for n in traj.notes:
+        print(f"note: {n}")
+    if args.json:
+        report.write_json(args.json, report.simulation_dict(scn, traj, speeds, assumptions))
+        print(f"wrote {args.json}")
+    title = f"{scn.name}: " + ", ".join(f"{k} {s:.1f} km/h" for k, s in speeds.items())
+    _write_media(args, traj, scn, speeds, title)
+    return 0
+
+
+def simulation_assumptions(scn: Scenario, world: World, locks, wheels_given, e1, e2, headings, yaw) -> dict:
+    """Every input the run used that the evidence did not fix, with where it came from."""
+    from sim.vehicle import CORNERING_STIFFNESS_PER_N  # noqa: PLC0415
+
+    def rest(spec, given, label):
+        if given is not None:
+            return {"e_n": given[0], "e_t": given[1], "source": "command line"}
+        if spec is None:
+            return {"e_n": 0.1, "e_t": 0.0, "source": f"default (scenario has no [{label}])"}
+        src = []
+        for name, r in (("e_n", spec.restitution_normal), ("e_t", spec.restitution_tangential)):
+            src.append(f"{name} midpoint of [{r.lo:g}, {r.hi:g}]" if r.is_range else f"{name} from scenario")
+        return {"e_n": spec.restitution_normal.value, "e_t": spec.restitution_tangential.value,
+                "source": ", ".join(src)}
+
+    fi = world.first
+    return {
+        "dt_s": world.config.dt_s, "fine_dt_s": world.config.dt_s / world.config.fine_divisions,
+        "friction": scn.road.friction, "rolling_resistance": scn.road.rolling_resistance,
+        "cornering_stiffness_per_n_per_rad": CORNERING_STIFFNESS_PER_N,
+        "first_impact": {"center": list(fi.center), "center_source": fi.center_source,
+                         "plane_angle_deg": round(fi.plane_angle_deg, 3), "plane_source": fi.plane_source,
+                         "overlap_area_m2": round(fi.overlap_area_m2, 4),
+                         "restitution": rest(scn.impact, e1, "impact")},
+        "later_impacts": {"restitution": rest(scn.second_impact, e2, "second_impact")},
+        "wheels_locked": {v.id: {"LF_RF_LR_RR": list(locks[c]),
+                                 "source": "command line" if v.id in (wheels_given or {}) else "scenario"}
+                          for c, v in enumerate(scn.vehicles)},
+        "pre_impact_velocity": {v.id: {"heading_of_travel_deg": headings.get(v.id, v.impact.heading_deg),
+                                       "yaw_rate_rad_s": yaw.get(v.id, 0.0)} for v in scn.vehicles},
+    }
+
+
+def assumption_lines(a: dict) -> list[str]:
+    """The assumptions dict as short lines for the terminal."""
+    fi = a["first_impact"]
+    r1, r2 = fi["restitution"], a["later_impacts"]["restitution"]
+    lines = [
+        f"step {a['dt_s'] * 1000:g} ms (first touch of later impacts located to {a['fine_dt_s'] * 1000:g} ms); "
+        f"mu {a['friction']:g}, rolling resistance {a['rolling_resistance']:g}, "
+        f"cornering stiffness {a['cornering_stiffness_per_n_per_rad']:g}/rad x load",
+        f"first impact: centre ({fi['center'][0]:.2f}, {fi['center'][1]:.2f}) m from {fi['center_source']}, "
+        f"plane {fi['plane_angle_deg']:.1f} deg from {fi['plane_source']}, overlap {fi['overlap_area_m2']:.2f} m^2 cut out as crush",
+        f"restitution first impact e_n {r1['e_n']:.3g}, e_t {r1['e_t']:.3g} ({r1['source']}); "
+        f"later impacts e_n {r2['e_n']:.3g}, e_t {r2['e_t']:.3g} ({r2['source']})",
+    ]
+    for vid, w in a["wheels_locked"].items():
+        lines.append(f"wheels {vid} (LF RF LR RR): {report.wheels_text(tuple(w['LF_RF_LR_RR']))}, {w['source']}")
+    return lines
+
+
+def _add_media_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--gif", metavar="PATH", help="write an animation (GIF)")
+    p.add_argument("--mp4", metavar="PATH", help="write an animation (MP4, needs imageio-ffmpeg)")
+    p.add_argument("--png", metavar="PATH", help="write a trajectory plate (PNG)")
+    p.add_argument("--fps", type=int, default=25, help="animation frames per second (default 25)")
+    p.add_argument("--speed-factor", type=float, default=1.0,
+                   help="slow-motion factor: 2 plays at half speed (default 1, real time)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with all subcommands."""
+    ap = argparse.ArgumentParser(prog="crashrecon", description="Reconstruct two-car collisions with a second impact.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("simulate", help="forward simulation from given pre-impact speeds")
+    p.add_argument("scenario", help="scenario file (TOML, format v1)")
+    p.add_argument("--speed", action="append", metavar="ID=KMH", help="pre-impact speed of a car, km/h (every car)")
+    p.add_argument("--wheels", action="append", metavar="ID=STATE",
+                   help="lock state: locked|free|front|rear or bits LF,RF,LR,RR like 1100 (needed where the scenario says unknown)")
+    p.add_argument("--heading-of-travel", action="append", metavar="ID=DEG",
+                   help="direction of the pre-impact velocity, degrees (default: the car's heading)")
+    p.add_argument("--yaw-rate", action="append", metavar="ID=RAD_S", help="pre-impact yaw rate, rad/s")
+    p.add_argument("--restitution", metavar="E_N,E_T", help="first impact's restitution (default: the scenario's, midpoint of a range)")
+    p.add_argument("--second-restitution", metavar="E_N,E_T", help="restitution of later impacts")
+    p.add_argument("--dt", type=float, help=f"time step, s (default {SimConfig().dt_s})")
+    p.add_argument("--json", metavar="OUT", help="write the result as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    _add_media_flags(p)
+    p.set_defaults(func=cmd_simulate)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script."""
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ScenarioError, SimulationError, UsageError) as e:
+        print(f"crashrecon {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except Exception as e:  # the one-line promise holds for anything the checks missed, too
+        from render import RenderError  # noqa: PLC0415
+        if isinstance(e, RenderError):
+            print(f"crashrecon {args.command}: error: {e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())

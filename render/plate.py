@@ -1,0 +1,241 @@
+"""The trajectory plate: one PNG showing the whole motion, in the manner of a paper figure.
+
+Both cars are drawn every ``every_ms`` from the first impact to rest as thin outlines in their
+colour; the impact and rest poses bold, lightly filled and labelled ("A impact", "A rest"); the
+measured rest poses dashed ("A measured"); tyre marks, CG paths, the impact centres, a scale bar,
+a north arrow, a legend and a title with the scenario name and the impact speeds.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import pygame
+
+from sim.trajectory import TH, X, Y, Trajectory
+from sim.units import ms_to_kmh
+from sim.vehicle import Pose
+
+from . import RenderError, draw
+from .output import atomic_output
+from .style import (
+    AXIS_COLOUR, CAR_COLOURS, CAR_EDGE_COLOURS, GRID_COLOUR, MEASURED_COLOURS, PATH_COLOURS,
+    TEXT_COLOUR, TINT_COLOURS, TYRE_MARK_COLOUR, TYRE_WIDTH_M,
+)
+from .view import View, body_to_world, body_to_world_many
+
+PAPER: tuple[int, int, int] = (255, 255, 255)
+"""Plate background: white, as printed."""
+
+HEADER_PX = 64
+MARGIN_PX = 48
+
+
+def plate_title(title: str, ids: Sequence[str], speeds_kmh: Mapping[str, float] | None) -> str:
+    """``"<title> — A 40.7 km/h, B 40.4 km/h"``; either part may be missing."""
+    parts = [f"{vid} {speeds_kmh[vid]:.1f} km/h" for vid in ids
+             if speeds_kmh and speeds_kmh.get(vid) is not None]
+    speeds = ", ".join(parts)
+    if title and speeds:
+        return f"{title} \u2014 {speeds}"
+    return title or speeds
+
+
+def impact_speeds_kmh(traj: Trajectory) -> dict[str, float]:
+    """Each car's CG speed just before the first impact, km/h (empty without an impact)."""
+    first = traj.impact(1) or (traj.impacts[0] if traj.impacts else None)
+    if first is None:
+        return {}
+    return {vid: ms_to_kmh(math.hypot(v[0], v[1])) for vid, v in first.pre.items()}
+
+
+class _Labels:
+    """Places text boxes greedily where they overlap nothing placed so far."""
+
+    def __init__(self, surface: pygame.Surface, blocked: list[pygame.Rect]):
+        self.surface = surface
+        self.taken = list(blocked)
+        self.bounds = surface.get_rect().inflate(-8, -8)
+
+    def place(self, s: str, box: pygame.Rect, colour: tuple[int, int, int]) -> None:
+        """Write ``s`` next to ``box`` (above, below, right or left, whichever is free)."""
+        img = draw.font(20, True).render(s, True, colour)
+        r = img.get_rect()
+        gap = 4
+        candidates = [
+            r.move(box.centerx - r.w // 2, box.top - gap - r.h),
+            r.move(box.centerx - r.w // 2, box.bottom + gap),
+            r.move(box.right + gap, box.centery - r.h // 2),
+            r.move(box.left - gap - r.w, box.centery - r.h // 2),
+            r.move(box.right + gap, box.top - gap - r.h),
+            r.move(box.left - gap - r.w, box.bottom + gap),
+        ]
+        free = [c for c in candidates if self.bounds.contains(c) and c.collidelist(self.taken) < 0]
+        inside = [c for c in candidates if self.bounds.contains(c)]
+        chosen = (free or inside or candidates)[0]
+        self.surface.blit(img, chosen)
+        self.taken.append(chosen)
+
+
+def _outline_px(view: View, edges: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Boundary edges (m, 2, 2) of a car at state ``s``, in pixels."""
+    pts = body_to_world(edges.reshape(-1, 2), float(s[X]), float(s[Y]), float(s[TH]))
+    return view.to_px_array(pts).reshape(-1, 2, 2)
+
+
+def _draw_edges(surf: pygame.Surface, edges_px: np.ndarray, colour, width: int) -> None:
+    for a, b in edges_px.tolist():
+        pygame.draw.line(surf, colour, a, b, width)
+
+
+def _legend(surf: pygame.Surface, every_ms: float, bottom_right: tuple[int, int]) -> None:
+    rows = [("thin", f"every {every_ms:g} ms"), ("bold", "impact and rest"),
+            ("dash", "measured rest"), ("mark", "tyre marks"), ("star", "impact centre")]
+    x1, y1 = bottom_right
+    line_h = 22
+    x0 = x1 - 190
+    y = y1 - line_h * len(rows)
+    for kind, label in rows:
+        cy = y + line_h // 2
+        a, b = (x0, cy), (x0 + 36, cy)
+        if kind == "thin":
+            pygame.draw.line(surf, CAR_COLOURS[0], a, b, 1)
+        elif kind == "bold":
+            pygame.draw.line(surf, CAR_COLOURS[0], a, b, 3)
+        elif kind == "dash":
+            draw.dashed_polyline(surf, MEASURED_COLOURS[0], np.array([a, b]), closed=False,
+                                 dash_px=8, gap_px=5)
+        elif kind == "mark":
+            pygame.draw.line(surf, TYRE_MARK_COLOUR, a, b, 4)
+        else:
+            draw.star(surf, (x0 + 18, cy), 8)
+        draw.text(surf, label, (x0 + 46, cy), 18, TEXT_COLOUR, "midleft")
+        y += line_h
+
+
+def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, int] = (1200, 900),
+                 measured_rest: Mapping[str, Pose | None] | None = None, title: str = "",
+                 speeds_kmh: Mapping[str, float] | None = None) -> pygame.Surface:
+    """The plate as a pygame surface (see :func:`write_plate` for the arguments)."""
+    if isinstance(every_ms, bool) or not isinstance(every_ms, (int, float)) \
+            or not math.isfinite(every_ms) or every_ms <= 0:
+        raise RenderError(f"every_ms must be a positive number, got {every_ms!r}")
+    measured = dict(measured_rest or {})
+    view = View.fit(traj, size, margin_px=MARGIN_PX, extra_poses=measured, header_px=HEADER_PX)
+    w, h = view.size
+    surf = pygame.Surface((w, h))
+    surf.fill(PAPER)
+    draw.grid(surf, view, draw.nice_length(80.0 / view.scale_px_per_m), GRID_COLOUR, AXIS_COLOUR)
+
+    st = np.asarray(traj.states, float)
+    sliding = np.asarray(traj.sliding, bool)
+    mark_w = max(1, round(TYRE_WIDTH_M * view.scale_px_per_m))
+    for c in range(2):
+        wheels_px = view.to_px_array(body_to_world_many(traj.wheel_positions[c], st[:, c]))
+        for wi in range(4):
+            # The step into sample i leaves a mark when the tyre slides at i (as in the frames).
+            on = sliding[1:, c, wi]
+            idx = np.flatnonzero(np.diff(np.concatenate(([0], on.astype(np.int8), [0]))))
+            for first, stop in zip(idx[::2], idx[1::2]):
+                pts = wheels_px[first:stop + 1, wi].tolist()
+                if len(pts) >= 2:
+                    pygame.draw.lines(surf, TYRE_MARK_COLOUR, False, pts, mark_w)
+    for c in range(2):
+        pts = view.to_px_array(st[:, c, [X, Y]]).tolist()
+        if len(pts) >= 2:
+            pygame.draw.lines(surf, PATH_COLOURS[c], False, pts, 2)
+
+    edges = [draw.boundary_edges(traj.outlines[c]) for c in range(2)]
+    step = every_ms / 1000.0
+    duration = traj.duration_s
+    n_thin = int(math.floor(duration / step + 1e-9))
+    for k in range(1, n_thin + 1):
+        t = k * step
+        if duration - t < 0.25 * step:
+            continue  # the rest pose is drawn bold below
+        state = traj.state_at(t)
+        for c in range(2):
+            _draw_edges(surf, _outline_px(view, edges[c], state[c]), CAR_COLOURS[c], 1)
+
+    bold: list[tuple[int, str, np.ndarray]] = []
+    for c in range(2):
+        bold.append((c, "impact", st[0, c]))
+        bold.append((c, "rest", st[-1, c]))
+    boxes: list[tuple[int, str, pygame.Rect]] = []
+    for c, what, s in bold:
+        e_px = _outline_px(view, edges[c], s)
+        for piece in traj.outlines[c]:
+            poly = view.to_px_array(body_to_world(piece, float(s[X]), float(s[Y]), float(s[TH])))
+            pygame.draw.polygon(surf, TINT_COLOURS[c], poly.tolist())
+        tyres = draw.tyre_rectangles(traj.wheel_positions[c]).reshape(-1, 2)
+        tyres_px = view.to_px_array(body_to_world(tyres, float(s[X]), float(s[Y]), float(s[TH])))
+        draw.wheels(surf, tyres_px.reshape(4, 4, 2), traj.wheels_locked[c])
+        _draw_edges(surf, e_px, CAR_COLOURS[c], 3)
+        flat = e_px.reshape(-1, 2)
+        lo, hi = flat.min(axis=0), flat.max(axis=0)
+        boxes.append((c, what, pygame.Rect(int(lo[0]), int(lo[1]), int(hi[0] - lo[0]) + 1,
+                                           int(hi[1] - lo[1]) + 1)))
+
+    for c, vid in enumerate(traj.ids):
+        pose = measured.get(vid)
+        if pose is None:
+            continue
+        o = view.to_px_array(body_to_world(traj.original_outlines[c], pose.x, pose.y, pose.heading_rad))
+        draw.dashed_polyline(surf, MEASURED_COLOURS[c], o, width=2)
+        lo, hi = o.min(axis=0), o.max(axis=0)
+        boxes.append((c, "measured", pygame.Rect(int(lo[0]), int(lo[1]), int(hi[0] - lo[0]) + 1,
+                                                 int(hi[1] - lo[1]) + 1)))
+
+    stars: list[pygame.Rect] = []
+    for e in traj.impacts:
+        p = view.to_px(*e.center)
+        draw.star(surf, p, 11)
+        r = draw.text(surf, str(e.index), (p[0] + 10, p[1] - 8), 20, TEXT_COLOUR, "bottomleft", True)
+        stars.extend([pygame.Rect(int(p[0]) - 11, int(p[1]) - 11, 22, 22), r])
+
+    # Labels avoid each other and the stars; a label may cross an outline but not hide a star.
+    labels = _Labels(surf, stars)
+    for c, what, box in boxes:
+        labels.place(f"{traj.ids[c]} {what}", box, CAR_EDGE_COLOURS[c])
+
+    heading = plate_title(title, traj.ids, speeds_kmh if speeds_kmh is not None
+                          else impact_speeds_kmh(traj))
+    if heading:
+        draw.text(surf, heading, (w / 2, 14), 30, TEXT_COLOUR, "midtop", True)
+    draw.scale_bar(surf, view, (20, h - 18), target_px=160)
+    draw.north_arrow(surf, (w - 30, 40))
+    _legend(surf, every_ms, (w - 14, h - 12))
+    return surf
+
+
+def write_plate(traj: Trajectory, path: str | os.PathLike, *, every_ms: float = 100,
+                size: tuple[int, int] = (1200, 900),
+                measured_rest: Mapping[str, Pose | None] | None = None, title: str = "",
+                speeds_kmh: Mapping[str, float] | None = None) -> None:
+    """Write the trajectory plate of ``traj`` to ``path`` (.png).
+
+    ``every_ms``: interval of the thin outlines, ms of scene time. ``measured_rest``: vehicle id
+    -> measured rest pose (or ``None``), drawn dashed. ``title``: usually the scenario name.
+    ``speeds_kmh``: vehicle id -> speed put in the title; ``None`` takes the CG speeds just
+    before the first impact from the trajectory. Raises :class:`RenderError` on a bad argument
+    or a failed write; nothing is left at ``path`` then.
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise RenderError(f"{path}: a plate is a PNG image; use a .png file name")
+    if len(size) != 2 or any(int(s) < 200 for s in size):
+        raise RenderError(f"{path}: size must be (width, height) of at least 200 px, got {size!r}")
+    try:
+        surf = render_plate(traj, every_ms=every_ms, size=(int(size[0]), int(size[1])),
+                            measured_rest=measured_rest, title=title, speeds_kmh=speeds_kmh)
+    except RenderError as e:
+        raise RenderError(f"{path}: {e}") from None
+    try:
+        with atomic_output(path) as tmp:
+            pygame.image.save(surf, str(tmp))
+    except (OSError, pygame.error) as e:
+        raise RenderError(f"{path}: cannot write: {getattr(e, 'strerror', None) or e}") from None

@@ -1,0 +1,171 @@
+"""Reading a reconstruction result file (JSON) into what the renderer needs.
+
+Shape, format ``crashrecon-result`` version 1::
+
+    {"format": "crashrecon-result", "version": 1, "scenario": "JARI T1",
+     "trajectory": {...Trajectory.to_dict()...},
+     "vehicles": {"A": {"pre_impact_speed_kmh": 40.7,
+                        "measured_rest": {"x": -4.7, "y": 5.76, "heading_deg": 130.0} | null,
+                        ...other keys, ignored...},
+                  "B": {...}},
+     ...other keys, ignored...}
+
+Every problem raises :class:`~render.RenderError` with a one-line ``"<path>: <what is wrong>"``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sim.trajectory import Trajectory
+from sim.vehicle import Pose
+
+from . import RenderError
+
+FORMAT_NAME = "crashrecon-result"
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True, eq=False)
+class RenderInput:
+    """Everything a picture of a result needs.
+
+    ``measured_rest`` and ``speeds_kmh`` are keyed by vehicle id; a car without a measured rest
+    pose maps to ``None``, a car without a speed is absent from ``speeds_kmh``.
+    """
+
+    trajectory: Trajectory
+    measured_rest: dict[str, Pose | None] = field(default_factory=dict)
+    title: str = ""
+    speeds_kmh: dict[str, float] = field(default_factory=dict)
+
+
+def _one_line(s: object) -> str:
+    return " ".join(str(s).split())
+
+
+def _number(v: Any) -> float | None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        return None
+    return float(v)
+
+
+def check_trajectory(tr: Trajectory) -> str | None:
+    """What makes ``tr`` unusable for drawing, or ``None`` when it is fine."""
+    if len(tr.ids) != 2 or not all(isinstance(i, str) for i in tr.ids) or tr.ids[0] == tr.ids[1]:
+        return "ids must be two different vehicle ids"
+    n = len(tr.t)
+    if tr.t.ndim != 1 or n < 1:
+        return "no samples"
+    if not np.all(np.isfinite(tr.t)) or np.any(np.diff(tr.t) < 0):
+        return "sample times must be finite and increasing"
+    if not np.all(np.isfinite(tr.states)):
+        return "states must be finite"
+    for name, group in (("outlines", tr.outlines), ("original_outlines", tr.original_outlines),
+                        ("wheel_positions", tr.wheel_positions), ("wheels_locked", tr.wheels_locked)):
+        if len(group) != 2:
+            return f"{name} must have one entry per car"
+    for c in range(2):
+        if len(tr.outlines[c]) < 1:
+            return f"outlines[{c}] is empty"
+        for p in tr.outlines[c]:
+            if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3 or not np.all(np.isfinite(p)):
+                return f"outlines[{c}] must be polygons of at least 3 finite (x, y) points"
+        o = tr.original_outlines[c]
+        if o.ndim != 2 or o.shape[1] != 2 or o.shape[0] < 3 or not np.all(np.isfinite(o)):
+            return f"original_outlines[{c}] must be a polygon of finite (x, y) points"
+        if tr.wheel_positions[c].shape != (4, 2) or not np.all(np.isfinite(tr.wheel_positions[c])):
+            return f"wheel_positions[{c}] must be 4 finite (x, y) points"
+        if len(tr.wheels_locked[c]) != 4:
+            return f"wheels_locked[{c}] must have 4 entries"
+    for e in tr.impacts:
+        if len(e.center) != 2 or not all(_number(v) is not None for v in e.center):
+            return f"impact {e.index}: center must be finite (x, y)"
+    return None
+
+
+def _pose(v: Any, where: str) -> Pose | None:
+    if v is None:
+        return None
+    if not isinstance(v, dict):
+        raise ValueError(f"{where} must be an object with x, y, heading_deg or null")
+    vals = []
+    for k in ("x", "y", "heading_deg"):
+        num = _number(v.get(k))
+        if num is None:
+            raise ValueError(f"{where}.{k} must be a finite number, got {v.get(k)!r}")
+        vals.append(num)
+    return Pose(*vals)
+
+
+def parse_result(data: Any, source: str = "<memory>") -> RenderInput:
+    """Build a :class:`RenderInput` from a parsed result document; ``source`` names it in errors."""
+    def fail(msg: str) -> RenderError:
+        return RenderError(_one_line(f"{source}: {msg}"))
+
+    if not isinstance(data, dict) or data.get("format") != FORMAT_NAME:
+        fmt = data.get("format") if isinstance(data, dict) else None
+        got = f" (format {fmt!r})" if fmt is not None else ""
+        return_err = fail(f"not a crashrecon result file{got}")
+        raise return_err
+    if data.get("version") != FORMAT_VERSION:
+        raise fail(f"result format version {data.get('version')!r}, this program reads {FORMAT_VERSION}")
+    title = data.get("scenario", "")
+    if not isinstance(title, str):
+        raise fail(f"scenario must be a name, got {title!r}")
+    if "trajectory" not in data:
+        raise fail("damaged: trajectory missing")
+    try:
+        traj = Trajectory.from_dict(data["trajectory"])
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError) as e:
+        raise fail(f"damaged trajectory: {e}") from None
+    problem = check_trajectory(traj)
+    if problem:
+        raise fail(f"damaged trajectory: {problem}")
+    vehicles = data.get("vehicles")
+    if not isinstance(vehicles, dict):
+        raise fail("damaged: vehicles must be an object keyed by vehicle id")
+    measured: dict[str, Pose | None] = {}
+    speeds: dict[str, float] = {}
+    for vid in traj.ids:
+        v = vehicles.get(vid)
+        if not isinstance(v, dict):
+            raise fail(f"damaged: vehicles.{vid} missing")
+        try:
+            measured[vid] = _pose(v.get("measured_rest"), f"vehicles.{vid}.measured_rest")
+        except ValueError as e:
+            raise fail(f"damaged: {e}") from None
+        sp = v.get("pre_impact_speed_kmh")
+        if sp is not None:
+            num = _number(sp)
+            if num is None or num < 0:
+                raise fail(f"damaged: vehicles.{vid}.pre_impact_speed_kmh must be a number >= 0, got {sp!r}")
+            speeds[vid] = num
+    return RenderInput(trajectory=traj, measured_rest=measured, title=title, speeds_kmh=speeds)
+
+
+def load_result(path: str | os.PathLike) -> RenderInput:
+    """Read a result file; raise :class:`~render.RenderError` ``"<path>: <problem>"`` if unusable."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RenderError(f"{p}: file not found") from None
+    except UnicodeDecodeError:
+        raise RenderError(f"{p}: not JSON (not UTF-8 text)") from None
+    except OSError as e:
+        raise RenderError(_one_line(f"{p}: cannot read: {e.strerror or e}")) from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise RenderError(f"{p}: not JSON ({e.msg} at line {e.lineno}, column {e.colno})") from None
+    except RecursionError:
+        raise RenderError(f"{p}: not JSON (nested too deeply)") from None
+    return parse_result(data, str(p))

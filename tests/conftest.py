@@ -1,0 +1,83 @@
+"""Shared helpers: a single car run through the compiled kernel, and scenario builders."""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+
+from sim.kernel import EV_REST, advance  # noqa: E402
+from sim.scenario import parse_scenario  # noqa: E402
+from sim.vehicle import CORNERING_STIFFNESS_PER_N, Pose, Vehicle  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENARIOS = os.path.join(ROOT, "scenarios")
+
+
+def car(**kw) -> Vehicle:
+    """A typical compact car (JARI T1's car A) with any field overridden."""
+    base = dict(id="A", mass=1073.0, yaw_radius_of_gyration=1.25, cg_to_front_axle=1.12, wheelbase=2.55,
+                track=1.46, length=4.40, width=1.69, front_overhang=1.0, impact=Pose(0.0, 0.0, 0.0),
+                wheels_locked=(True, True, True, True))
+    base.update(kw)
+    return Vehicle(**base)
+
+
+def run_single(v: Vehicle, speed_ms: float, heading_deg: float = 0.0, travel_deg: float | None = None,
+               yaw_rate: float = 0.0, mu: float = 0.7, f_roll: float = 0.015, dt: float = 0.004,
+               steps: int = 20000, locked=(True,) * 4):
+    """Run one car alone through the kernel (the other parked far away, at rest).
+
+    Returns ``(t, states)`` for the moving car.
+    """
+    th = math.radians(heading_deg)
+    tr = th if travel_deg is None else math.radians(travel_deg)
+    state = np.zeros((2, 6))
+    state[0] = (0.0, 0.0, th, speed_ms * math.cos(tr), speed_ms * math.sin(tr), yaw_rate)
+    state[1, :2] = (1e4, 1e4)
+    cars = np.array([[v.mass, v.yaw_inertia, v.cg_height or 0.0, v.wheelbase, v.track]] * 2)
+    wpos = np.array([v.wheel_positions()] * 2)
+    fz0 = np.array([v.static_wheel_loads()] * 2)
+    lk = np.array([locked, locked], dtype=np.bool_)
+    rest = np.array([False, True])
+    acc = np.zeros((2, 2))
+    pieces = np.zeros((2, 1, 8, 2))
+    n = steps + 2
+    out_t, out_s = np.zeros(n), np.zeros((n, 2, 6))
+    out_f, out_sl = np.zeros((n, 2, 4, 2)), np.zeros((n, 2, 4), dtype=np.bool_)
+    ev, t, idx, _ = advance(state, 0.0, dt, steps, rest, acc, cars, wpos, fz0, lk,
+                            CORNERING_STIFFNESS_PER_N * fz0, mu, f_roll, 1e-3, 0.01, 0.01, pieces,
+                            np.array([1, 1]), np.array([[4], [4]]), np.array([3.0, 3.0]), False,
+                            np.zeros(5), np.zeros((2, 6)), np.zeros(2, dtype=np.bool_), np.zeros((2, 2)),
+                            out_t, out_s, out_f, out_sl, 0)
+    return out_t[:idx], out_s[:idx, 0], ev == EV_REST
+
+
+def scenario_dict(**overrides) -> dict:
+    """A valid scenario document (a collinear, centred rear-end impact) to modify in tests."""
+    d = {
+        "name": "test", "road": {"friction": 0.7},
+        "impact": {"restitution_normal": 0.1, "restitution_tangential": 0.0},
+        "vehicle": [
+            {"id": "A", "mass": 1200.0, "yaw_radius_of_gyration": 1.3, "cg_to_front_axle": 1.2, "wheelbase": 2.6,
+             "track": 1.5, "length": 4.4, "width": 1.7, "front_overhang": 0.9, "wheels_locked": [True] * 4,
+             "impact": {"x": 0.0, "y": 0.0, "heading": 0.0}, "rest": {"x": 10.0, "y": 0.0, "heading": 0.0}},
+            {"id": "B", "mass": 1000.0, "yaw_radius_of_gyration": 1.2, "cg_to_front_axle": 1.1, "wheelbase": 2.5,
+             "track": 1.4, "length": 4.2, "width": 1.7, "front_overhang": 0.9, "wheels_locked": [True] * 4,
+             "impact": {"x": 4.2, "y": 0.0, "heading": 0.0}, "rest": {"x": 14.0, "y": 0.0, "heading": 0.0}},
+        ],
+    }
+    d = copy.deepcopy(d)
+    d.update(overrides)
+    return d
+
+
+@pytest.fixture
+def rear_end():
+    """A collinear centred rear-end scenario: A (behind) runs into B."""
+    return parse_scenario(scenario_dict(), "rear_end")
