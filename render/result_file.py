@@ -88,6 +88,9 @@ def check_trajectory(tr: Trajectory) -> str | None:
     for e in tr.impacts:
         if len(e.center) != 2 or not all(_number(v) is not None for v in e.center):
             return f"impact {e.index}: center must be finite (x, y)"
+        for vid, v in (*e.pre.items(), *e.post.items()):
+            if len(v) != 3 or not all(_number(x) is not None for x in v):
+                return f"impact {e.index}: velocities of {vid} must be 3 finite numbers"
     return None
 
 
@@ -113,8 +116,7 @@ def parse_result(data: Any, source: str = "<memory>") -> RenderInput:
     if not isinstance(data, dict) or data.get("format") != FORMAT_NAME:
         fmt = data.get("format") if isinstance(data, dict) else None
         got = f" (format {fmt!r})" if fmt is not None else ""
-        return_err = fail(f"not a crashrecon result file{got}")
-        raise return_err
+        raise fail(f"not a crashrecon result file{got}")
     if data.get("version") != FORMAT_VERSION:
         raise fail(f"result format version {data.get('version')!r}, this program reads {FORMAT_VERSION}")
     title = data.get("scenario", "")

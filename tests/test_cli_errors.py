@@ -1,0 +1,135 @@
+"""Bad input: one line naming the file and the field, exit status 2, nothing written."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from crashrecon.cli import main
+
+from conftest import ROOT, scenario_dict
+
+
+def toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
+    return repr(v)
+
+
+def to_toml(d: dict) -> str:
+    lines = []
+    for k, v in d.items():
+        if not isinstance(v, (dict, list)) or (isinstance(v, list) and not isinstance(v[0], dict)):
+            lines.append(f"{k} = {toml_value(v)}")
+    for k, v in d.items():
+        if isinstance(v, dict):
+            lines.append(f"[{k}]")
+            lines += [f"{kk} = {toml_value(vv)}" for kk, vv in v.items()]
+    for v in d.get("vehicle", []):
+        lines.append("[[vehicle]]")
+        lines += [f"{kk} = {toml_value(vv)}" for kk, vv in v.items()]
+    return "\n".join(lines) + "\n"
+
+
+def run(tmp_path, capsys, text, *extra):
+    scn = tmp_path / "case.toml"
+    scn.write_text(text)
+    out = tmp_path / "out.json"
+    rc = main(["simulate", str(scn), "--speed", "A=50", "--speed", "B=20", "--json", str(out), *extra])
+    err = capsys.readouterr().err
+    return rc, err, out
+
+
+def mutate(fn):
+    d = scenario_dict()
+    fn(d)
+    return to_toml(d)
+
+
+CASES = {
+    "missing field": (lambda d: d["vehicle"][0].pop("mass"), "vehicle[0] (A).mass: missing"),
+    "wrong type": (lambda d: d["vehicle"][0].update(mass="heavy"), "vehicle[0] (A).mass: must be a number"),
+    "negative mass": (lambda d: d["vehicle"][1].update(mass=-5.0), "vehicle[1] (B).mass: must be > 0"),
+    "friction zero": (lambda d: d["road"].update(friction=0.0), "road.friction: must be > 0"),
+    "friction too high": (lambda d: d["road"].update(friction=1.7), "road.friction: must be <= 1.5"),
+    "short wheelbase": (lambda d: d["vehicle"][0].update(wheelbase=1.0), "vehicle[0] (A).wheelbase: must be longer"),
+    "unknown key": (lambda d: d["vehicle"][0].update(colour="red"), "vehicle[0].colour: unknown key"),
+    "unknown top key": (lambda d: d.update(weather="rain"), "weather: unknown key"),
+    "restitution range": (lambda d: d["impact"].update(restitution_normal=[0.3, 0.1]), "impact.restitution_normal"),
+    "bad lock states": (lambda d: d["vehicle"][1].update(wheels_locked=[True, False]), "vehicle[1] (B).wheels_locked"),
+    "one vehicle": (lambda d: d["vehicle"].pop(), "vehicle: exactly two"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_bad_scenario_field(tmp_path, capsys, name):
+    fn, expected = CASES[name]
+    rc, err, out = run(tmp_path, capsys, mutate(fn))
+    assert rc == 2
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "case.toml" in err and expected in err
+    assert not out.exists()
+
+
+def test_malformed_toml(tmp_path, capsys):
+    rc, err, out = run(tmp_path, capsys, "name = 'x'\n[road\nfriction = 0.7\n")
+    assert rc == 2 and "case.toml: malformed TOML" in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_missing_file(tmp_path, capsys):
+    rc = main(["simulate", str(tmp_path / "nope.toml"), "--speed", "A=1", "--speed", "B=1"])
+    assert rc == 2 and "nope.toml: file not found" in capsys.readouterr().err
+
+
+def test_unknown_wheel_states_need_the_flag(tmp_path, capsys):
+    text = mutate(lambda d: d["vehicle"][0].update(wheels_locked="unknown"))
+    rc, err, out = run(tmp_path, capsys, text)
+    assert rc == 2 and 'wheels_locked: "unknown"' in err and "--wheels A=" in err and not out.exists()
+    rc, err, out = run(tmp_path, capsys, text, "--wheels", "A=front")
+    assert rc == 0 and out.exists()
+
+
+@pytest.mark.parametrize("args,expected", [
+    (["--speed", "A=50"], "--speed: give every car's"),
+    (["--speed", "A=fast", "--speed", "B=1"], "'fast' is not a number"),
+    (["--speed", "A=-3", "--speed", "B=1"], "must be >= 0"),
+    (["--speed", "C=3", "--speed", "A=1", "--speed", "B=1"], "no vehicle 'C'"),
+    (["--speed", "A=50", "--speed", "B=20", "--wheels", "A=sideways"], "wheel state 'sideways'"),
+    (["--speed", "A=50", "--speed", "B=20", "--restitution", "2,0"], "e_n must lie in [0, 1]"),
+])
+def test_bad_command_line_values(tmp_path, capsys, args, expected):
+    scn = tmp_path / "ok.toml"
+    scn.write_text(to_toml(scenario_dict()))
+    out = tmp_path / "out.json"
+    rc = main(["simulate", str(scn), *args, "--json", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and expected in err and err.count("\n") == 1 and not out.exists()
+
+
+def test_valid_scenario_writes_the_json_contract(tmp_path, capsys):
+    rc, err, out = run(tmp_path, capsys, to_toml(scenario_dict()))
+    assert rc == 0
+    d = json.loads(out.read_text())
+    assert d["scenario"] == "test" and d["impacts"][0]["index"] == 1 and d["impacts"][0]["time_s"] == 0.0
+    for vid in ("A", "B"):
+        v = d["vehicles"][vid]
+        assert set(v["rest"]) == {"x", "y", "heading_deg"} and set(v["measured_rest"]) == {"x", "y", "heading_deg"}
+        assert {"x", "y", "heading_deg"} <= set(v["rest_error"])
+    assert set(d["impacts"][0]["delta_v_kmh"]) == {"A", "B"} and "energy_dissipated_j" in d["impacts"][0]
+
+
+def test_console_script_prints_no_traceback(tmp_path):
+    scn = tmp_path / "bad.toml"
+    scn.write_text("name = 'x'\n")
+    r = subprocess.run([sys.executable, "-m", "crashrecon.cli", "simulate", str(scn), "--speed", "A=1"],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "bad.toml: road: missing" in r.stderr

@@ -1,0 +1,123 @@
+"""The forward simulation as a whole: impacts, second contact, step-size independence."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+from sim.geometry import to_world
+from sim.scenario import load_scenario, parse_scenario
+from sim.world import SimConfig, World, initial_velocity, Motion, simulate, WHEEL_PRESETS
+
+from conftest import SCENARIOS, scenario_dict
+
+LOCKED = {"A": WHEEL_PRESETS["locked"], "B": WHEEL_PRESETS["locked"]}
+
+
+def jari(name):
+    return load_scenario(os.path.join(SCENARIOS, f"jari_{name}.toml"))
+
+
+def test_collinear_centred_rear_end_gives_no_yaw(rear_end):
+    tr = simulate(rear_end, {"A": 50.0, "B": 20.0})
+    assert len(tr.impacts) >= 1
+    assert np.max(np.abs(tr.states[:, :, 5])) < 1e-9
+    assert np.max(np.abs(tr.states[:, :, 1])) < 1e-9
+    assert all(tr.at_rest)
+
+
+def test_rear_end_first_impulse_conserves_momentum_and_hits_restitution(rear_end):
+    tr = simulate(rear_end, {"A": 50.0, "B": 20.0})
+    e = tr.impacts[0]
+    ma, mb = rear_end.vehicles[0].mass, rear_end.vehicles[1].mass
+    p0 = ma * e.pre["A"][0] + mb * e.pre["B"][0]
+    p1 = ma * e.post["A"][0] + mb * e.post["B"][0]
+    assert p1 == pytest.approx(p0, rel=1e-12)
+    closing = e.pre["A"][0] - e.pre["B"][0]
+    parting = e.post["B"][0] - e.post["A"][0]
+    assert parting == pytest.approx(0.1 * closing, rel=1e-9)
+
+
+def test_cars_that_do_not_close_get_no_impulse(rear_end):
+    tr = simulate(rear_end, {"A": 10.0, "B": 30.0})
+    assert tr.impacts == ()
+    assert any("not closing" in n for n in tr.notes)
+
+
+def test_impact_poses_that_do_not_touch_are_an_error():
+    d = scenario_dict()
+    d["vehicle"][1]["impact"]["x"] = 9.0
+    from sim.world import SimulationError
+    with pytest.raises(SimulationError, match="do not touch"):
+        World(parse_scenario(d, "apart.toml"))
+
+
+def test_first_impact_overlap_is_cut_out_of_both_bodies():
+    scn = jari("t1")
+    w = World(scn)
+    from sim.geometry import area
+    for c, v in enumerate(scn.vehicles):
+        full = v.length * v.width
+        kept = sum(area(p) for p in w.pieces[c])
+        assert kept == pytest.approx(full - w.first.overlap_area_m2, rel=1e-9)
+    # the default plane of a T-bone lies along the struck car's long axis
+    assert w.first.struck == "B" and math.isclose(abs(math.cos(math.radians(w.first.plane_angle_deg))), 1.0)
+
+
+def second_impact_case(dt=SimConfig().dt_s):
+    scn = jari("t3")
+    speeds = {v.id: v.measured_speed_kmh for v in scn.vehicles}  # plausible speeds for the test
+    return scn, simulate(scn, speeds, LOCKED, restitution=(0.1, 0.0), second_restitution=(0.1, 0.0),
+                         config=SimConfig(dt_s=dt))
+
+
+def test_second_contact_is_detected_in_a_jari_scenario():
+    scn, tr = second_impact_case()
+    k = tr.impact(2)
+    assert k is not None and k.source == "pymunk"
+    assert 0.1 < k.time_s < 2.0
+    # the contact is where the bodies touch: the centre lies on both (crushed) outlines' boundary
+    i = int(np.searchsorted(tr.t, k.time_s))
+    for c in range(2):
+        s = tr.states[i, c]
+        corners = to_world(tr.original_outlines[c], s[0], s[1], s[2])
+        d = min(_dist_to_segment(np.array(k.center), corners[j], corners[(j + 1) % 4]) for j in range(4))
+        assert d < 0.05
+    # and it is a real impact: closing contact points, energy lost
+    assert k.energy_dissipated_j > 0 and not k.energy_gain
+
+
+def _dist_to_segment(p, a, b):
+    t = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+    return float(np.linalg.norm(p - (a + t * (b - a))))
+
+
+def test_results_do_not_move_with_the_time_step():
+    dt = SimConfig().dt_s
+    _, coarse = second_impact_case(dt)
+    _, fine = second_impact_case(dt / 4)
+    for c in range(2):
+        a, b = coarse.rest_pose(c), fine.rest_pose(c)
+        assert math.hypot(a.x - b.x, a.y - b.y) < 0.03
+        assert abs(a.heading_deg - b.heading_deg) < 0.5
+    ka, kb = coarse.impact(2), fine.impact(2)
+    assert ka is not None and kb is not None
+    assert math.hypot(ka.center[0] - kb.center[0], ka.center[1] - kb.center[1]) < 0.05
+
+
+def test_passing_through_ignores_later_contacts():
+    scn = jari("t3")
+    w = World(scn)
+    vel = tuple(initial_velocity(v, Motion(v.measured_speed_kmh)) for v in scn.vehicles)
+    tr = w.run(vel, (WHEEL_PRESETS["locked"],) * 2, (0.1, 0.0), (0.1, 0.0), detect=False)
+    assert len(tr.impacts) == 1 and tr.impacts[0].contacts == 1
+
+
+def test_trajectory_round_trips_through_json():
+    _, tr = second_impact_case()
+    from sim.trajectory import Trajectory
+    back = Trajectory.from_dict(tr.to_dict())
+    assert np.allclose(back.states, tr.states, atol=1e-6)
+    assert [e.index for e in back.impacts] == [e.index for e in tr.impacts]
+    assert back.impacts[1].center == pytest.approx(tr.impacts[1].center, abs=1e-4)
