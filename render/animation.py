@@ -102,18 +102,24 @@ def _ffmpeg():
 
 
 def _write_gif(tmp: Path, renderer: FrameRenderer, times: np.ndarray, fps: float, bar: tqdm) -> None:
-    import imageio.v3 as iio
+    # Pillow is the library imageio itself writes GIFs with; it is called directly because
+    # imageio's array interface cannot attach a palette to a frame: it would re-quantise every
+    # frame (about 25 ms each) and give each its own colour table. Frames here share the fixed
+    # palette of render.palette, mapped with one table look-up per pixel.
+    from PIL import Image
 
     pal = frame_palette()
     pal_bytes = pal.tobytes()
-    durations = gif_durations_ms(len(times), fps)
-    with iio.imopen(tmp, "w", extension=".gif", plugin="pillow") as out:
-        for k, t in enumerate(times):
-            extra = {"duration": durations, "loop": 0} if k == len(times) - 1 else {}
-            # Frames go in as palette indices of one global palette (see render.palette).
-            out.write(pal.indices(renderer.array(float(t))), mode="P", is_batch=False,
-                      palette=pal_bytes, **extra)
-            bar.update(1)
+    frames = []
+    for t in times:
+        im = Image.fromarray(pal.indices(renderer.array(float(t))), mode="P")
+        im.putpalette(pal_bytes)
+        frames.append(im)
+        bar.update(1)
+    # optimize=False keeps the palette as it is (Pillow would otherwise prune it per frame);
+    # consecutive frames are still stored as the rectangle that changed.
+    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                   duration=gif_durations_ms(len(frames), fps), loop=0, optimize=False)
 
 
 def _write_mp4(tmp: Path, path: Path, renderer: FrameRenderer, times: np.ndarray, fps: float,
