@@ -211,7 +211,8 @@ class FrameRenderer:
             if e.time_s <= time_s + 1e-9:
                 p = self.view.to_px(*e.center)
                 draw.star(surf, p)
-                draw.text(surf, str(e.index), (p[0] + 8, p[1] - 6), 18, TEXT_COLOUR, "bottomleft", True)
+                draw.text(surf, str(e.index), (p[0] + 9, p[1] - 6), 18, TEXT_COLOUR, "bottomleft", True,
+                          background=BACKGROUND)
         self._hud(surf, time_s, state)
         return surf
 

@@ -77,6 +77,7 @@ class _Labels:
         free = [c for c in candidates if self.bounds.contains(c) and c.collidelist(self.taken) < 0]
         inside = [c for c in candidates if self.bounds.contains(c)]
         chosen = (free or inside or candidates)[0]
+        pygame.draw.rect(self.surface, PAPER, chosen.inflate(4, 0))
         self.surface.blit(img, chosen)
         self.taken.append(chosen)
 
@@ -132,6 +133,13 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
     draw.grid(surf, view, draw.nice_length(80.0 / view.scale_px_per_m), GRID_COLOUR, AXIS_COLOUR)
 
     st = np.asarray(traj.states, float)
+    bold = [(c, what, st[i, c]) for c in range(2) for what, i in (("impact", 0), ("rest", -1))]
+    # Light fills go first so that the marks and thin outlines stay visible through them.
+    for c, _, s in bold:
+        for piece in traj.outlines[c]:
+            poly = view.to_px_array(body_to_world(piece, float(s[X]), float(s[Y]), float(s[TH])))
+            pygame.draw.polygon(surf, TINT_COLOURS[c], poly.tolist())
+
     sliding = np.asarray(traj.sliding, bool)
     mark_w = max(1, round(TYRE_WIDTH_M * view.scale_px_per_m))
     for c in range(2):
@@ -161,16 +169,9 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
         for c in range(2):
             _draw_edges(surf, _outline_px(view, edges[c], state[c]), CAR_COLOURS[c], 1)
 
-    bold: list[tuple[int, str, np.ndarray]] = []
-    for c in range(2):
-        bold.append((c, "impact", st[0, c]))
-        bold.append((c, "rest", st[-1, c]))
     boxes: list[tuple[int, str, pygame.Rect]] = []
     for c, what, s in bold:
         e_px = _outline_px(view, edges[c], s)
-        for piece in traj.outlines[c]:
-            poly = view.to_px_array(body_to_world(piece, float(s[X]), float(s[Y]), float(s[TH])))
-            pygame.draw.polygon(surf, TINT_COLOURS[c], poly.tolist())
         tyres = draw.tyre_rectangles(traj.wheel_positions[c]).reshape(-1, 2)
         tyres_px = view.to_px_array(body_to_world(tyres, float(s[X]), float(s[Y]), float(s[TH])))
         draw.wheels(surf, tyres_px.reshape(4, 4, 2), traj.wheels_locked[c])
@@ -194,7 +195,8 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
     for e in traj.impacts:
         p = view.to_px(*e.center)
         draw.star(surf, p, 11)
-        r = draw.text(surf, str(e.index), (p[0] + 10, p[1] - 8), 20, TEXT_COLOUR, "bottomleft", True)
+        r = draw.text(surf, str(e.index), (p[0] + 10, p[1] - 8), 20, TEXT_COLOUR, "bottomleft", True,
+                      background=PAPER)
         stars.extend([pygame.Rect(int(p[0]) - 11, int(p[1]) - 11, 22, 22), r])
 
     # Labels avoid each other and the stars; a label may cross an outline but not hide a star.

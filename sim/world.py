@@ -274,8 +274,32 @@ class World:
         else:
             impacts.append(first[0])
             state[0, 3:], state[1, 3:] = first[1].post_a, first[1].post_b
+        return self._integrate(state, wheels, impacts, second_restitution, notes, record, detect,
+                               0.0, cfg.max_time_s, cfg.dt_s)
+
+    def run_out(self, poses: np.ndarray, velocities, wheels, t0: float = 0.0,
+                until_s: float | None = None, record: bool = True) -> Trajectory:
+        """Run-out with no impacts from given poses ``[[x, y, heading_rad], ...]`` and velocities.
+
+        The bodies pass through each other. With ``until_s`` the run stops exactly at that time
+        (the step is shortened slightly to land on it); otherwise at rest or the time limit.
+        """
+        state = np.zeros((2, 6))
+        state[:, :3] = poses
+        state[:, 3:] = velocities
+        cfg = self.config
+        t_end = t0 + cfg.max_time_s if until_s is None else until_s
         dt = cfg.dt_s
-        n_max = int(math.ceil(cfg.max_time_s / dt))
+        if until_s is not None:
+            n = max(1, int(math.ceil((until_s - t0) / dt - 1e-9)))
+            dt = (until_s - t0) / n
+        return self._integrate(state, wheels, [], None, [], record, False, t0, t_end, dt)
+
+    def _integrate(self, state, wheels, impacts, second_restitution, notes, record, detect, t0, t_end, dt):
+        cfg, scn = self.config, self.scenario
+        ids = scn.ids
+        start = state.copy()
+        n_max = int(round((t_end - t0) / dt))
         cap = n_max + 4 * cfg.fine_divisions * cfg.max_impacts + 8 if record else 1
         out_t = np.zeros(cap)
         out_s = np.zeros((cap, 2, 6))
@@ -287,11 +311,11 @@ class World:
         prev, prev_rest, prev_acc = np.zeros((2, 6)), np.zeros(2, dtype=np.bool_), np.zeros((2, 2))
         contact = np.array([1.0, 0.0, cfg.contact_threshold_m, cfg.rearm_margin_m, 0.0])
         mu, fr = scn.road.friction, scn.road.rolling_resistance
-        t, idx = 0.0, 0
+        t, idx = t0, 0
         arrays = (self._car, self._wpos, self._fz0, locked, self._calpha, mu, fr, cfg.v_eps_ms,
                   cfg.v_stop_ms, cfg.w_stop_rad_s, self._pieces, self._npieces, self._nverts, self._radius)
         while True:
-            steps_left = n_max - int(round(t / dt))
+            steps_left = n_max - int(round((t - t0) / dt))
             if steps_left <= 0:
                 ev = -1
                 break
@@ -337,7 +361,7 @@ class World:
             state[0, 3:], state[1, 3:] = hit[1].post_a, hit[1].post_b
             rest[:] = False
         if not record:
-            out_t, out_s = np.array([0.0, t]), np.array([out_s[0] * 0, state.copy()])
+            out_t, out_s = np.array([t0, t]), np.array([start, state.copy()])
             out_f, out_sl = np.zeros((2, 2, 4, 2)), np.zeros((2, 2, 4), dtype=np.bool_)
             idx = 2
         elif idx == 0 or out_t[idx - 1] < t:
@@ -347,7 +371,8 @@ class World:
         at_rest = (bool(rest[0]), bool(rest[1]))
         for c in range(2):
             if not at_rest[c]:
-                notes.append(f"vehicle {ids[c]} still moving at the time limit {cfg.max_time_s:g} s")
+                if not (detect is False and t_end < t0 + cfg.max_time_s):
+                    notes.append(f"vehicle {ids[c]} still moving at the time limit {t_end:g} s")
         return Trajectory(
             ids=ids, t=out_t[:idx].copy(), states=out_s[:idx].copy(), wheel_forces=out_f[:idx].copy(),
             sliding=out_sl[:idx].copy(), impacts=tuple(impacts),
