@@ -1,4 +1,4 @@
-"""Animations of a trajectory: GIF (imageio + Pillow) or MP4 (imageio-ffmpeg, H.264).
+"""Animations of a trajectory: GIF (Pillow, imageio's GIF backend) or MP4 (imageio-ffmpeg, H.264).
 
 Timing: frame ``k`` shows the scene at ``k / (fps * speed_factor)`` seconds after the first
 impact, so ``speed_factor`` 1 plays in real time, 2 plays twice as slow (slow motion) and 0.5
@@ -42,6 +42,7 @@ MP4_CRF = 20
 FFMPEG_INSTALL_HINT = "MP4 output needs the ffmpeg backend of imageio: pip install imageio-ffmpeg"
 
 MARGIN_PX = 36
+MIN_SIZE_PX = 160
 
 
 def frame_count(duration_s: float, fps: float, speed_factor: float = 1.0) -> int:
@@ -86,8 +87,9 @@ def _check_args(path: Path, fps: float, speed_factor: float, size: tuple[int, in
     for name, v in (("fps", fps), ("speed_factor", speed_factor)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise RenderError(f"{path}: {name} must be a positive number, got {v!r}")
-    if len(size) != 2 or any(int(s) < 64 for s in size):
-        raise RenderError(f"{path}: size must be (width, height) of at least 64 px, got {size!r}")
+    if len(size) != 2 or any(int(s) < MIN_SIZE_PX for s in size):
+        raise RenderError(f"{path}: size must be (width, height) of at least {MIN_SIZE_PX} px, "
+                          f"got {size!r}")
     return ext
 
 
@@ -164,8 +166,11 @@ def write_animation(traj: Trajectory, path: str | os.PathLike, *, fps: float = 2
     if ext == ".mp4":
         _ffmpeg()  # fail before any work when the backend is missing
         w, h = w + w % 2, h + h % 2
-    view = View.fit(traj, (w, h), margin_px=MARGIN_PX, extra_poses=measured_rest,
-                    header_px=HEADER_PX)
+    try:
+        view = View.fit(traj, (w, h), margin_px=MARGIN_PX, extra_poses=measured_rest,
+                        header_px=HEADER_PX)
+    except ValueError as e:
+        raise RenderError(f"{path}: {e}") from None
     renderer = FrameRenderer(traj, view, measured_rest=measured_rest, title=title,
                              clock_decimals=clock_decimals(fps, speed_factor))
     times = frame_times(traj.duration_s, fps, speed_factor)

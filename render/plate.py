@@ -126,7 +126,10 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
             or not math.isfinite(every_ms) or every_ms <= 0:
         raise RenderError(f"every_ms must be a positive number, got {every_ms!r}")
     measured = dict(measured_rest or {})
-    view = View.fit(traj, size, margin_px=MARGIN_PX, extra_poses=measured, header_px=HEADER_PX)
+    try:
+        view = View.fit(traj, size, margin_px=MARGIN_PX, extra_poses=measured, header_px=HEADER_PX)
+    except ValueError as e:
+        raise RenderError(str(e)) from None
     w, h = view.size
     surf = pygame.Surface((w, h))
     surf.fill(PAPER)

@@ -1,0 +1,82 @@
+"""How well a simulated trajectory fits the evidence: rest poses and second-impact marks."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.compare import rest_errors
+from sim.scenario import Scenario
+from sim.trajectory import Trajectory
+
+MISSING_SECOND_IMPACT = 4.0
+"""Penalty, in squared tolerance units, when marks show a second impact the simulation lacks."""
+
+
+@dataclass(frozen=True)
+class Fit:
+    """The misfit of one simulation, in tolerance units (1.0 = exactly at the tolerance)."""
+
+    objective: float
+    residuals: tuple[float, ...]
+    """Rest errors / tolerance: x, y, heading of the first car, then of the second."""
+    mark_distance_m: float | None
+    """Mean distance of the two marks from the second-impact centre (closest approach of the
+    marks when there was no second impact); ``None`` without marks."""
+    second_impact: bool
+
+    @property
+    def inside(self) -> bool:
+        """Every rest coordinate inside its tolerance."""
+        return all(abs(r) <= 1.0 for r in self.residuals)
+
+
+def mark_points(scn: Scenario) -> list[np.ndarray] | None:
+    """Body-frame mark points of both cars, or ``None`` unless both cars have one."""
+    pts = [v.mark_point() for v in scn.vehicles]
+    return None if any(p is None for p in pts) else pts
+
+
+def marks_world(traj: Trajectory, marks: list[np.ndarray], states: np.ndarray) -> list[np.ndarray]:
+    """Ground-frame positions of each car's mark for an array of states (n, 2, 6)."""
+    out = []
+    for c in range(2):
+        th = states[:, c, 2]
+        ct, st = np.cos(th), np.sin(th)
+        mx, my = marks[c]
+        out.append(np.column_stack((states[:, c, 0] + ct * mx - st * my, states[:, c, 1] + st * mx + ct * my)))
+    return out
+
+
+def evaluate(scn: Scenario, traj: Trajectory, mark_sigma_m: float = 0.5) -> Fit:
+    """Score a trajectory against the rest poses and, where there are marks, the second impact."""
+    tol = scn.tolerance
+    res = []
+    for e in rest_errors(traj, scn).values():
+        if e is None:
+            raise ValueError("every vehicle needs a rest pose to be scored")
+        res += [e.x / tol.x, e.y / tol.y, e.heading_deg / tol.heading_deg]
+    j = float(sum(r * r for r in res))
+    k = traj.impact(2)
+    marks = mark_points(scn)
+    dist = None
+    if marks is not None:
+        if k is not None:
+            st = traj.state_at(k.time_s)[None]
+            wa, wb = marks_world(traj, marks, st)
+            dist = 0.5 * (math.dist(wa[0], k.center) + math.dist(wb[0], k.center))
+            j += (dist / mark_sigma_m) ** 2
+        else:
+            wa, wb = marks_world(traj, marks, traj.states)
+            dist = float(np.min(np.hypot(*(wa - wb).T)))
+            j += (dist / mark_sigma_m) ** 2 + MISSING_SECOND_IMPACT
+    elif scn.second_impact is not None and k is None:
+        j += MISSING_SECOND_IMPACT
+    gain = sum(-e.energy_dissipated_j for e in traj.impacts if e.energy_gain)
+    if gain > 0:
+        j += 10.0 + gain / 1000.0  # an impulse that creates energy is not an answer
+    if not all(traj.at_rest):
+        j += 10.0
+    return Fit(j, tuple(res), dist, k is not None)

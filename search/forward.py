@@ -1,0 +1,344 @@
+"""The forward search: Nelder-Mead on the pre-impact unknowns until the simulated rest poses
+match the measured ones.
+
+Unknowns: each car's pre-impact speed along its heading; optionally each car's sideslip (the
+direction of travel off the heading) and pre-impact yaw rate; the restitution of either impact
+where the scenario gives a range. Lock states the scenario leaves unknown are searched over a
+discrete set: every combination is screened with the speeds alone, the best few get the full
+search. The measured speeds in a scenario are never read here.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import minimize
+
+from sim.scenario import Scenario
+from sim.trajectory import Trajectory
+from sim.world import WHEEL_PRESETS, Motion, SimConfig, World, initial_velocity
+
+from .estimate import momentum_start
+from .evidence import Fit, evaluate
+from .result import Reconstruction, WheelTrial
+
+SPEED_BOUNDS_KMH = (0.5, 200.0)
+SIDESLIP_BOUNDS_DEG = (-30.0, 30.0)
+YAW_BOUNDS_RAD_S = (-3.0, 3.0)
+WHEEL_CANDIDATES = ("locked", "free", "front", "rear")
+
+
+class SearchError(ValueError):
+    """A search that cannot start (missing evidence, impossible set-up)."""
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """Choices for the search; every default is reported with the result."""
+
+    fit_sideslip: bool = False
+    fit_yaw_rate: bool = False
+    fit_restitution: bool = True
+    """Fit restitution inside the scenario's ranges (fixed values stay fixed)."""
+    max_evaluations: int = 1200
+    """Budget of forward simulations for one full search of one lock-state combination."""
+    screen_evaluations: int = 120
+    screen_keep: int = 3
+    """Lock-state combinations that go on from the screening to the full search."""
+    mark_sigma_m: float = 0.5
+    """Distance of the marks from the second-impact centre that costs as much as one tolerance."""
+    config: SimConfig = field(default_factory=SimConfig)
+
+
+class Problem:
+    """The unknowns of one search, their bounds, and one forward simulation per point."""
+
+    def __init__(self, world: World, wheels, opts: SearchOptions, fit_restitution: bool | None = None):
+        self.world, self.wheels, self.opts = world, wheels, opts
+        scn = world.scenario
+        self.scenario = scn
+        names, lo, hi = [], [], []
+        for v in scn.vehicles:
+            names.append(f"speed_kmh.{v.id}")
+            lo.append(SPEED_BOUNDS_KMH[0])
+            hi.append(SPEED_BOUNDS_KMH[1])
+        if opts.fit_sideslip:
+            for v in scn.vehicles:
+                names.append(f"sideslip_deg.{v.id}")
+                lo.append(SIDESLIP_BOUNDS_DEG[0])
+                hi.append(SIDESLIP_BOUNDS_DEG[1])
+        if opts.fit_yaw_rate:
+            for v in scn.vehicles:
+                names.append(f"yaw_rate_rad_s.{v.id}")
+                lo.append(YAW_BOUNDS_RAD_S[0])
+                hi.append(YAW_BOUNDS_RAD_S[1])
+        fit_e = opts.fit_restitution if fit_restitution is None else fit_restitution
+        self.e_fixed = {}
+        specs = {"first": scn.impact, "second": scn.second_impact}
+        for label, spec in specs.items():
+            for comp, attr in (("n", "restitution_normal"), ("t", "restitution_tangential")):
+                r = None if spec is None else getattr(spec, attr)
+                key = f"e_{comp}.{label}"
+                if r is not None and r.is_range and fit_e:
+                    names.append(key)
+                    lo.append(r.lo)
+                    hi.append(r.hi)
+                else:
+                    self.e_fixed[key] = None if r is None else r.value
+        self.names = tuple(names)
+        self.bounds = list(zip(lo, hi))
+        self.evaluations = 0
+
+    def midpoint_restitution(self) -> dict[str, float]:
+        """The restitution values used where they are not fitted."""
+        out = {}
+        for label, spec in (("first", self.scenario.impact), ("second", self.scenario.second_impact)):
+            if spec is not None:
+                out[f"e_n.{label}"] = spec.restitution_normal.value
+                out[f"e_t.{label}"] = spec.restitution_tangential.value
+        return out
+
+    def x0(self, speeds_kmh: dict[str, float]) -> np.ndarray:
+        """A start point: the given speeds, zero sideslip and yaw, restitution midpoints."""
+        mid = self.midpoint_restitution()
+        out = []
+        for n in self.names:
+            kind, key = n.split(".", 1)
+            if kind == "speed_kmh":
+                out.append(speeds_kmh[key])
+            elif kind in ("sideslip_deg", "yaw_rate_rad_s"):
+                out.append(0.0)
+            else:
+                out.append(mid[n])
+        return np.array(out)
+
+    def steps(self, x: np.ndarray) -> np.ndarray:
+        """Initial simplex edge per unknown."""
+        out = []
+        for n, xi, (lo, hi) in zip(self.names, x, self.bounds):
+            kind = n.split(".", 1)[0]
+            out.append({"speed_kmh": max(3.0, 0.15 * abs(xi)), "sideslip_deg": 5.0,
+                        "yaw_rate_rad_s": 0.3}.get(kind, 0.25 * (hi - lo)))
+        return np.array(out)
+
+    def decode(self, x: np.ndarray) -> tuple[dict[str, Motion], tuple[float, float], tuple[float, float]]:
+        """Point -> pre-impact motions and the two restitution pairs."""
+        vals = dict(zip(self.names, (float(v) for v in x)))
+        motions = {}
+        for v in self.scenario.vehicles:
+            slip = vals.get(f"sideslip_deg.{v.id}", 0.0)
+            motions[v.id] = Motion(vals[f"speed_kmh.{v.id}"],
+                                   v.impact.heading_deg + slip if f"sideslip_deg.{v.id}" in vals else None,
+                                   vals.get(f"yaw_rate_rad_s.{v.id}", 0.0))
+
+        def e(label):
+            n = vals.get(f"e_n.{label}", self.e_fixed.get(f"e_n.{label}"))
+            t = vals.get(f"e_t.{label}", self.e_fixed.get(f"e_t.{label}"))
+            return None if n is None else (n, t)
+
+        return motions, e("first"), e("second")
+
+    def simulate(self, x: np.ndarray) -> Trajectory:
+        """One forward simulation at point ``x``."""
+        motions, e1, e2 = self.decode(x)
+        vel = tuple(initial_velocity(v, motions[v.id]) for v in self.scenario.vehicles)
+        return self.world.run(vel, self.wheels, e1, e2)
+
+    def fit(self, x: np.ndarray) -> tuple[Fit, Trajectory]:
+        """Simulate and score (counts one evaluation)."""
+        self.evaluations += 1
+        tr = self.simulate(x)
+        return evaluate(self.scenario, tr, self.opts.mark_sigma_m), tr
+
+    def clip(self, x: np.ndarray) -> np.ndarray:
+        """Project onto the bounds."""
+        return np.array([min(max(xi, lo), hi) for xi, (lo, hi) in zip(x, self.bounds)])
+
+
+def nelder_mead(problem: Problem, x0: np.ndarray, budget: int, tick=None) -> tuple[np.ndarray, Fit]:
+    """Bounded Nelder-Mead with restarts from the best point while the fit is outside the tolerance.
+
+    Deterministic: the same inputs give the same answer.
+    """
+    best_x, best = problem.clip(x0), None
+    cache: dict[bytes, Fit] = {}
+
+    def f(x):
+        key = np.round(x, 9).tobytes()
+        if key not in cache:
+            cache[key] = problem.fit(x)[0]
+            if tick:
+                tick()
+        return cache[key].objective
+
+    used0 = problem.evaluations
+    scale = 1.0
+    for attempt in range(4):
+        left = budget - (problem.evaluations - used0)
+        if left <= problem.__len__() + 2:
+            break
+        x = best_x
+        simplex = [x] + [problem.clip(x + np.eye(len(x))[i] * problem.steps(x)[i] * scale * (1 if attempt % 2 == 0 else -1))
+                         for i in range(len(x))]
+        r = minimize(f, x, method="Nelder-Mead", bounds=problem.bounds,
+                     options={"maxfev": left, "xatol": 0.02, "fatol": 1e-4, "initial_simplex": np.array(simplex),
+                              "adaptive": len(x) > 3})
+        cand = problem.clip(r.x)
+        fc = cache.get(np.round(cand, 9).tobytes()) or problem.fit(cand)[0]
+        if best is None or fc.objective < best.objective - 1e-12:
+            improved = best is None or fc.objective < 0.999 * best.objective
+            best_x, best = cand, fc
+        else:
+            improved = False
+        if best.inside and not improved:
+            break
+        scale *= 0.5 if best.inside else 1.0
+    return best_x, best
+
+
+Problem.__len__ = lambda self: len(self.names)  # type: ignore[attr-defined]
+
+
+def speed_interval(problem: Problem, x: np.ndarray, i: int, step_kmh: float = 0.5,
+                   resolution_kmh: float = 0.05, reach_kmh: float = 30.0) -> tuple[float, float] | None:
+    """Range of unknown ``i`` (a speed) over which the fit stays inside the tolerance.
+
+    Only that speed moves; everything else stays at the optimum. ``None`` when the optimum itself
+    is outside the tolerance.
+    """
+    def inside(v):
+        y = x.copy()
+        y[i] = v
+        return problem.fit(y)[0].inside
+
+    if not inside(x[i]):
+        return None
+    lo_b, hi_b = problem.bounds[i]
+    ends = []
+    for sign in (-1.0, 1.0):
+        good = x[i]
+        v = x[i]
+        bad = None
+        while abs(v - x[i]) < reach_kmh:
+            v = min(max(v + sign * step_kmh, lo_b), hi_b)
+            if inside(v):
+                good = v
+                if v in (lo_b, hi_b):
+                    break
+            else:
+                bad = v
+                break
+        if bad is not None:
+            while abs(bad - good) > resolution_kmh:
+                mid = 0.5 * (good + bad)
+                if inside(mid):
+                    good = mid
+                else:
+                    bad = mid
+        ends.append(good)
+    return (float(ends[0]), float(ends[1]))
+
+
+def wheel_options(scn: Scenario, given: dict[str, tuple[bool, ...]] | None):
+    """Every lock-state combination to try, and which cars' states are inferred."""
+    per_car, inferred = [], []
+    for v in scn.vehicles:
+        w = (given or {}).get(v.id, v.wheels_locked)
+        if w is None:
+            per_car.append([WHEEL_PRESETS[n] for n in WHEEL_CANDIDATES])
+            inferred.append(True)
+        else:
+            per_car.append([tuple(w)])
+            inferred.append(False)
+    return [tuple(c) for c in itertools.product(*per_car)], tuple(inferred)
+
+
+def check_can_start(scn: Scenario) -> None:
+    """Raise :class:`SearchError` when the evidence cannot drive a search."""
+    missing = [f"vehicle[{c}] ({v.id}).rest" for c, v in enumerate(scn.vehicles) if v.rest is None]
+    if missing:
+        raise SearchError(f"{scn.source}: {', '.join(missing)}: missing; reconstruction needs every rest pose")
+
+
+def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
+                        wheels: dict[str, tuple[bool, ...]] | None = None, progress=None) -> Reconstruction:
+    """Forward Nelder-Mead reconstruction (the main method)."""
+    check_can_start(scn)
+    t0 = time.perf_counter()
+    world = World(scn, opts.config)
+    combos, inferred = wheel_options(scn, wheels)
+    trials: list[WheelTrial] = []
+    evaluations = 0
+    tick = progress.update if progress is not None else None
+    if progress is not None:
+        progress.total = (len(combos) * opts.screen_evaluations if len(combos) > 1 else 0) + \
+            min(len(combos), opts.screen_keep) * opts.max_evaluations
+    if len(combos) > 1:
+        screened = []
+        for combo in combos:
+            p = Problem(world, combo, opts, fit_restitution=False)
+            x, fit = nelder_mead(p, p.x0(momentum_start(scn, combo)), opts.screen_evaluations, tick)
+            evaluations += p.evaluations
+            screened.append((fit.objective, combo, x))
+            trials.append(WheelTrial(combo, fit.objective, fit.inside, "screen"))
+        screened.sort(key=lambda s: s[0])
+        finalists = [(c, x) for _, c, x in screened[:opts.screen_keep]]
+    else:
+        finalists = [(combos[0], None)]
+    best = None
+    for combo, x_screen in finalists:
+        p = Problem(world, combo, opts)
+        x0 = p.x0(momentum_start(scn, combo))
+        if x_screen is not None:
+            x0[:2] = x_screen[:2]
+        x, fit = nelder_mead(p, x0, opts.max_evaluations, tick)
+        evaluations += p.evaluations
+        trials.append(WheelTrial(combo, fit.objective, fit.inside, "full"))
+        if best is None or fit.objective < best[2].objective:
+            best = (p, x, fit)
+    p, x, fit = best
+    p.evaluations = 0
+    intervals = {}
+    for c, v in enumerate(scn.vehicles):
+        intervals[v.id] = speed_interval(p, x, c)
+    evaluations += p.evaluations
+    fit, traj = p.fit(x)
+    motions, e1, e2 = p.decode(x)
+    notes = list(traj.notes)
+    if scn.second_impact is not None and not fit.second_impact:
+        notes.append("the scenario reports a second impact but the best simulation has none")
+    if not fit.inside:
+        bad = [f"{n} {r * tol:+.2f}{u}" for n, r, tol, u in _residual_labels(scn, fit) if abs(r) > 1.0]
+        notes.append("not converged: outside the tolerance: " + ", ".join(bad))
+    return Reconstruction(
+        scenario=scn, method="forward", motions=motions, restitution=e1 or (0.1, 0.0),
+        second_restitution=e2 or (0.1, 0.0), wheels=p.wheels, wheels_inferred=inferred, trajectory=traj,
+        fit=fit, converged=fit.inside, evaluations=evaluations + 1, wall_time_s=time.perf_counter() - t0,
+        speed_intervals_kmh=intervals, wheel_trials=tuple(trials), unknowns=p.names,
+        assumptions=search_assumptions(opts, p), notes=tuple(notes),
+    )
+
+
+def _residual_labels(scn: Scenario, fit: Fit):
+    tol = scn.tolerance
+    out = []
+    for c, v in enumerate(scn.vehicles):
+        for k, (name, t, unit) in enumerate((("x", tol.x, " m"), ("y", tol.y, " m"), ("heading", tol.heading_deg, " deg"))):
+            out.append((f"{v.id} {name}", fit.residuals[3 * c + k], t, unit))
+    return out
+
+
+def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
+    """The search settings as reported with a result."""
+    return {
+        "unknowns": list(p.names), "bounds": {n: list(b) for n, b in zip(p.names, p.bounds)},
+        "fixed_restitution": {k: v for k, v in p.e_fixed.items() if v is not None},
+        "max_evaluations_per_combination": opts.max_evaluations,
+        "screen_evaluations_per_combination": opts.screen_evaluations, "screen_keep": opts.screen_keep,
+        "mark_sigma_m": opts.mark_sigma_m, "dt_s": opts.config.dt_s,
+        "wheel_candidates": list(WHEEL_CANDIDATES),
+    }
