@@ -132,6 +132,47 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def _progress(args, desc: str):
+    from tqdm import tqdm  # noqa: PLC0415
+
+    # tqdm's disable=None switches the bar off by itself when stderr is not a terminal
+    return tqdm(total=0, desc=desc, unit="sim", file=sys.stderr, disable=True if args.quiet else None,
+                leave=False, dynamic_ncols=True)
+
+
+def cmd_reconstruct(args) -> int:
+    """Find the pre-impact speeds from the evidence."""
+    from search.forward import SearchOptions, SearchError, check_can_start, reconstruct_forward  # noqa: PLC0415
+    from search.staged import reconstruct_staged  # noqa: PLC0415
+
+    scn = load_scenario(args.scenario)
+    _check_outputs(args)
+    try:
+        check_can_start(scn)
+    except SearchError as e:
+        raise UsageError(str(e)) from None
+    wheels = _per_car(args.wheels, "--wheels", scn, parse_wheels)
+    if args.max_evaluations is not None and args.max_evaluations < 10:
+        raise UsageError(f"--max-evaluations {args.max_evaluations}: must be at least 10")
+    opts = SearchOptions(fit_sideslip=args.fit_sideslip, fit_yaw_rate=args.fit_yaw_rate,
+                         fit_restitution=not args.fixed_restitution,
+                         **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))
+    World(scn, opts.config)  # the impact poses must touch before anything starts
+    with _progress(args, f"{scn.name} {args.method}") as bar:
+        if args.method == "staged":
+            r = reconstruct_staged(scn, opts, wheels, progress=bar)
+        else:
+            r = reconstruct_forward(scn, opts, wheels, progress=bar)
+    for line in report.format_reconstruction(r):
+        print(line)
+    if args.json:
+        report.write_json(args.json, report.reconstruction_dict(r))
+        print(f"wrote {args.json}")
+    title = f"{scn.name} ({r.method}): " + ", ".join(f"{k} {v:.1f} km/h" for k, v in r.speeds_kmh.items())
+    _write_media(args, r.trajectory, scn, r.speeds_kmh, title)
+    return 0
+
+
 def simulation_assumptions(scn: Scenario, world: World, locks, wheels_given, e1, e2, headings, yaw) -> dict:
     """Every input the run used that the evidence did not fix, with where it came from."""
     from sim.vehicle import CORNERING_STIFFNESS_PER_N  # noqa: PLC0415
@@ -211,6 +252,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     _add_media_flags(p)
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("reconstruct", help="find the pre-impact speeds that reproduce the rest poses")
+    p.add_argument("scenario", help="scenario file (TOML, format v1) with rest poses")
+    p.add_argument("--method", choices=("forward", "staged"), default="forward",
+                   help="forward Nelder-Mead search (default) or the paper's staged method")
+    p.add_argument("--wheels", action="append", metavar="ID=STATE",
+                   help="lock state of a car (overrides the scenario; unknown ones are inferred)")
+    p.add_argument("--fit-sideslip", action="store_true", help="also fit each car's direction of travel")
+    p.add_argument("--fit-yaw-rate", action="store_true", help="also fit each car's pre-impact yaw rate")
+    p.add_argument("--fixed-restitution", action="store_true",
+                   help="use the midpoints of restitution ranges instead of fitting them")
+    p.add_argument("--max-evaluations", type=int, metavar="N",
+                   help="simulations per full search of one lock-state combination (default 1200)")
+    p.add_argument("--json", metavar="OUT", help="write the result as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_media_flags(p)
+    p.set_defaults(func=cmd_reconstruct)
     return ap
 
 

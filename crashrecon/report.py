@@ -113,3 +113,92 @@ def write_json(path: str | Path, obj: dict) -> None:
 
 
 WHEEL_ORDER = " ".join(WHEEL_NAMES)
+
+
+def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
+    """The JSON document of a reconstruction: the simulation contract plus the search's answers."""
+    scn, traj = r.scenario, r.trajectory
+    assumptions = dict(r.assumptions)
+    assumptions["restitution"] = {"first": {"e_n": r.restitution[0], "e_t": r.restitution[1]},
+                                  "later": {"e_n": r.second_restitution[0], "e_t": r.second_restitution[1]}}
+    assumptions["wheels_locked"] = {
+        v.id: {"LF_RF_LR_RR": list(r.wheels[c]), "source": "inferred by the search" if r.wheels_inferred[c] else "given"}
+        for c, v in enumerate(scn.vehicles)}
+    d = simulation_dict(scn, traj, r.speeds_kmh, assumptions, trajectory_every)
+    import math  # noqa: PLC0415
+    for c, v in enumerate(scn.vehicles):
+        m = r.motions[v.id]
+        e = d["vehicles"][v.id]
+        first = traj.impact(1)
+        pre = first.pre[v.id] if first is not None else None
+        e["pre_impact_velocity"] = {
+            "vx_ms": None if pre is None else pre[0], "vy_ms": None if pre is None else pre[1],
+            "yaw_rate_rad_s": m.yaw_rate_rad_s,
+            "heading_of_travel_deg": v.impact.heading_deg if m.heading_of_travel_deg is None else m.heading_of_travel_deg}
+        e["post_impact_velocities"] = [{"impact": ev.index, "vx_ms": ev.post[v.id][0], "vy_ms": ev.post[v.id][1],
+                                        "yaw_rate_rad_s": ev.post[v.id][2],
+                                        "speed_kmh": math.hypot(*ev.post[v.id][:2]) * 3.6} for ev in traj.impacts]
+        e["speed_interval_kmh"] = None if r.speed_intervals_kmh.get(v.id) is None else \
+            [round(x, 3) for x in r.speed_intervals_kmh[v.id]]
+        e["wheels_inferred"] = r.wheels_inferred[c]
+    k = traj.impact(2)
+    d.update({
+        "method": r.method, "converged": r.converged, "evaluations": r.evaluations,
+        "wall_time_s": round(r.wall_time_s, 3), "objective": r.fit.objective,
+        "residuals_in_tolerance_units": list(r.fit.residuals),
+        "second_impact": None if k is None else {"time_s": k.time_s, "center": list(k.center),
+                                                 "mark_distance_m": r.fit.mark_distance_m},
+        "measured_second_impact": None if scn.measured_second_impact is None else list(scn.measured_second_impact),
+        "unknowns": list(r.unknowns),
+        "wheel_trials": [{"wheels": {scn.ids[c]: list(t.wheels[c]) for c in range(2)}, "objective": t.objective,
+                          "inside_tolerance": t.inside, "stage": t.stage} for t in r.wheel_trials],
+        "stages": r.stages,
+    })
+    d["notes"] = list(r.notes)
+    return d
+
+
+def format_reconstruction(r) -> list[str]:
+    """The terminal report of a reconstruction."""
+    scn, traj = r.scenario, r.trajectory
+    lines = [f"{scn.name}: reconstruction, method {r.method}, {r.evaluations} simulations, {r.wall_time_s:.1f} s, "
+             f"{'CONVERGED' if r.converged else 'NOT CONVERGED'} (every rest coordinate inside tolerance: {r.converged})"]
+    lines.append(f"  unknowns: {', '.join(r.unknowns) or '-'}")
+    lines.append(f"  restitution: first impact e_n {r.restitution[0]:.3f}, e_t {r.restitution[1]:.3f}; "
+                 f"later impacts e_n {r.second_restitution[0]:.3f}, e_t {r.second_restitution[1]:.3f}")
+    lines.append(f"{'car':<4}{'speed km/h':>11}  {'interval inside tolerance':<27}{'travel deg':>11}{'yaw rad/s':>10}  "
+                 f"{'measured':>9}  wheels LF RF LR RR")
+    for c, v in enumerate(scn.vehicles):
+        m = r.motions[v.id]
+        iv = r.speed_intervals_kmh.get(v.id)
+        ivs = "none (optimum outside)" if iv is None else f"{iv[0]:.1f} - {iv[1]:.1f}"
+        hd = v.impact.heading_deg if m.heading_of_travel_deg is None else m.heading_of_travel_deg
+        meas = "-" if v.measured_speed_kmh is None else f"{v.measured_speed_kmh:.1f}"
+        lines.append(f"{v.id:<4}{m.speed_kmh:>11.1f}  {ivs:<27}{hd:>11.1f}{m.yaw_rate_rad_s:>10.2f}  {meas:>9}  "
+                     f"{wheels_text(r.wheels[c])}{' inferred' if r.wheels_inferred[c] else ''}")
+    lines += format_impacts(scn, traj)
+    for e in traj.impacts:
+        for vid in scn.ids:
+            post = e.post[vid]
+            import math  # noqa: PLC0415
+            lines.append(f"    after impact {e.index}: {vid} v = ({post[0]:+.2f}, {post[1]:+.2f}) m/s "
+                         f"= {math.hypot(post[0], post[1]) * 3.6:.1f} km/h, yaw rate {post[2]:+.2f} rad/s")
+    k = traj.impact(2)
+    if k is not None:
+        mk = "" if r.fit.mark_distance_m is None else f", marks {r.fit.mark_distance_m:.2f} m from it"
+        meas = "" if scn.measured_second_impact is None else \
+            f"; measured ({scn.measured_second_impact[0]:.2f}, {scn.measured_second_impact[1]:.2f})"
+        lines.append(f"second impact at t = {k.time_s:.3f} s, centre ({k.center[0]:.2f}, {k.center[1]:.2f}) m{mk}{meas}")
+    else:
+        lines.append("no second impact in the reconstructed motion")
+    lines += format_rest_table(scn, traj)
+    if any(r.wheels_inferred) and r.wheel_trials:
+        lines.append("lock states tried (objective: sum of squared errors in tolerance units + mark penalty):")
+        for t in sorted(r.wheel_trials, key=lambda t: t.objective)[:8]:
+            lines.append(f"  {t.stage:<7}" + "  ".join(f"{scn.ids[c]} {wheels_text(t.wheels[c]):<18}" for c in range(2))
+                         + f"{t.objective:10.2f}{'  inside' if t.inside else ''}")
+        if len(r.wheel_trials) > 8:
+            lines.append(f"  ... {len(r.wheel_trials) - 8} more in the JSON result")
+    for n in r.notes:
+        lines.append(f"note: {n}")
+    return lines

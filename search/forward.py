@@ -203,6 +203,27 @@ def nelder_mead(problem: Problem, x0: np.ndarray, budget: int, tick=None) -> tup
 Problem.__len__ = lambda self: len(self.names)  # type: ignore[attr-defined]
 
 
+GRID_FACTORS = (0.55, 0.75, 1.0, 1.3, 1.7)
+
+
+def grid_start(problem: Problem, x0: np.ndarray, tick=None, keep: int = 1) -> list[np.ndarray]:
+    """The best points of a coarse grid of both speeds around ``x0`` (other unknowns as in x0).
+
+    The misfit is rough (impacts come and go), so a look at the whole neighbourhood before the
+    simplex starts avoids settling in the nearest local basin.
+    """
+    scored = []
+    for fa, fb in itertools.product(GRID_FACTORS, GRID_FACTORS):
+        x = x0.copy()
+        x[0], x[1] = x0[0] * fa, x0[1] * fb
+        x = problem.clip(x)
+        scored.append((problem.fit(x)[0].objective, fa, fb, x))
+        if tick:
+            tick()
+    scored.sort(key=lambda s: s[:3])
+    return [s[3] for s in scored[:keep]]
+
+
 def speed_interval(problem: Problem, x: np.ndarray, i: int, step_kmh: float = 0.5,
                    resolution_kmh: float = 0.05, reach_kmh: float = 30.0) -> tuple[float, float] | None:
     """Range of unknown ``i`` (a speed) over which the fit stays inside the tolerance.
@@ -275,13 +296,15 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     evaluations = 0
     tick = progress.update if progress is not None else None
     if progress is not None:
-        progress.total = (len(combos) * opts.screen_evaluations if len(combos) > 1 else 0) + \
+        grid = len(GRID_FACTORS) ** 2
+        progress.total = (len(combos) * (opts.screen_evaluations + grid) if len(combos) > 1 else grid) + \
             min(len(combos), opts.screen_keep) * opts.max_evaluations
     if len(combos) > 1:
         screened = []
         for combo in combos:
             p = Problem(world, combo, opts, fit_restitution=False)
-            x, fit = nelder_mead(p, p.x0(momentum_start(scn, combo)), opts.screen_evaluations, tick)
+            start = grid_start(p, p.x0(momentum_start(scn, combo)), tick)[0]
+            x, fit = nelder_mead(p, start, opts.screen_evaluations, tick)
             evaluations += p.evaluations
             screened.append((fit.objective, combo, x))
             trials.append(WheelTrial(combo, fit.objective, fit.inside, "screen"))
@@ -295,6 +318,8 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         x0 = p.x0(momentum_start(scn, combo))
         if x_screen is not None:
             x0[:2] = x_screen[:2]
+        else:
+            x0 = grid_start(p, x0, tick)[0]
         x, fit = nelder_mead(p, x0, opts.max_evaluations, tick)
         evaluations += p.evaluations
         trials.append(WheelTrial(combo, fit.objective, fit.inside, "full"))

@@ -1,0 +1,232 @@
+"""The paper's staged method (its section 2, read with physics.md section 7 a-f).
+
+(a) post-first-impact velocities fitted to the rest poses with the second impact ignored;
+(b) the second-impact centre and poses from eqs 1-2 on that run-out;
+(c) post-second-impact velocities fitted from those poses to the rest poses;
+(d) the impulse model run backward to the velocities just before the second impact;
+(e) post-first-impact velocities fitted to arrive at the second-impact poses with them;
+(f) the impulse model run backward to the pre-impact velocities.
+Each fit has as many unknowns as targets, so it nearly always "converges"; the speeds come from
+two backward impulses, which amplify errors by about 1/e. The result is then checked with one
+forward simulation of the recovered pre-impact motion, and that check decides ``converged``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from scipy.optimize import minimize
+
+from sim.impact import Body2D, solve_backward
+from sim.scenario import Scenario
+from sim.units import G, heading_error_deg, ms_to_kmh
+from sim.world import Motion, World, initial_velocity
+
+from .evidence import evaluate
+from .forward import SearchOptions, check_can_start, wheel_options
+from .result import Reconstruction, WheelTrial
+from .second_impact import estimate_second_impact
+
+VEL_SCALE = np.array([0.5, 0.5, 0.2])
+"""Velocity misfit (m/s, m/s, rad/s) that costs as much as one pose tolerance in stage (e)."""
+
+
+def _nm(f, x0, steps, budget):
+    simplex = [x0] + [x0 + np.eye(3)[i] * steps[i] for i in range(3)]
+    r = minimize(f, x0, method="Nelder-Mead",
+                 options={"maxfev": budget, "xatol": 1e-4, "fatol": 1e-6, "initial_simplex": np.array(simplex)})
+    return r.x, float(r.fun)
+
+
+class _Stages:
+    def __init__(self, scn: Scenario, world: World, wheels, opts: SearchOptions, tick):
+        self.scn, self.world, self.wheels, self.opts, self.tick = scn, world, wheels, opts, tick
+        self.evaluations = 0
+        self.tol = scn.tolerance
+
+    def run_out(self, poses, vel, t0=0.0, until=None, record=False):
+        self.evaluations += 1
+        if self.tick:
+            self.tick()
+        return self.world.run_out(poses, vel, self.wheels, t0=t0, until_s=until, record=record)
+
+    def pose_cost(self, c, state, target) -> float:
+        ex = (state[0] - target.x) / self.tol.x
+        ey = (state[1] - target.y) / self.tol.y
+        eh = heading_error_deg(math.degrees(state[2]), target.heading_deg, self.tol.heading_unwrapped) / self.tol.heading_deg
+        return ex * ex + ey * ey + eh * eh
+
+    def fit_to_rest(self, poses: np.ndarray, t0: float, guess: np.ndarray) -> tuple[np.ndarray, list[float]]:
+        """Per car, the velocities at ``poses`` that run out to the measured rest pose."""
+        vel = guess.copy()
+        costs = []
+        for c, v in enumerate(self.scn.vehicles):
+            def f(x, c=c):
+                trial = vel.copy()
+                trial[c] = x
+                tr = self.run_out(poses, trial, t0)
+                return self.pose_cost(c, tr.states[-1, c], v.rest)
+            starts = [guess[c]] + self._runout_guesses(c, poses[c])
+            best = min(((f(s), s) for s in starts), key=lambda p: p[0])[1]
+            x, cost = _nm(f, np.array(best, float), np.array([0.5, 0.5, 0.3]), 250)
+            vel[c] = x
+            costs.append(cost)
+        return vel, costs
+
+    def _runout_guesses(self, c: int, pose) -> list[np.ndarray]:
+        v = self.scn.vehicles[c]
+        d = np.array([v.rest.x - pose[0], v.rest.y - pose[1]])
+        dist = float(np.linalg.norm(d))
+        a = 0.8 * self.scn.road.friction * G
+        sp = math.sqrt(2 * a * dist)
+        t_stop = max(sp / a, 0.3)
+        dth = math.remainder(math.radians(v.rest.heading_deg) - pose[2], 2 * math.pi)
+        u = d / dist if dist > 1e-9 else np.zeros(2)
+        out = []
+        for turn in (dth, dth - math.copysign(2 * math.pi, dth)):
+            out.append(np.array([sp * u[0], sp * u[1], 2 * turn / t_stop]))
+        return out
+
+    def fit_to_state(self, poses0: np.ndarray, t_end: float, target: np.ndarray, guess: np.ndarray):
+        """Per car, post-first-impact velocities that arrive at ``target`` states at ``t_end``."""
+        vel = guess.copy()
+        costs = []
+        for c in range(2):
+            tv = target[c]
+
+            def f(x, c=c):
+                trial = vel.copy()
+                trial[c] = x
+                s = self.run_out(poses0, trial, 0.0, until=t_end).states[-1, c]
+                ex = (s[0] - tv[0]) / self.tol.x
+                ey = (s[1] - tv[1]) / self.tol.y
+                eh = math.degrees(math.remainder(s[2] - tv[2], 2 * math.pi)) / self.tol.heading_deg
+                ev = (s[3:] - tv[3:]) / VEL_SCALE
+                return ex * ex + ey * ey + eh * eh + float(ev @ ev)
+            x, cost = _nm(f, np.array(guess[c], float), np.array([0.5, 0.5, 0.3]), 300)
+            vel[c] = x
+            costs.append(cost)
+        return vel, costs
+
+
+def _second_impact_normal(states: np.ndarray, center) -> tuple[float, float]:
+    # the struck side faces the other car: take the car whose long axis lies most across the line
+    # between the CGs, and the normal across that axis, pointing from A to B
+    ab = states[1, :2] - states[0, :2]
+    ab = ab / (np.linalg.norm(ab) or 1.0)
+    axes = [np.array([math.cos(s[2]), math.sin(s[2])]) for s in states]
+    k = int(np.argmin([abs(ax @ ab) for ax in axes]))
+    n = np.array([-axes[k][1], axes[k][0]])
+    if n @ ab < 0:
+        n = -n
+    return float(n[0]), float(n[1])
+
+
+def reconstruct_staged(scn: Scenario, opts: SearchOptions = SearchOptions(),
+                       wheels: dict[str, tuple[bool, ...]] | None = None, progress=None) -> Reconstruction:
+    """The paper's staged reconstruction; unknown lock states are tried in turn."""
+    check_can_start(scn)
+    t0 = time.perf_counter()
+    world = World(scn, opts.config)
+    combos, inferred = wheel_options(scn, wheels)
+    tick = progress.update if progress is not None else None
+    if progress is not None:
+        progress.total = len(combos) * 2400
+    best, trials, evaluations = None, [], 0
+    for combo in combos:
+        out = _staged_once(scn, world, combo, opts, tick)
+        evaluations += out["evaluations"]
+        trials.append(WheelTrial(combo, out["fit"].objective, out["fit"].inside, "full"))
+        if best is None or out["fit"].objective < best["fit"].objective:
+            best = out
+    notes = list(best["notes"]) + list(best["trajectory"].notes)
+    fit = best["fit"]
+    if not fit.inside:
+        notes.append("not converged: the forward check of the staged speeds leaves rest coordinates outside the tolerance")
+    return Reconstruction(
+        scenario=scn, method="staged", motions=best["motions"], restitution=best["e1"],
+        second_restitution=best["e2"], wheels=best["wheels"], wheels_inferred=inferred,
+        trajectory=best["trajectory"], fit=fit, converged=fit.inside, evaluations=evaluations,
+        wall_time_s=time.perf_counter() - t0, speed_intervals_kmh={v.id: None for v in scn.vehicles},
+        wheel_trials=tuple(trials) if len(combos) > 1 else (), unknowns=("post-impact velocities (staged)",),
+        assumptions={"restitution": "midpoints of the scenario's ranges (the staged method does not fit them)",
+                     "dt_s": opts.config.dt_s},
+        notes=tuple(notes), stages=best["stages"],
+    )
+
+
+def _mid(spec, default):
+    if spec is None:
+        return default
+    return (spec.restitution_normal.value, spec.restitution_tangential.value)
+
+
+def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick) -> dict:
+    st = _Stages(scn, world, wheels, opts, tick)
+    notes = []
+    e1 = _mid(scn.impact, (0.1, 0.0))
+    e2 = _mid(scn.second_impact, (0.1, 0.0))
+    for label, e in (("first", e1), ("second", e2)):
+        if e[0] == 0.0 or e[1] == 0.0:
+            notes.append(f"{label} impact restitution has a zero component: the backward model needs e != 0, "
+                         "so 0.05 (normal) / -0.05 (tangential) stands in")
+    e1 = (e1[0] or 0.05, e1[1] or -0.05)
+    e2 = (e2[0] or 0.05, e2[1] or -0.05)
+    poses0 = np.array([[v.impact.x, v.impact.y, v.impact.heading_rad] for v in scn.vehicles])
+    # (a) post-first-impact velocities to the rest poses, second impact ignored
+    guess = np.array([st._runout_guesses(c, poses0[c])[0] for c in range(2)])
+    post1_a, cost_a = st.fit_to_rest(poses0, 0.0, guess)
+    # (b) second-impact centre and poses
+    ta = st.run_out(poses0, post1_a, record=True)
+    k = estimate_second_impact(scn, ta)
+    stages = {"a_post_first_impact": post1_a.tolist(), "a_cost": cost_a}
+    bodies = [Body2D(v.mass, v.yaw_inertia, (0.0, 0.0)) for v in scn.vehicles]
+    if k is None:
+        notes.append("no marks: the staged method skips the second impact")
+        post1 = post1_a
+    else:
+        stages["b_second_impact"] = {"time_s": k.time_s, "center": list(k.center),
+                                     "mark_distance_m": k.mark_distance_m, "axis_angle_rad": k.axis_angle_rad}
+        poses_k = k.states[:, :3].copy()
+        # (c) post-second-impact velocities from the second-impact poses to rest
+        post2, cost_c = st.fit_to_rest(poses_k, k.time_s, k.states[:, 3:].copy())
+        stages["c_post_second_impact"] = post2.tolist()
+        stages["c_cost"] = cost_c
+        # (d) backward through the second impact
+        normal = _second_impact_normal(k.states, k.center)
+        a = Body2D(bodies[0].mass, bodies[0].inertia, tuple(poses_k[0, :2]))
+        b = Body2D(bodies[1].mass, bodies[1].inertia, tuple(poses_k[1, :2]))
+        back = solve_backward(a, tuple(post2[0]), b, tuple(post2[1]), k.center, normal, *e2)
+        pre2 = np.array([back.pre_a, back.pre_b])
+        stages["d_pre_second_impact"] = pre2.tolist()
+        stages["d_energy_dissipated_j"] = back.energy_dissipated_j
+        # (e) post-first-impact velocities that arrive at the second impact with those velocities
+        target = np.column_stack((poses_k, pre2))
+        post1, cost_e = st.fit_to_state(poses0, k.time_s, target, post1_a)
+        stages["e_post_first_impact"] = post1.tolist()
+        stages["e_cost"] = cost_e
+    # (f) backward through the first impact
+    fi = world.first
+    a = Body2D(bodies[0].mass, bodies[0].inertia, tuple(poses0[0, :2]))
+    b = Body2D(bodies[1].mass, bodies[1].inertia, tuple(poses0[1, :2]))
+    back1 = solve_backward(a, tuple(post1[0]), b, tuple(post1[1]), fi.center, fi.normal, *e1)
+    pre = [back1.pre_a, back1.pre_b]
+    stages["f_pre_impact"] = [list(p) for p in pre]
+    motions = {}
+    for c, v in enumerate(scn.vehicles):
+        vx, vy, w = pre[c]
+        travel = math.degrees(math.atan2(vy, vx))
+        motions[v.id] = Motion(ms_to_kmh(math.hypot(vx, vy)), travel, w)
+        off = math.degrees(math.remainder(math.radians(travel - v.impact.heading_deg), 2 * math.pi))
+        if abs(off) > 15.0 or abs(w) > 1.0:
+            notes.append(f"vehicle {v.id}: staged pre-impact velocity is {off:+.0f} deg off the heading with yaw rate "
+                         f"{w:+.2f} rad/s, a sign that the staged fit does not describe this crash")
+    # forward check of the recovered motion
+    vel = tuple(initial_velocity(v, motions[v.id]) for v in scn.vehicles)
+    traj = world.run(vel, wheels, e1, e2)
+    st.evaluations += 1
+    return {"motions": motions, "e1": e1, "e2": e2, "wheels": wheels, "trajectory": traj,
+            "fit": evaluate(scn, traj, opts.mark_sigma_m), "stages": stages, "notes": notes,
+            "evaluations": st.evaluations}
