@@ -173,6 +173,50 @@ def cmd_reconstruct(args) -> int:
     return 0
 
 
+def cmd_validate(args) -> int:
+    """Reconstruct every scenario with measured speeds and tabulate the errors."""
+    from search.forward import SearchOptions, check_can_start, reconstruct_forward, SearchError  # noqa: PLC0415
+    from search.staged import reconstruct_staged  # noqa: PLC0415
+    from . import validate  # noqa: PLC0415
+
+    scenarios = [load_scenario(p) for p in args.scenarios]
+    for scn in scenarios:
+        try:
+            check_can_start(scn)
+        except SearchError as e:
+            raise UsageError(str(e)) from None
+        World(scn)
+    for path in (args.json, args.markdown):
+        if not Path(path).parent.is_dir():
+            raise UsageError(f"{path}: folder {Path(path).parent} does not exist")
+    usable = [s for s in scenarios if validate.has_measurements(s)]
+    skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
+    methods = ["forward", "staged"] if args.method == "both" else [args.method]
+    rows = []
+    opts = SearchOptions()
+    for method in methods:
+        for scn in usable:
+            with _progress(args, f"{scn.name} {method}") as bar:
+                fn = reconstruct_staged if method == "staged" else reconstruct_forward
+                r = fn(scn, opts, progress=bar)
+            rows += validate.rows_for(r)
+            print(f"{scn.name} [{method}]: " + ", ".join(f"{k} {v:.1f} km/h" for k, v in r.speeds_kmh.items())
+                  + f", converged {r.converged}, {r.wall_time_s:.1f} s", flush=True)
+    summaries = {m: validate.summary([r for r in rows if r["method"] == m]) for m in methods}
+    md = validate.markdown(rows, summaries)
+    print()
+    print(md)
+    for s in skipped:
+        print(f"skipped {s}: no measured speeds")
+    doc = {"rows": rows, "summary": summaries[methods[0]], "summary_by_method": summaries,
+           "skipped": skipped}
+    report.write_json(args.json, doc)
+    tmp = Path(args.markdown)
+    tmp.write_text(md + "\n", encoding="utf-8")
+    print(f"wrote {args.json} and {args.markdown}")
+    return 0
+
+
 def simulation_assumptions(scn: Scenario, world: World, locks, wheels_given, e1, e2, headings, yaw) -> dict:
     """Every input the run used that the evidence did not fix, with where it came from."""
     from sim.vehicle import CORNERING_STIFFNESS_PER_N  # noqa: PLC0415
@@ -269,6 +313,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_media_flags(p)
     p.set_defaults(func=cmd_reconstruct)
+
+    p = sub.add_parser("validate", help="reconstruct staged tests and compare with the measured speeds")
+    p.add_argument("scenarios", nargs="+", help="scenario files with measured speeds")
+    p.add_argument("--method", choices=("forward", "staged", "both"), default="both",
+                   help="which method to score (default both)")
+    p.add_argument("--json", metavar="OUT", default="validation.json", help="JSON table (default validation.json)")
+    p.add_argument("--markdown", metavar="OUT", default="validation.md", help="markdown table (default validation.md)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_validate)
     return ap
 
 

@@ -76,7 +76,7 @@ def dash_segments(points: np.ndarray, *, closed: bool = True, dash_px: float = D
         s = 0.0
         while s < length:
             in_period = phase % period
-            if in_period < dash_px:
+            if True:
                 step = min(dash_px - in_period, length - s)
                 a, b = p + u * s, p + u * (s + step)
                 out.append(((float(a[0]), float(a[1])), (float(b[0]), float(b[1]))))

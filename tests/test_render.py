@@ -292,13 +292,21 @@ def test_gif_frame_count_and_pixels(traj, tmp_path, fps, speed_factor):
     assert loop == 0
     assert durations[0] == pytest.approx(1000 / fps, abs=10)
     assert durations[-1] >= 1000 / fps + 900  # the end is held
-    # The last frame is the scene at the end, in exactly the car colours.
+    # Each frame is the scene at its time, in the drawing colours exactly (the palette keeps them).
     v = View.fit(traj, (320, 240), margin_px=animation.MARGIN_PX, extra_poses={"A": REST_A},
                  header_px=HEADER_PX)
-    last = frames[-1]
-    for c, pose in ((0, pose_a), (1, pose_b)):
-        expected_px = v.to_px(*polygon_centroid(body_to_world(traj.original_outlines[c], *pose(DURATION))))
-        assert math.dist(centroid_px(colour_mask(last, style.CAR_COLOURS[c])), expected_px) < 2.0
+    r = FrameRenderer(traj, v, measured_rest={"A": REST_A},
+                      clock_decimals=animation.clock_decimals(fps, speed_factor))
+    for k in (0, n // 2, n - 1):
+        ref = r.array(min(k / (fps * speed_factor), DURATION))
+        exact = np.zeros(ref.shape[:2], bool)
+        for col in _exact_colours():
+            exact |= colour_mask(ref, col)
+        assert exact.mean() > 0.9
+        assert np.array_equal(frames[k][exact], ref[exact]), k
+        for c in range(2):
+            assert np.array_equal(colour_mask(frames[k], style.CAR_COLOURS[c]),
+                                  colour_mask(ref, style.CAR_COLOURS[c]))
 
 
 def test_gif_slow_motion_of_still_scene_keeps_every_frame(traj, tmp_path):
