@@ -68,11 +68,18 @@ class _Stages:
                 trial[c] = x
                 tr = self.run_out(poses, trial, t0)
                 return self.pose_cost(c, tr.states[-1, c], v.rest)
+            # the guess and the shortest turn first; a further full turn only if they cannot fit
+            # (headings compare modulo 360, so a needless spin would fit just as well)
             starts = [guess[c]] + self._runout_guesses(c, poses[c])
-            best = min(((f(s), s) for s in starts), key=lambda p: p[0])[1]
-            x, cost = _nm(f, np.array(best, float), np.array([0.5, 0.5, 0.3]), 250)
-            vel[c] = x
-            costs.append(cost)
+            best_x, best_cost = None, math.inf
+            for i, s in enumerate(starts):
+                if i == 2 and best_cost <= 1.0:
+                    break
+                x, cost = _nm(f, np.array(s, float), np.array([0.5, 0.5, 0.3]), 250)
+                if cost < best_cost - 1e-9:
+                    best_x, best_cost = x, cost
+            vel[c] = best_x
+            costs.append(best_cost)
         return vel, costs
 
     def _runout_guesses(self, c: int, pose) -> list[np.ndarray]:
