@@ -76,7 +76,7 @@ def dash_segments(points: np.ndarray, *, closed: bool = True, dash_px: float = D
         s = 0.0
         while s < length:
             in_period = phase % period
-            if True:
+            if in_period < dash_px:
                 step = min(dash_px - in_period, length - s)
                 a, b = p + u * s, p + u * (s + step)
                 out.append(((float(a[0]), float(a[1])), (float(b[0]), float(b[1]))))
@@ -85,6 +85,31 @@ def dash_segments(points: np.ndarray, *, closed: bool = True, dash_px: float = D
             s += step
             phase += step
     return out
+
+
+def thick_polyline(surface: pygame.Surface, colour: Colour, points: Sequence[Point] | np.ndarray,
+                   width_px: int) -> None:
+    """An open polyline ``width_px`` wide, each segment a true rectangle.
+
+    pygame's own wide lines thicken along a pixel axis, so their width shrinks with the angle
+    and a curve drawn from short segments comes out stepped; tyre marks are such curves.
+    """
+    pts = np.asarray(points, float).reshape(-1, 2)
+    if len(pts) < 2:
+        return
+    if width_px <= 2:
+        pygame.draw.lines(surface, colour, False, pts.tolist(), max(1, width_px))
+        return
+    d = np.diff(pts, axis=0)
+    length = np.hypot(d[:, 0], d[:, 1])
+    keep = length > 1e-9
+    if not np.any(keep):
+        return
+    a, b, d, length = pts[:-1][keep], pts[1:][keep], d[keep], length[keep]
+    nrm = np.column_stack((-d[:, 1], d[:, 0])) / length[:, None] * (width_px / 2.0)
+    quads = np.stack((a + nrm, b + nrm, b - nrm, a - nrm), axis=1).tolist()
+    for q in quads:
+        pygame.draw.polygon(surface, colour, q)
 
 
 def star(surface: pygame.Surface, centre: Point, radius_px: float = 9.0,
@@ -181,24 +206,37 @@ def _inside_convex(poly: np.ndarray, p: np.ndarray, eps: float) -> bool:
     return bool(np.all(cross > eps) or np.all(cross < -eps))
 
 
-def boundary_edges(pieces: Sequence[np.ndarray], probe_m: float = 1e-4) -> np.ndarray:
+def boundary_edges(pieces: Sequence[np.ndarray], probe_m: float = 1e-4,
+                   tol_m: float = 1e-6) -> np.ndarray:
     """The edges of the union of convex ``pieces`` (body frame), shape (m, 2, 2).
 
-    An edge with the inside of some piece on both of its sides is a seam between pieces and is
-    left out, so that a car cut into pieces is drawn with one outline.
+    A stretch of edge with the inside of some piece on both of its sides is a seam between
+    pieces and is left out, so that a car cut into pieces is drawn with one outline. Edges are
+    first cut where a corner of another piece touches them: a piece may share only part of an
+    edge (a T-junction, as where a dent meets the undamaged body).
     """
     polys = [np.asarray(p, float) for p in pieces if len(p) >= 3]
+    corners = np.vstack(polys) if polys else np.zeros((0, 2))
     edges = []
-    for i, poly in enumerate(polys):
+    for poly in polys:
         for a, b in zip(poly, np.roll(poly, -1, axis=0)):
             d = b - a
             n = math.hypot(d[0], d[1])
             if n == 0.0:
                 continue
-            normal = np.array([-d[1], d[0]]) / n
-            mid = 0.5 * (a + b)
-            both = [any(_inside_convex(q, mid + sgn * probe_m * normal, 1e-12) for q in polys)
-                    for sgn in (1.0, -1.0)]
-            if not all(both):
-                edges.append((a, b))
+            u = d / n
+            normal = np.array([-u[1], u[0]])
+            rel = corners - a
+            along = rel @ u
+            off = np.abs(rel @ normal)
+            cuts = along[(off < tol_m) & (along > tol_m) & (along < n - tol_m)] / n
+            ts = np.unique(np.concatenate(([0.0, 1.0], cuts)))
+            for t0, t1 in zip(ts[:-1], ts[1:]):
+                if (t1 - t0) * n < tol_m:
+                    continue
+                mid = a + d * (0.5 * (t0 + t1))
+                both = [any(_inside_convex(q, mid + sgn * probe_m * normal, 1e-12) for q in polys)
+                        for sgn in (1.0, -1.0)]
+                if not all(both):
+                    edges.append((a + d * t0, a + d * t1))
     return np.asarray(edges, float).reshape(-1, 2, 2)

@@ -142,8 +142,8 @@ class FrameRenderer:
                 for first, last in self._mark_runs[c][w]:
                     lo, hi = max(first, k0 + 1), min(last, k)
                     if lo <= hi:
-                        pygame.draw.lines(surf, TYRE_MARK_COLOUR, False,
-                                          pts[lo - 1:hi + 1].tolist(), self._mark_width)
+                        draw.thick_polyline(surf, TYRE_MARK_COLOUR, pts[lo - 1:hi + 1],
+                                            self._mark_width)
         self._trail_k = k
 
     def _paths(self, surf: pygame.Surface, k: int, state: np.ndarray) -> None:
@@ -159,8 +159,8 @@ class FrameRenderer:
                                                              s[X], s[Y], s[TH]))
                 for w in range(4):
                     if self._sliding[k + 1, c, w]:
-                        pygame.draw.line(surf, TYRE_MARK_COLOUR, self._wheel_px[k, c, w].tolist(),
-                                         wheels[w].tolist(), self._mark_width)
+                        draw.thick_polyline(surf, TYRE_MARK_COLOUR,
+                                            [self._wheel_px[k, c, w], wheels[w]], self._mark_width)
         for c in range(2):
             pts = self._cg_list[c][:k + 1]
             pts.append(self.view.to_px(state[c, X], state[c, Y]))

@@ -152,9 +152,7 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
             on = sliding[1:, c, wi]
             idx = np.flatnonzero(np.diff(np.concatenate(([0], on.astype(np.int8), [0]))))
             for first, stop in zip(idx[::2], idx[1::2]):
-                pts = wheels_px[first:stop + 1, wi].tolist()
-                if len(pts) >= 2:
-                    pygame.draw.lines(surf, TYRE_MARK_COLOUR, False, pts, mark_w)
+                draw.thick_polyline(surf, TYRE_MARK_COLOUR, wheels_px[first:stop + 1, wi], mark_w)
     for c in range(2):
         pts = view.to_px_array(st[:, c, [X, Y]]).tolist()
         if len(pts) >= 2:

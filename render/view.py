@@ -61,7 +61,8 @@ class View:
         avail_w = w - 2 * margin_px
         avail_h = h - 2 * margin_px - header_px
         if avail_w < 1 or avail_h < 1:
-            raise ValueError(f"image {w}x{h} too small for a {margin_px} px margin and a {header_px} px header")
+            raise ValueError(f"image {w}x{h} too small for a {margin_px} px margin "
+                             f"and a {header_px} px header")
         span_x = max(xmax - xmin, MIN_SPAN_M)
         span_y = max(ymax - ymin, MIN_SPAN_M)
         scale = min(avail_w / span_x, avail_h / span_y)
