@@ -64,6 +64,11 @@ def _pair(text: str, flag: str) -> tuple[float, float]:
 
 
 def _check_outputs(args) -> None:
+    # every output setting is checked before any work, so a bad one leaves nothing written
+    if getattr(args, "fps", None) is not None and not 1 <= args.fps <= 120:
+        raise UsageError(f"--fps {args.fps}: must lie between 1 and 120")
+    if getattr(args, "speed_factor", None) is not None and not 0.05 <= args.speed_factor <= 50:
+        raise UsageError(f"--speed-factor {args.speed_factor}: must lie between 0.05 and 50")
     for flag in ("json", "gif", "mp4", "png"):
         path = getattr(args, flag, None)
         if path is None:
@@ -79,14 +84,13 @@ def _check_outputs(args) -> None:
 def _write_media(args, traj, scn: Scenario, speeds: dict[str, float], title: str) -> None:
     if not (args.gif or args.mp4 or args.png):
         return
-    from render import write_animation, write_plate  # noqa: PLC0415 - pygame only when asked
+    from render import write_plate  # noqa: PLC0415 - pygame only when asked
 
     measured = {v.id: v.rest for v in scn.vehicles if v.rest is not None}
     progress = None if not args.quiet else False
     for path in (args.gif, args.mp4):
         if path:
-            n = write_animation(traj, path, fps=args.fps, speed_factor=args.speed_factor,
-                                measured_rest=measured, title=title, progress=progress)
+            n = write_animation_safe(traj, path, args, measured, title, progress)
             print(f"wrote {path} ({n} frames, {args.fps} fps, speed factor {args.speed_factor:g})")
     if args.png:
         write_plate(traj, args.png, measured_rest=measured, title=title, speeds_kmh=speeds)
@@ -217,6 +221,35 @@ def cmd_validate(args) -> int:
     return 0
 
 
+def cmd_render(args) -> int:
+    """Draw a saved result again."""
+    from render import load_result  # noqa: PLC0415
+
+    if not (args.gif or args.mp4 or args.png):
+        raise UsageError("give at least one of --gif, --mp4, --png")
+    _check_outputs(args)
+    data = load_result(args.result)
+    measured = {k: v for k, v in data.measured_rest.items() if v is not None}
+    progress = None if not args.quiet else False
+    for path in (args.gif, args.mp4):
+        if path:
+            n = write_animation_safe(data.trajectory, path, args, measured, data.title, progress)
+            print(f"wrote {path} ({n} frames, {args.fps} fps, speed factor {args.speed_factor:g})")
+    if args.png:
+        from render import write_plate  # noqa: PLC0415
+        write_plate(data.trajectory, args.png, measured_rest=measured, title=data.title, speeds_kmh=data.speeds_kmh)
+        print(f"wrote {args.png}")
+    return 0
+
+
+def write_animation_safe(traj, path, args, measured, title, progress) -> int:
+    """An animation with the command line's frame rate and speed factor."""
+    from render import write_animation  # noqa: PLC0415
+
+    return write_animation(traj, path, fps=args.fps, speed_factor=args.speed_factor, measured_rest=measured,
+                           title=title, progress=progress)
+
+
 def simulation_assumptions(scn: Scenario, world: World, locks, wheels_given, e1, e2, headings, yaw) -> dict:
     """Every input the run used that the evidence did not fix, with where it came from."""
     from sim.vehicle import CORNERING_STIFFNESS_PER_N  # noqa: PLC0415
@@ -322,6 +355,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--markdown", metavar="OUT", default="validation.md", help="markdown table (default validation.md)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("render", help="draw a saved simulation or reconstruction result")
+    p.add_argument("result", help="result JSON written by simulate --json or reconstruct --json")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_media_flags(p)
+    p.set_defaults(func=cmd_render)
     return ap
 
 
