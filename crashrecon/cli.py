@@ -81,7 +81,7 @@ def _check_outputs(args) -> None:
             raise UsageError(f"--{flag} {path}: the file name must end in {suffix}")
 
 
-def _write_media(args, traj, scn: Scenario, speeds: dict[str, float], title: str) -> None:
+def _write_media(args, traj, scn: Scenario, speeds: dict[str, float], label: str) -> None:
     if not (args.gif or args.mp4 or args.png):
         return
     from render import write_plate  # noqa: PLC0415 - pygame only when asked
@@ -90,10 +90,11 @@ def _write_media(args, traj, scn: Scenario, speeds: dict[str, float], title: str
     progress = None if not args.quiet else False
     for path in (args.gif, args.mp4):
         if path:
+            title = f"{label}: " + ", ".join(f"{k} {v:.1f} km/h" for k, v in speeds.items())
             n = write_animation_safe(traj, path, args, measured, title, progress)
             print(f"wrote {path} ({n} frames, {args.fps} fps, speed factor {args.speed_factor:g})")
     if args.png:
-        write_plate(traj, args.png, measured_rest=measured, title=title, speeds_kmh=speeds)
+        write_plate(traj, args.png, measured_rest=measured, title=label, speeds_kmh=speeds)
         print(f"wrote {args.png}")
 
 
@@ -131,8 +132,7 @@ def cmd_simulate(args) -> int:
     if args.json:
         report.write_json(args.json, report.simulation_dict(scn, traj, speeds, assumptions))
         print(f"wrote {args.json}")
-    title = f"{scn.name}: " + ", ".join(f"{k} {s:.1f} km/h" for k, s in speeds.items())
-    _write_media(args, traj, scn, speeds, title)
+    _write_media(args, traj, scn, speeds, f"{scn.name} (simulation)")
     return 0
 
 
@@ -172,8 +172,7 @@ def cmd_reconstruct(args) -> int:
     if args.json:
         report.write_json(args.json, report.reconstruction_dict(r))
         print(f"wrote {args.json}")
-    title = f"{scn.name} ({r.method}): " + ", ".join(f"{k} {v:.1f} km/h" for k, v in r.speeds_kmh.items())
-    _write_media(args, r.trajectory, scn, r.speeds_kmh, title)
+    _write_media(args, r.trajectory, scn, r.speeds_kmh, f"{scn.name} ({r.method} reconstruction)")
     return 0
 
 

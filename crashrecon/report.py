@@ -154,7 +154,9 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
         "measured_second_impact": None if scn.measured_second_impact is None else list(scn.measured_second_impact),
         "unknowns": list(r.unknowns),
         "wheel_trials": [{"wheels": {scn.ids[c]: list(t.wheels[c]) for c in range(2)}, "objective": t.objective,
-                          "inside_tolerance": t.inside, "stage": t.stage} for t in r.wheel_trials],
+                          "inside_tolerance": t.inside, "stage": t.stage,
+                          "speeds_kmh": {scn.ids[c]: round(t.speeds_kmh[c], 3) for c in range(2)}}
+                         for t in r.wheel_trials],
         "stages": r.stages,
     })
     d["notes"] = list(r.notes)
@@ -196,9 +198,11 @@ def format_reconstruction(r) -> list[str]:
         lines.append("no second impact in the reconstructed motion")
     lines += format_rest_table(scn, traj)
     if any(r.wheels_inferred) and r.wheel_trials:
-        lines.append("lock states tried (objective: sum of squared errors in tolerance units + mark penalty):")
+        lines.append("lock states tried, with their best speeds (km/h) and objective "
+                     "(squared errors in tolerance units + mark penalty):")
         for t in sorted(r.wheel_trials, key=lambda t: t.objective)[:8]:
-            lines.append(f"  {t.stage:<7}" + "  ".join(f"{scn.ids[c]} {wheels_text(t.wheels[c]):<18}" for c in range(2))
+            lines.append(f"  {t.stage:<7}" + "  ".join(f"{scn.ids[c]} {wheels_text(t.wheels[c]):<18} {t.speeds_kmh[c]:5.1f}"
+                                                       for c in range(2))
                          + f"{t.objective:10.2f}{'  inside' if t.inside else ''}")
         if len(r.wheel_trials) > 8:
             lines.append(f"  ... {len(r.wheel_trials) - 8} more in the JSON result")

@@ -307,7 +307,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
             x, fit = nelder_mead(p, start, opts.screen_evaluations, tick)
             evaluations += p.evaluations
             screened.append((fit.objective, combo, x))
-            trials.append(WheelTrial(combo, fit.objective, fit.inside, "screen"))
+            trials.append(WheelTrial(combo, fit.objective, fit.inside, "screen", (float(x[0]), float(x[1]))))
         screened.sort(key=lambda s: s[0])
         finalists = [(c, x) for _, c, x in screened[:opts.screen_keep]]
     else:
@@ -322,7 +322,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
             x0 = grid_start(p, x0, tick)[0]
         x, fit = nelder_mead(p, x0, opts.max_evaluations, tick)
         evaluations += p.evaluations
-        trials.append(WheelTrial(combo, fit.objective, fit.inside, "full"))
+        trials.append(WheelTrial(combo, fit.objective, fit.inside, "full", (float(x[0]), float(x[1]))))
         if best is None or fit.objective < best[2].objective:
             best = (p, x, fit)
     p, x, fit = best
@@ -336,6 +336,12 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     notes = list(traj.notes)
     if scn.second_impact is not None and not fit.second_impact:
         notes.append("the scenario reports a second impact but the best simulation has none")
+    fitting = [t for t in trials if t.stage == "full" and t.inside]
+    if len(fitting) > 1:
+        spans = ", ".join(f"{v.id} {min(t.speeds_kmh[c] for t in fitting):.1f}-{max(t.speeds_kmh[c] for t in fitting):.1f} km/h"
+                          for c, v in enumerate(scn.vehicles))
+        notes.append(f"{len(fitting)} lock-state combinations fit inside the tolerance, with speeds {spans}: "
+                     "the rest poses alone do not decide the lock states; the best objective was taken")
     if not fit.inside:
         bad = [f"{n} {r * tol:+.2f}{u}" for n, r, tol, u in _residual_labels(scn, fit) if abs(r) > 1.0]
         notes.append("not converged: outside the tolerance: " + ", ".join(bad))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from sim.scenario import Scenario
@@ -20,6 +21,8 @@ class WheelTrial:
     inside: bool
     stage: str
     """"screen" (speeds only, restitution at midpoints) or "full" (every unknown fitted)."""
+    speeds_kmh: tuple[float, float] = (math.nan, math.nan)
+    """The best speeds found with these lock states."""
 
 
 @dataclass(frozen=True, eq=False)

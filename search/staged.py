@@ -145,7 +145,8 @@ def reconstruct_staged(scn: Scenario, opts: SearchOptions = SearchOptions(),
     for combo in combos:
         out = _staged_once(scn, world, combo, opts, tick)
         evaluations += out["evaluations"]
-        trials.append(WheelTrial(combo, out["fit"].objective, out["fit"].inside, "full"))
+        sp = tuple(out["motions"][v.id].speed_kmh for v in scn.vehicles)
+        trials.append(WheelTrial(combo, out["fit"].objective, out["fit"].inside, "full", sp))
         if best is None or out["fit"].objective < best["fit"].objective:
             best = out
     notes = list(best["notes"]) + list(best["trajectory"].notes)
