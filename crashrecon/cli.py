@@ -109,7 +109,7 @@ def cmd_simulate(args) -> int:
     wheels = _per_car(args.wheels, "--wheels", scn, parse_wheels)
     headings = _per_car(args.heading_of_travel, "--heading-of-travel", scn, _number())
     yaw = _per_car(args.yaw_rate, "--yaw-rate", scn, _number())
-    cfg = SimConfig(dt_s=args.dt) if args.dt else SimConfig()
+    cfg = SimConfig(dt_s=args.dt or SimConfig().dt_s, crush=args.crush)
     if not 1e-4 <= cfg.dt_s <= 0.05:
         raise UsageError(f"--dt {cfg.dt_s}: must lie between 0.0001 and 0.05 s")
     world = World(scn, cfg)
@@ -159,7 +159,7 @@ def cmd_reconstruct(args) -> int:
     if args.max_evaluations is not None and args.max_evaluations < 10:
         raise UsageError(f"--max-evaluations {args.max_evaluations}: must be at least 10")
     opts = SearchOptions(fit_sideslip=args.fit_sideslip, fit_yaw_rate=args.fit_yaw_rate,
-                         fit_restitution=not args.fixed_restitution,
+                         fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush),
                          **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))
     World(scn, opts.config)  # the impact poses must touch before anything starts
     with _progress(args, f"{scn.name} {args.method}") as bar:
@@ -196,7 +196,7 @@ def cmd_validate(args) -> int:
     skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
     methods = ["forward", "staged"] if args.method == "both" else [args.method]
     rows = []
-    opts = SearchOptions()
+    opts = SearchOptions(config=SimConfig(crush=args.crush))
     for method in methods:
         for scn in usable:
             with _progress(args, f"{scn.name} {method}") as bar:
@@ -267,6 +267,7 @@ def simulation_assumptions(scn: Scenario, world: World, locks, wheels_given, e1,
     fi = world.first
     return {
         "dt_s": world.config.dt_s, "fine_dt_s": world.config.dt_s / world.config.fine_divisions,
+        "crush": world.config.crush,
         "friction": scn.road.friction, "rolling_resistance": scn.road.rolling_resistance,
         "cornering_stiffness_per_n_per_rad": CORNERING_STIFFNESS_PER_N,
         "first_impact": {"center": list(fi.center), "center_source": fi.center_source,
@@ -291,13 +292,18 @@ def assumption_lines(a: dict) -> list[str]:
         f"mu {a['friction']:g}, rolling resistance {a['rolling_resistance']:g}, "
         f"cornering stiffness {a['cornering_stiffness_per_n_per_rad']:g}/rad x load",
         f"first impact: centre ({fi['center'][0]:.2f}, {fi['center'][1]:.2f}) m from {fi['center_source']}, "
-        f"plane {fi['plane_angle_deg']:.1f} deg from {fi['plane_source']}, overlap {fi['overlap_area_m2']:.2f} m^2 cut out as crush",
+        f"plane {fi['plane_angle_deg']:.1f} deg from {fi['plane_source']}, overlap {fi['overlap_area_m2']:.2f} m^2 "
+        f"cut out as crush ({a['crush']})",
         f"restitution first impact e_n {r1['e_n']:.3g}, e_t {r1['e_t']:.3g} ({r1['source']}); "
         f"later impacts e_n {r2['e_n']:.3g}, e_t {r2['e_t']:.3g} ({r2['source']})",
     ]
     for vid, w in a["wheels_locked"].items():
         lines.append(f"wheels {vid} (LF RF LR RR): {report.wheels_text(tuple(w['LF_RF_LR_RR']))}, {w['source']}")
     return lines
+
+
+CRUSH_HELP = ("how the first impact's overlap becomes crush: full (each car loses all of it, the default) "
+              "or shared (split along the impact plane)")
 
 
 def _add_media_flags(p: argparse.ArgumentParser) -> None:
@@ -323,6 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--yaw-rate", action="append", metavar="ID=RAD_S", help="pre-impact yaw rate, rad/s")
     p.add_argument("--restitution", metavar="E_N,E_T", help="first impact's restitution (default: the scenario's, midpoint of a range)")
     p.add_argument("--second-restitution", metavar="E_N,E_T", help="restitution of later impacts")
+    p.add_argument("--crush", choices=("full", "shared"), default="full", help=CRUSH_HELP)
     p.add_argument("--dt", type=float, help=f"time step, s (default {SimConfig().dt_s})")
     p.add_argument("--json", metavar="OUT", help="write the result as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -339,6 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fit-yaw-rate", action="store_true", help="also fit each car's pre-impact yaw rate")
     p.add_argument("--fixed-restitution", action="store_true",
                    help="use the midpoints of restitution ranges instead of fitting them")
+    p.add_argument("--crush", choices=("full", "shared"), default="full", help=CRUSH_HELP)
     p.add_argument("--max-evaluations", type=int, metavar="N",
                    help="simulations per full search of one lock-state combination (default 1200)")
     p.add_argument("--json", metavar="OUT", help="write the result as JSON")
@@ -350,6 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenarios", nargs="+", help="scenario files with measured speeds")
     p.add_argument("--method", choices=("forward", "staged", "both"), default="both",
                    help="which method to score (default both)")
+    p.add_argument("--crush", choices=("full", "shared"), default="full", help=CRUSH_HELP)
     p.add_argument("--json", metavar="OUT", default="validation.json", help="JSON table (default validation.json)")
     p.add_argument("--markdown", metavar="OUT", default="validation.md", help="markdown table (default validation.md)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -370,6 +370,6 @@ def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
         "fixed_restitution": {k: v for k, v in p.e_fixed.items() if v is not None},
         "max_evaluations_per_combination": opts.max_evaluations,
         "screen_evaluations_per_combination": opts.screen_evaluations, "screen_keep": opts.screen_keep,
-        "mark_sigma_m": opts.mark_sigma_m, "dt_s": opts.config.dt_s,
+        "mark_sigma_m": opts.mark_sigma_m, "dt_s": opts.config.dt_s, "crush": opts.config.crush,
         "wheel_candidates": list(WHEEL_CANDIDATES),
     }

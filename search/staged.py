@@ -160,7 +160,7 @@ def reconstruct_staged(scn: Scenario, opts: SearchOptions = SearchOptions(),
         wall_time_s=time.perf_counter() - t0, speed_intervals_kmh={v.id: None for v in scn.vehicles},
         wheel_trials=tuple(trials) if len(combos) > 1 else (), unknowns=("post-impact velocities (staged)",),
         assumptions={"restitution": "midpoints of the scenario's ranges (the staged method does not fit them)",
-                     "dt_s": opts.config.dt_s},
+                     "dt_s": opts.config.dt_s, "crush": opts.config.crush},
         notes=tuple(notes), stages=best["stages"],
     )
 

@@ -49,6 +49,8 @@ class SimConfig:
     """Bodies count as parted once a gap this wide has opened; a contact before that continues
     the previous impact instead of starting a new one."""
     max_impacts: int = 6
+    crush: str = "full"
+    """How the first impact's overlap becomes crush: "full" or "shared" (see first_impact_geometry)."""
 
 
 @dataclass(frozen=True)
@@ -96,8 +98,14 @@ def parse_wheels(text: str) -> tuple[bool, bool, bool, bool]:
     raise ValueError(f"wheel state {text!r}: use locked, free, front, rear or four bits LF,RF,LR,RR like 1100")
 
 
-def first_impact_geometry(scn: Scenario) -> tuple[FirstImpact, list[list[np.ndarray]]]:
-    """Impact centre and plane, and each car's outline with the overlap cut out (body frame)."""
+def first_impact_geometry(scn: Scenario, crush: str = "full") -> tuple[FirstImpact, list[list[np.ndarray]]]:
+    """Impact centre and plane, and each car's outline with the crush cut out (body frame).
+
+    ``crush="full"``: each car loses all of the overlap (the part of it that lay inside the
+    other), which leaves a gap as deep as the overlap between them. ``"shared"``: the overlap is
+    split along the impact plane through the impact centre and each car loses the part on the
+    other car's side, so the crushed bodies meet along that line.
+    """
     va, vb = scn.vehicles
     wa = geo.to_world(va.outline(), va.impact.x, va.impact.y, va.impact.heading_rad)
     wb = geo.to_world(vb.outline(), vb.impact.x, vb.impact.y, vb.impact.heading_rad)
@@ -123,8 +131,16 @@ def first_impact_geometry(scn: Scenario) -> tuple[FirstImpact, list[list[np.ndar
         p_src = f"edge of {struck} entered by the other car"
     plane = math.degrees(math.atan2(n[0], -n[1]))
     pieces = []
-    for v, mine, other in ((va, wa, wb), (vb, wb, wa)):
-        parts = geo.subtract_convex(mine, other) if ov_area >= 1e-4 else [mine]
+    tangent = np.array([n[1], -n[0]])
+    for c, (v, mine, other) in enumerate(((va, wa, wb), (vb, wb, wa))):
+        if ov_area < 1e-4:
+            parts = [mine]
+        elif crush == "shared":
+            # the normal points from A to B: A loses the overlap beyond the plane, B the part before it
+            lost = geo.clip_halfplane(ov, center, tangent if c == 0 else -tangent, keep_left=True)
+            parts = geo.subtract_convex(mine, lost) if len(lost) >= 3 and geo.area(lost) > 1e-6 else [mine]
+        else:
+            parts = geo.subtract_convex(mine, other)
         pieces.append([geo.to_body(p, v.impact.x, v.impact.y, v.impact.heading_rad) for p in parts])
     fi = FirstImpact((float(center[0]), float(center[1])), (float(n[0]), float(n[1])), plane,
                      ov_area, struck, c_src, p_src)
@@ -168,7 +184,7 @@ class World:
     def __init__(self, scenario: Scenario, config: SimConfig = SimConfig()):
         self.scenario = scenario
         self.config = config
-        self.first, pieces = first_impact_geometry(scenario)
+        self.first, pieces = first_impact_geometry(scenario, config.crush)
         self.pieces = pieces
         va, vb = scenario.vehicles
         self.bodies = (Body2D(va.mass, va.yaw_inertia, (va.impact.x, va.impact.y)),

@@ -121,3 +121,28 @@ def test_trajectory_round_trips_through_json():
     assert np.allclose(back.states, tr.states, atol=1e-6)
     assert [e.index for e in back.impacts] == [e.index for e in tr.impacts]
     assert back.impacts[1].center == pytest.approx(tr.impacts[1].center, abs=1e-4)
+
+
+def test_shared_crush_splits_the_overlap_along_the_impact_plane():
+    scn = jari("t1")
+    full, shared = World(scn, SimConfig(crush="full")), World(scn, SimConfig(crush="shared"))
+    from sim.geometry import area
+    kept = [sum(area(p) for p in shared.pieces[c]) for c in range(2)]
+    lost = [v.length * v.width - k for v, k in zip(scn.vehicles, kept)]
+    assert sum(lost) == pytest.approx(shared.first.overlap_area_m2, rel=1e-9)
+    assert all(0 < x < shared.first.overlap_area_m2 for x in lost)
+    # the crushed bodies meet along the plane: no gap, no interpenetration at the impact pose
+    from sim.kernel import penetration
+    state = np.array([[v.impact.x, v.impact.y, v.impact.heading_rad, 0, 0, 0] for v in scn.vehicles], float)
+    buf = np.zeros((shared._pieces.shape[1], 8, 2))
+    d_shared = penetration(state, shared._pieces, shared._npieces, shared._nverts, shared._radius, buf, buf.copy())
+    assert abs(d_shared) < 1e-9
+
+    # the full cut leaves a void where the overlap was: the impact centre is far from car A's
+    # remaining outline, while with the shared cut it lies on it
+    def dist_to_car(world, c):
+        v = scn.vehicles[c]
+        pts = [to_world(p, v.impact.x, v.impact.y, v.impact.heading_rad) for p in world.pieces[c]]
+        k = np.array(world.first.center)
+        return min(_dist_to_segment(k, poly[i], poly[(i + 1) % len(poly)]) for poly in pts for i in range(len(poly)))
+    assert dist_to_car(full, 0) > 0.3 and dist_to_car(shared, 0) < 1e-9
