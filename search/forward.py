@@ -179,7 +179,7 @@ def nelder_mead(problem: Problem, x0: np.ndarray, budget: int, tick=None) -> tup
     scale = 1.0
     for attempt in range(4):
         left = budget - (problem.evaluations - used0)
-        if left <= problem.__len__() + 2:
+        if left <= len(problem.names) + 2:
             break
         x = best_x
         simplex = [x] + [problem.clip(x + np.eye(len(x))[i] * problem.steps(x)[i] * scale * (1 if attempt % 2 == 0 else -1))
@@ -198,9 +198,6 @@ def nelder_mead(problem: Problem, x0: np.ndarray, budget: int, tick=None) -> tup
             break
         scale *= 0.5 if best.inside else 1.0
     return best_x, best
-
-
-Problem.__len__ = lambda self: len(self.names)  # type: ignore[attr-defined]
 
 
 GRID_FACTORS = (0.55, 0.75, 1.0, 1.3, 1.7)

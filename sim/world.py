@@ -317,10 +317,11 @@ class World:
         start = state.copy()
         n_max = int(round((t_end - t0) / dt))
         cap = n_max + 4 * cfg.fine_divisions * cfg.max_impacts + 8 if record else 1
-        out_t = np.zeros(cap)
-        out_s = np.zeros((cap, 2, 6))
-        out_f = np.zeros((cap, 2, 4, 2))
-        out_sl = np.zeros((cap, 2, 4), dtype=np.bool_)
+        # only the filled part [:idx] is ever read, so the buffers need no zeroing
+        out_t = np.empty(cap)
+        out_s = np.empty((cap, 2, 6))
+        out_f = np.empty((cap, 2, 4, 2))
+        out_sl = np.empty((cap, 2, 4), dtype=np.bool_)
         locked = np.array(wheels, dtype=np.bool_)
         rest = np.zeros(2, dtype=np.bool_)
         acc = np.zeros((2, 2))

@@ -58,25 +58,15 @@ def test_achieved_restitution_equals_input(case):
 
 
 @pytest.mark.parametrize("case", CASES[:15])
-def test_paper_closed_form_equals_matrix_form(case):
-    a, va, b, vb, k, n, e_n, e_t = case
-    e_t = e_t if abs(e_t) > 0.05 else -0.5
-    post = solve_forward(a, va, b, vb, k, n, e_n, e_t)
-    back = solve_backward(a, post.post_a, b, post.post_b, k, n, e_n, e_t)
-    tau, eta = frame(n)
-    p_matrix = np.array(back.impulse)
-    p_tau, p_eta = paper_backward_impulse(a, post.post_a, b, post.post_b, k, n, e_n, e_t)
-    p_paper = p_tau * tau + p_eta * eta
-    assert np.allclose(p_paper, p_matrix, rtol=1e-9, atol=1e-7)
-
-
-@pytest.mark.parametrize("case", CASES[:15])
-def test_backward_inverts_forward(case):
+def test_backward_inverts_forward_and_the_paper_closed_form_equals_the_matrix_form(case):
     a, va, b, vb, k, n, e_n, e_t = case
     e_t = e_t if abs(e_t) > 0.05 else -0.5
     post = solve_forward(a, va, b, vb, k, n, e_n, e_t)
     back = solve_backward(a, post.post_a, b, post.post_b, k, n, e_n, e_t)
     assert np.allclose(back.pre_a, va, atol=1e-8) and np.allclose(back.pre_b, vb, atol=1e-8)
+    tau, eta = frame(n)
+    p_tau, p_eta = paper_backward_impulse(a, post.post_a, b, post.post_b, k, n, e_n, e_t)
+    assert np.allclose(p_tau * tau + p_eta * eta, np.array(back.impulse), rtol=1e-9, atol=1e-7)
 
 
 def test_energy_dissipated_matches_kinetic_energies():
