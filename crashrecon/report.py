@@ -176,7 +176,10 @@ def format_reconstruction(r) -> list[str]:
     for c, v in enumerate(scn.vehicles):
         m = r.motions[v.id]
         iv = r.speed_intervals_kmh.get(v.id)
-        ivs = "none (optimum outside)" if iv is None else f"{iv[0]:.1f} - {iv[1]:.1f}"
+        if v.id not in r.speed_intervals_kmh:
+            ivs = "not computed"
+        else:
+            ivs = "none (optimum outside)" if iv is None else f"{iv[0]:.1f} - {iv[1]:.1f}"
         hd = v.impact.heading_deg if m.heading_of_travel_deg is None else m.heading_of_travel_deg
         meas = "-" if v.measured_speed_kmh is None else f"{v.measured_speed_kmh:.1f}"
         lines.append(f"{v.id:<4}{m.speed_kmh:>11.1f}  {ivs:<27}{hd:>11.1f}{m.yaw_rate_rad_s:>10.2f}  {meas:>9}  "

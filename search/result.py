@@ -45,6 +45,8 @@ class Reconstruction:
     evaluations: int
     wall_time_s: float
     speed_intervals_kmh: dict[str, tuple[float, float] | None]
+    """Per car, the speeds over which the fit stays inside the tolerance when only that speed
+    moves; ``None`` when the optimum is outside it; absent when the method does not compute it."""
     wheel_trials: tuple[WheelTrial, ...] = ()
     unknowns: tuple[str, ...] = ()
     assumptions: dict = field(default_factory=dict)

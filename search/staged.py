@@ -151,13 +151,15 @@ def reconstruct_staged(scn: Scenario, opts: SearchOptions = SearchOptions(),
             best = out
     notes = list(best["notes"]) + list(best["trajectory"].notes)
     fit = best["fit"]
+    if scn.second_impact is not None and not fit.second_impact:
+        notes.append("the scenario reports a second impact but the forward check of the staged speeds has none")
     if not fit.inside:
         notes.append("not converged: the forward check of the staged speeds leaves rest coordinates outside the tolerance")
     return Reconstruction(
         scenario=scn, method="staged", motions=best["motions"], restitution=best["e1"],
         second_restitution=best["e2"], wheels=best["wheels"], wheels_inferred=inferred,
         trajectory=best["trajectory"], fit=fit, converged=fit.inside, evaluations=evaluations,
-        wall_time_s=time.perf_counter() - t0, speed_intervals_kmh={v.id: None for v in scn.vehicles},
+        wall_time_s=time.perf_counter() - t0, speed_intervals_kmh={},
         wheel_trials=tuple(trials) if len(combos) > 1 else (), unknowns=("post-impact velocities (staged)",),
         assumptions={"restitution": "midpoints of the scenario's ranges (the staged method does not fit them)",
                      "dt_s": opts.config.dt_s, "crush": opts.config.crush},
