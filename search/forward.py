@@ -11,7 +11,6 @@ search. The measured speeds in a scenario are never read here.
 from __future__ import annotations
 
 import itertools
-import math
 import time
 from dataclasses import dataclass, field
 

@@ -27,7 +27,7 @@ M, INERTIA, H, WB, TRACK = range(5)
 @njit(cache=True)
 def _car_forces(s, c, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, forces_out, slide_out):
     """Ground-frame force and yaw moment on car ``c``; fills per-wheel forces and sliding flags."""
-    x, y, th, vx, vy, w = s[c, 0], s[c, 1], s[c, 2], s[c, 3], s[c, 4], s[c, 5]
+    th, vx, vy, w = s[c, 2], s[c, 3], s[c, 4], s[c, 5]
     ct, st = math.cos(th), math.sin(th)
     ub = ct * vx + st * vy
     vb = -st * vx + ct * vy

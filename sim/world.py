@@ -12,7 +12,7 @@ run-out until both cars rest.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pymunk
@@ -22,7 +22,7 @@ from .impact import Body2D, ImpulseResult, relative_contact_velocity, solve_forw
 from .kernel import EV_CONTACT, EV_REST, advance
 from .scenario import DEFAULT_RESTITUTION_NORMAL, DEFAULT_RESTITUTION_TANGENTIAL, Scenario
 from .trajectory import ImpactEvent, Trajectory
-from .units import G, kmh_to_ms
+from .units import kmh_to_ms
 from .vehicle import CORNERING_STIFFNESS_PER_N, Vehicle
 
 MAX_VERTS = 8
@@ -268,7 +268,6 @@ class World:
         bodies pass through each other after the first impact (for the second-impact estimate).
         """
         cfg, scn = self.config, self.scenario
-        ids = scn.ids
         e1 = restitution or (scn.impact.restitution_normal.value, scn.impact.restitution_tangential.value)
         notes = []
         if second_restitution is None:

@@ -1,7 +1,6 @@
 """Bad input: one line naming the file and the field, exit status 2, nothing written."""
 
 import json
-import os
 import subprocess
 import sys
 

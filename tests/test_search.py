@@ -13,7 +13,7 @@ from search.forward import SearchOptions, reconstruct_forward
 from search.second_impact import axis_angle, estimate_second_impact
 from search.staged import reconstruct_staged
 from sim.geometry import to_body
-from sim.scenario import Restitution, load_scenario, parse_scenario
+from sim.scenario import Restitution, load_scenario
 from sim.vehicle import Mark, Pose
 from sim.world import WHEEL_PRESETS, simulate
 
