@@ -132,3 +132,28 @@ def test_console_script_prints_no_traceback(tmp_path):
     r = subprocess.run([sys.executable, "-m", "crashrecon.cli", "simulate", str(scn), "--speed", "A=1"],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and "Traceback" not in r.stderr and "bad.toml: road: missing" in r.stderr
+
+
+@pytest.mark.parametrize("content,expected", [
+    ('{"format": "crashrecon-result", "version": 7}', "version 7"),
+    ("garbage", "not JSON"),
+])
+def test_render_of_a_bad_result_file(tmp_path, capsys, content, expected):
+    bad = tmp_path / "bad.json"
+    bad.write_text(content)
+    png = tmp_path / "x.png"
+    rc = main(["render", str(bad), "--png", str(png)])
+    err = capsys.readouterr().err
+    assert rc == 2 and expected in err and err.count("\n") == 1 and not png.exists()
+
+
+def test_bad_media_settings_are_refused_before_any_work(tmp_path, capsys):
+    scn = tmp_path / "ok.toml"
+    scn.write_text(to_toml(scenario_dict()))
+    out = tmp_path / "out.json"
+    rc = main(["simulate", str(scn), "--speed", "A=50", "--speed", "B=20", "--json", str(out),
+               "--gif", str(tmp_path / "a.gif"), "--fps", "0"])
+    assert rc == 2 and "--fps 0" in capsys.readouterr().err and not out.exists()
+    rc = main(["simulate", str(scn), "--speed", "A=50", "--speed", "B=20", "--json", str(out),
+               "--gif", str(tmp_path / "a.png")])
+    assert rc == 2 and "must end in .gif" in capsys.readouterr().err and not out.exists()
