@@ -80,3 +80,24 @@ def evaluate(scn: Scenario, traj: Trajectory, mark_sigma_m: float = 0.5) -> Fit:
     if not all(traj.at_rest):
         j += 10.0
     return Fit(j, tuple(res), dist, k is not None)
+
+
+SIDESLIP_WARN_DEG = 10.0
+YAW_WARN_RAD_S = 0.5
+
+
+def motion_warnings(scn: Scenario, motions: dict, method: str) -> list[str]:
+    """Notes for reconstructed pre-impact motions far off the car's heading or spinning.
+
+    A car in a collision normally travels along its heading; a large sideslip or yaw rate before
+    the impact is the sign that the fit describes something other than this crash.
+    """
+    out = []
+    for v in scn.vehicles:
+        m = motions[v.id]
+        travel = v.impact.heading_deg if m.heading_of_travel_deg is None else m.heading_of_travel_deg
+        off = math.degrees(math.remainder(math.radians(travel - v.impact.heading_deg), 2 * math.pi))
+        if abs(off) > SIDESLIP_WARN_DEG or abs(m.yaw_rate_rad_s) > YAW_WARN_RAD_S:
+            out.append(f"vehicle {v.id}: {method} pre-impact velocity is {off:+.0f} deg off the heading with yaw rate "
+                       f"{m.yaw_rate_rad_s:+.2f} rad/s, a sign that the fit does not describe this crash")
+    return out

@@ -22,7 +22,7 @@ from sim.trajectory import Trajectory
 from sim.world import WHEEL_PRESETS, Motion, SimConfig, World, initial_velocity
 
 from .estimate import momentum_start
-from .evidence import Fit, evaluate
+from .evidence import Fit, evaluate, motion_warnings
 from .result import Reconstruction, WheelTrial
 
 SPEED_BOUNDS_KMH = (0.5, 200.0)
@@ -329,7 +329,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     evaluations += p.evaluations
     fit, traj = p.fit(x)
     motions, e1, e2 = p.decode(x)
-    notes = list(traj.notes)
+    notes = list(traj.notes) + motion_warnings(scn, motions, "forward")
     if scn.second_impact is not None and not fit.second_impact:
         notes.append("the scenario reports a second impact but the best simulation has none")
     fitting = [t for t in trials if t.stage == "full" and t.inside]

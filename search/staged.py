@@ -24,7 +24,7 @@ from sim.scenario import Scenario
 from sim.units import G, heading_error_deg, ms_to_kmh
 from sim.world import Motion, World, initial_velocity
 
-from .evidence import evaluate
+from .evidence import evaluate, motion_warnings
 from .forward import SearchOptions, check_can_start, wheel_options
 from .result import Reconstruction, WheelTrial
 from .second_impact import estimate_second_impact
@@ -229,10 +229,7 @@ def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick)
         vx, vy, w = pre[c]
         travel = math.degrees(math.atan2(vy, vx))
         motions[v.id] = Motion(ms_to_kmh(math.hypot(vx, vy)), travel, w)
-        off = math.degrees(math.remainder(math.radians(travel - v.impact.heading_deg), 2 * math.pi))
-        if abs(off) > 15.0 or abs(w) > 1.0:
-            notes.append(f"vehicle {v.id}: staged pre-impact velocity is {off:+.0f} deg off the heading with yaw rate "
-                         f"{w:+.2f} rad/s, a sign that the staged fit does not describe this crash")
+    notes += motion_warnings(scn, motions, "staged")
     # forward check of the recovered motion
     vel = tuple(initial_velocity(v, motions[v.id]) for v in scn.vehicles)
     traj = world.run(vel, wheels, e1, e2)

@@ -180,3 +180,13 @@ def test_evaluation_limit_returns_best_result_marked_not_converged(tmp_path, cap
         v = d["vehicles"][vid]
         assert v["pre_impact_speed_kmh"] > 0 and v["measured_speed_kmh"] > 0
     assert any("not converged" in n for n in d["notes"])
+
+
+def test_motions_far_off_the_heading_are_flagged(rear_end):
+    from search.evidence import motion_warnings
+    from sim.world import Motion
+    ok = {"A": Motion(50.0), "B": Motion(20.0, 5.0, 0.1)}
+    assert motion_warnings(rear_end, ok, "forward") == []
+    bad = {"A": Motion(50.0, 28.0, 0.0), "B": Motion(20.0, None, 0.9)}
+    notes = motion_warnings(rear_end, bad, "forward")
+    assert len(notes) == 2 and "+28 deg off the heading" in notes[0] and "+0.90 rad/s" in notes[1]
