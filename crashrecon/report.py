@@ -144,6 +144,10 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
         e["speed_interval_kmh"] = None if r.speed_intervals_kmh.get(v.id) is None else \
             [round(x, 3) for x in r.speed_intervals_kmh[v.id]]
         e["wheels_inferred"] = r.wheels_inferred[c]
+        fitting = [t.speeds_kmh[c] for t in r.wheel_trials if t.stage == "full" and t.inside]
+        # lock states the evidence cannot tell apart widen the answer beyond the one-speed interval
+        e["speed_range_over_fitting_lock_states_kmh"] = [round(min(fitting), 3), round(max(fitting), 3)] \
+            if len(fitting) > 1 else None
     k = traj.impact(2)
     d.update({
         "method": r.method, "converged": r.converged, "evaluations": r.evaluations,

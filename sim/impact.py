@@ -37,6 +37,8 @@ class ImpulseResult:
     post_b: tuple[float, float, float]
     energy_dissipated_j: float
     """Kinetic energy lost; negative is a gain and marks the restitution pair as unphysical here."""
+    u_pre: tuple[float, float] = (math.nan, math.nan)
+    """Relative contact velocity (u_tau, u_eta) before the impulse; u_eta < 0 means closing."""
 
 
 def frame(normal: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -89,17 +91,34 @@ def _to_ground(a: Body2D, b: Body2D, center, tau, eta, p_frame) -> tuple:
 
 
 def solve_forward(a: Body2D, va, b: Body2D, vb, center, normal, e_n: float, e_t: float) -> ImpulseResult:
-    """Pre-impact velocities to post-impact ones: P = K^-1 ((1+e_t) u_tau, (1+e_n) u_eta)."""
-    tau, eta = frame(normal)
-    k = compliance(a, *_lever(a, center, tau, eta)) + compliance(b, *_lever(b, center, tau, eta))
-    u = relative_contact_velocity(a, va, b, vb, center, tau, eta)
-    p_frame = np.linalg.solve(k, np.array([(1.0 + e_t) * u[0], (1.0 + e_n) * u[1]]))
-    p, ra, rb = _to_ground(a, b, center, tau, eta, p_frame)
-    post_a = apply_impulse(a, va, ra, p)
-    post_b = apply_impulse(b, vb, rb, -p)
-    lost = kinetic_energy(a, va) + kinetic_energy(b, vb) - kinetic_energy(a, post_a) - kinetic_energy(b, post_b)
-    return ImpulseResult((float(p[0]), float(p[1])), tuple(map(float, va)), tuple(map(float, vb)),
-                         post_a, post_b, float(lost))
+    """Pre-impact velocities to post-impact ones: P = K^-1 ((1+e_t) u_tau, (1+e_n) u_eta).
+
+    Written out on plain floats: it runs at every impact of every simulation of a search.
+    """
+    ln = math.hypot(normal[0], normal[1])
+    ex, ey = normal[0] / ln, normal[1] / ln
+    tx, ty = ey, -ex
+    rax, ray = center[0] - a.cg[0], center[1] - a.cg[1]
+    rbx, rby = center[0] - b.cg[0], center[1] - b.cg[1]
+    at, ae = rax * tx + ray * ty, rax * ex + ray * ey
+    bt, be = rbx * tx + rby * ty, rbx * ex + rby * ey
+    im = 1.0 / a.mass + 1.0 / b.mass
+    k11 = im + ae * ae / a.inertia + be * be / b.inertia
+    k12 = -(at * ae / a.inertia + bt * be / b.inertia)
+    k22 = im + at * at / a.inertia + bt * bt / b.inertia
+    ux = (vb[0] - vb[2] * rby) - (va[0] - va[2] * ray)
+    uy = (vb[1] + vb[2] * rbx) - (va[1] + va[2] * rax)
+    u_t, u_e = ux * tx + uy * ty, ux * ex + uy * ey
+    r1, r2 = (1.0 + e_t) * u_t, (1.0 + e_n) * u_e
+    det = k11 * k22 - k12 * k12
+    p_t, p_e = (k22 * r1 - k12 * r2) / det, (k11 * r2 - k12 * r1) / det
+    px, py = p_t * tx + p_e * ex, p_t * ty + p_e * ey
+    pre_a, pre_b = tuple(float(v) for v in va), tuple(float(v) for v in vb)
+    post_a = apply_impulse(a, pre_a, (rax, ray), (px, py))
+    post_b = apply_impulse(b, pre_b, (rbx, rby), (-px, -py))
+    lost = kinetic_energy(a, pre_a) + kinetic_energy(b, pre_b) - kinetic_energy(a, post_a) - kinetic_energy(b, post_b)
+    return ImpulseResult((float(px), float(py)), pre_a, pre_b, post_a, post_b, float(lost),
+                         (float(u_t), float(u_e)))
 
 
 def solve_backward(a: Body2D, va_post, b: Body2D, vb_post, center, normal, e_n: float,

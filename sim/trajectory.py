@@ -54,7 +54,7 @@ class ImpactEvent:
     @property
     def energy_gain(self) -> bool:
         """True when the impulse map created kinetic energy (an unphysical input)."""
-        return self.energy_dissipated_j < -1e-6
+        return bool(self.energy_dissipated_j < -1e-6)
 
     def delta_v(self, vid: str) -> tuple[float, float]:
         """Change of CG velocity of car ``vid``, m/s."""

@@ -18,7 +18,7 @@ import numpy as np
 import pymunk
 
 from . import geometry as geo
-from .impact import Body2D, ImpulseResult, relative_contact_velocity, solve_forward, frame
+from .impact import Body2D, ImpulseResult, solve_forward
 from .kernel import EV_CONTACT, EV_REST, advance
 from .scenario import DEFAULT_RESTITUTION_NORMAL, DEFAULT_RESTITUTION_TANGENTIAL, Scenario
 from .trajectory import ImpactEvent, Trajectory
@@ -399,13 +399,11 @@ class World:
         )
 
     def _impulse(self, index, t, state, vel, center, normal, e, source):
-        a = Body2D(self.bodies[0].mass, self.bodies[0].inertia, (state[0, 0], state[0, 1]))
-        b = Body2D(self.bodies[1].mass, self.bodies[1].inertia, (state[1, 0], state[1, 1]))
-        tau, eta = frame(normal)
-        u = relative_contact_velocity(a, vel[0], b, vel[1], center, tau, eta)
-        if u[1] >= 0.0:
-            return None  # contact points not closing: a touch, not an impact
+        a = Body2D(self.bodies[0].mass, self.bodies[0].inertia, (float(state[0, 0]), float(state[0, 1])))
+        b = Body2D(self.bodies[1].mass, self.bodies[1].inertia, (float(state[1, 0]), float(state[1, 1])))
         r: ImpulseResult = solve_forward(a, vel[0], b, vel[1], center, normal, e[0], e[1])
+        if r.u_pre[1] >= 0.0:
+            return None  # contact points not closing: a touch, not an impact
         ids = self.scenario.ids
         ev = ImpactEvent(index=index, time_s=float(t), center=(float(center[0]), float(center[1])),
                          normal=(float(normal[0]), float(normal[1])), restitution_normal=e[0],
