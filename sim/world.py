@@ -333,7 +333,6 @@ class World:
         while True:
             steps_left = n_max - int(round((t - t0) / dt))
             if steps_left <= 0:
-                ev = -1
                 break
             can_detect = detect and len(impacts) < cfg.max_impacts
             ev, t, idx, _ = advance(state, t, dt, steps_left, rest, acc, *arrays, can_detect, contact,
@@ -386,9 +385,8 @@ class World:
                 idx += 1
         at_rest = (bool(rest[0]), bool(rest[1]))
         for c in range(2):
-            if not at_rest[c]:
-                if not (detect is False and t_end < t0 + cfg.max_time_s):
-                    notes.append(f"vehicle {ids[c]} still moving at the time limit {t_end:g} s")
+            if not at_rest[c] and t_end >= t0 + cfg.max_time_s:  # a run to a set time may end moving
+                notes.append(f"vehicle {ids[c]} still moving at the time limit {t_end:g} s")
         return Trajectory(
             ids=ids, t=out_t[:idx].copy(), states=out_s[:idx].copy(), wheel_forces=out_f[:idx].copy(),
             sliding=out_sl[:idx].copy(), impacts=tuple(impacts),
