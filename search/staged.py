@@ -1,4 +1,4 @@
-"""The paper's staged method (its section 2, read with physics.md section 7 a-f).
+"""The paper's staged method (its section 2), in six steps:
 
 (a) post-first-impact velocities fitted to the rest poses with the second impact ignored;
 (b) the second-impact centre and poses from eqs 1-2 on that run-out;
