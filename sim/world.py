@@ -38,7 +38,9 @@ class SimConfig:
 
     dt_s: float = 0.004
     fine_divisions: int = 20
-    """The first touch of a later impact is located with a step of dt / fine_divisions."""
+    """The first touch of a later impact is located with a step of dt / fine_divisions, then
+    bisected to ``contact_time_tol_s``."""
+    contact_time_tol_s: float = 1e-6
     max_time_s: float = 30.0
     v_stop_ms: float = 0.01
     w_stop_rad_s: float = 0.01
@@ -350,6 +352,7 @@ class World:
                 break
             if ev2 != EV_CONTACT:
                 continue
+            t = self._pin_first_touch(state, rest, acc, prev, prev_rest, prev_acc, t - fine, fine, arrays, contact)
             pts = self.contacts_at(state)
             if not pts:
                 contact[0], contact[1] = 0.0, contact[2]
@@ -395,6 +398,34 @@ class World:
             wheel_positions=tuple(v.wheel_positions() for v in scn.vehicles),
             wheels_locked=tuple(tuple(w) for w in wheels), at_rest=at_rest, dt_s=dt, notes=tuple(notes),
         )
+
+    def _pin_first_touch(self, state, rest, acc, prev, prev_rest, prev_acc, t_prev, h_max, arrays, contact) -> float:
+        """Bisect the penetrating substep so the first touch lies within ``contact_time_tol_s``.
+
+        The step size then no longer decides when (and so where) an impact happens. ``state``,
+        ``rest`` and ``acc`` end at the touch; returns its time.
+        """
+        tol = self.config.contact_time_tol_s
+        base = (prev.copy(), prev_rest.copy(), prev_acc.copy())
+        scratch = (np.empty((2, 6)), np.empty(2, dtype=np.bool_), np.empty((2, 2)), np.empty(1),
+                   np.empty((1, 2, 6)), np.empty((1, 2, 4, 2)), np.empty((1, 2, 4), dtype=np.bool_))
+
+        def probe(h):
+            s, r, a = base[0].copy(), base[1].copy(), base[2].copy()
+            ev, *_ = advance(s, t_prev, h, 1, r, a, *arrays, True, contact.copy(), *scratch, 0)
+            return ev == EV_CONTACT, s, r, a
+
+        lo, hi = 0.0, h_max
+        while hi - lo > tol:
+            mid = 0.5 * (lo + hi)
+            if probe(mid)[0]:
+                hi = mid
+            else:
+                lo = mid
+        if hi < h_max:
+            _, s, r, a = probe(hi)
+            state[:], rest[:], acc[:] = s, r, a
+        return t_prev + hi
 
     def _impulse(self, index, t, state, vel, center, normal, e, source):
         a = Body2D(self.bodies[0].mass, self.bodies[0].inertia, (float(state[0, 0]), float(state[0, 1])))

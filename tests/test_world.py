@@ -146,3 +146,17 @@ def test_shared_crush_splits_the_overlap_along_the_impact_plane():
         k = np.array(world.first.center)
         return min(_dist_to_segment(k, poly[i], poly[(i + 1) % len(poly)]) for poly in pts for i in range(len(poly)))
     assert dist_to_car(full, 0) > 0.3 and dist_to_car(shared, 0) < 1e-9
+
+
+def test_a_spinning_car_with_rolling_wheels_does_not_move_with_the_step():
+    # car B spins with its front wheels rolling, which makes its rest pose sensitive to when the
+    # second impact happens; the first touch is bisected to 1 us, so the step no longer matters
+    scn = jari("t4")
+    vel = tuple(initial_velocity(v, Motion(50.0)) for v in scn.vehicles)
+    wheels = (WHEEL_PRESETS["rear"], WHEEL_PRESETS["rear"])
+    runs = [World(scn, SimConfig(dt_s=dt)).run(vel, wheels, (0.1, 0.0), (0.1, 0.0)) for dt in (0.004, 0.0008)]
+    assert runs[0].impact(2) is not None
+    assert runs[0].impact(2).time_s == pytest.approx(runs[1].impact(2).time_s, abs=5e-6)
+    for c in range(2):
+        a, b = runs[0].rest_pose(c), runs[1].rest_pose(c)
+        assert math.hypot(a.x - b.x, a.y - b.y) < 0.02
