@@ -190,3 +190,25 @@ def test_motions_far_off_the_heading_are_flagged(rear_end):
     bad = {"A": Motion(50.0, 28.0, 0.0), "B": Motion(20.0, None, 0.9)}
     notes = motion_warnings(rear_end, bad, "forward")
     assert len(notes) == 2 and "+28 deg off the heading" in notes[0] and "+0.90 rad/s" in notes[1]
+
+
+def test_reconstruct_json_extends_the_simulation_contract(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    rc = main(["reconstruct", os.path.join(SCENARIOS, "jari_t3.toml"), "--wheels", "A=locked", "--wheels",
+               "B=locked", "--json", str(out), "--quiet"])
+    assert rc == 0
+    d = json.loads(out.read_text())
+    assert d["method"] == "forward" and isinstance(d["converged"], bool)
+    assert d["evaluations"] > 0 and d["wall_time_s"] > 0
+    assert [e["index"] for e in d["impacts"]][:2] == [1, 2]
+    assert d["second_impact"]["time_s"] == d["impacts"][1]["time_s"]
+    for vid in ("A", "B"):
+        v = d["vehicles"][vid]
+        assert {"pre_impact_speed_kmh", "measured_speed_kmh", "speed_interval_kmh", "rest", "measured_rest",
+                "rest_error", "post_impact_velocities", "pre_impact_velocity"} <= set(v)
+        lo, hi = v["speed_interval_kmh"]
+        assert lo <= v["pre_impact_speed_kmh"] <= hi
+    assert d["assumptions"]["wheels_locked"]["A"]["source"] == "given"
+    # the printed table and the file agree
+    text = capsys.readouterr().out
+    assert f"{d['vehicles']['A']['pre_impact_speed_kmh']:.1f}" in text
