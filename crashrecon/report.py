@@ -153,7 +153,7 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
         "method": r.method, "converged": r.converged, "evaluations": r.evaluations,
         "wall_time_s": round(r.wall_time_s, 3), "objective": r.fit.objective,
         "residuals_in_tolerance_units": list(r.fit.residuals),
-        "second_impact": None if k is None else {"time_s": k.time_s, "center": list(k.center),
+        "second_impact": None if k is None else {"time_s": round(k.time_s, 6), "center": [round(c, 4) for c in k.center],
                                                  "mark_distance_m": r.fit.mark_distance_m},
         "measured_second_impact": None if scn.measured_second_impact is None else list(scn.measured_second_impact),
         "unknowns": list(r.unknowns),
