@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -10,7 +11,7 @@ from pathlib import Path
 from sim.compare import RestError, rest_errors
 from sim.scenario import Scenario
 from sim.trajectory import Trajectory, impact_to_dict
-from sim.vehicle import WHEEL_NAMES, Pose
+from sim.vehicle import Pose
 
 RESULT_FORMAT = "crashrecon-result"
 RESULT_VERSION = 1
@@ -115,7 +116,6 @@ def write_json(path: str | Path, obj: dict) -> None:
         raise
 
 
-WHEEL_ORDER = " ".join(WHEEL_NAMES)
 
 
 def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
@@ -128,7 +128,6 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
         v.id: {"LF_RF_LR_RR": list(r.wheels[c]), "source": "inferred by the search" if r.wheels_inferred[c] else "given"}
         for c, v in enumerate(scn.vehicles)}
     d = simulation_dict(scn, traj, r.speeds_kmh, assumptions, trajectory_every)
-    import math  # noqa: PLC0415
     for c, v in enumerate(scn.vehicles):
         m = r.motions[v.id]
         e = d["vehicles"][v.id]
@@ -192,8 +191,7 @@ def format_reconstruction(r) -> list[str]:
     for e in traj.impacts:
         for vid in scn.ids:
             post = e.post[vid]
-            import math  # noqa: PLC0415
-            lines.append(f"    after impact {e.index}: {vid} v = ({post[0]:+.2f}, {post[1]:+.2f}) m/s "
+                    lines.append(f"    after impact {e.index}: {vid} v = ({post[0]:+.2f}, {post[1]:+.2f}) m/s "
                          f"= {math.hypot(post[0], post[1]) * 3.6:.1f} km/h, yaw rate {post[2]:+.2f} rad/s")
     k = traj.impact(2)
     if k is not None:
