@@ -191,7 +191,7 @@ def format_reconstruction(r) -> list[str]:
     for e in traj.impacts:
         for vid in scn.ids:
             post = e.post[vid]
-                    lines.append(f"    after impact {e.index}: {vid} v = ({post[0]:+.2f}, {post[1]:+.2f}) m/s "
+            lines.append(f"    after impact {e.index}: {vid} v = ({post[0]:+.2f}, {post[1]:+.2f}) m/s "
                          f"= {math.hypot(post[0], post[1]) * 3.6:.1f} km/h, yaw rate {post[2]:+.2f} rad/s")
     k = traj.impact(2)
     if k is not None:
