@@ -157,3 +157,42 @@ def test_bad_media_settings_are_refused_before_any_work(tmp_path, capsys):
     rc = main(["simulate", str(scn), "--speed", "A=50", "--speed", "B=20", "--json", str(out),
                "--gif", str(tmp_path / "a.png")])
     assert rc == 2 and "must end in .gif" in capsys.readouterr().err and not out.exists()
+
+
+def test_random_damage_to_a_scenario_gives_a_scenario_error_or_a_valid_scenario():
+    # every field of the document, replaced by values of every wrong kind: the loader either
+    # accepts the result or raises ScenarioError naming the file; nothing else escapes
+    import random
+
+    from sim.scenario import ScenarioError, parse_scenario
+
+    rng = random.Random(7)
+    junk = [None, "x", -1.0, 0.0, 1e9, float("nan"), True, [], [1, 2, 3], {"a": 1}, "unknown", [True] * 4]
+
+    def paths(d, prefix=()):
+        if isinstance(d, dict):
+            for k, v in d.items():
+                yield prefix + (k,)
+                yield from paths(v, prefix + (k,))
+        elif isinstance(d, list):
+            for i, v in enumerate(d):
+                yield prefix + (i,)
+                yield from paths(v, prefix + (i,))
+
+    base = scenario_dict()
+    all_paths = list(paths(base))
+    for _ in range(400):
+        d = scenario_dict()
+        p = rng.choice(all_paths)
+        target = d
+        for k in p[:-1]:
+            target = target[k]
+        value = rng.choice(junk)
+        if value is None:
+            del target[p[-1]]
+        else:
+            target[p[-1]] = value
+        try:
+            parse_scenario(d, "fuzz.toml")
+        except ScenarioError as e:
+            assert str(e).startswith("fuzz.toml: ") and "\n" not in str(e)
