@@ -167,9 +167,129 @@ def penetration(s, pieces, npieces, nverts, radius, wa, wb):
     return best
 
 
+STRAIGHT_YAW_RAD_S = 1e-3
+STRAIGHT_SLIP_MS = 1e-3
+COAST_SAMPLE_S = 0.05
+
+
+@njit(cache=True)
+def _straight_stop(state, acc, c):
+    """Stopping time and displacement of car ``c`` if it runs straight and decelerates.
+
+    Returns ``(t_stop, dx, dy)``, or ``t_stop < 0`` when the car is not in that state. Straight
+    means no yaw and no sideways slip, so every tyre force is constant until the car stops and
+    Heun's method would integrate it exactly: the closed form changes nothing but the cost.
+    """
+    if abs(state[c, 5]) > STRAIGHT_YAW_RAD_S:
+        return -1.0, 0.0, 0.0  # the cheap test first: this runs after every step
+    th = state[c, 2]
+    ct, st = math.cos(th), math.sin(th)
+    vx, vy = state[c, 3], state[c, 4]
+    v_lon = ct * vx + st * vy
+    v_lat = -st * vx + ct * vy
+    a = acc[c, 0]
+    if abs(v_lat) > STRAIGHT_SLIP_MS or v_lon * a >= 0.0:
+        return -1.0, 0.0, 0.0
+    t_stop = abs(v_lon / a)
+    return t_stop, 0.5 * vx * t_stop, 0.5 * vy * t_stop
+
+
+@njit(cache=True)
+def _segment_distance(p, q, r, s):
+    """Shortest distance between segments p-q and r-s (either may be a point)."""
+    best = 1e30
+    for k in range(4):
+        # distance from an end point of one segment to the other segment
+        if k == 0:
+            a, b0, b1 = p, r, s
+        elif k == 1:
+            a, b0, b1 = q, r, s
+        elif k == 2:
+            a, b0, b1 = r, p, q
+        else:
+            a, b0, b1 = s, p, q
+        ex, ey = b1[0] - b0[0], b1[1] - b0[1]
+        ll = ex * ex + ey * ey
+        f = 0.0 if ll < 1e-18 else max(0.0, min(1.0, ((a[0] - b0[0]) * ex + (a[1] - b0[1]) * ey) / ll))
+        best = min(best, math.hypot(a[0] - b0[0] - f * ex, a[1] - b0[1] - f * ey))
+    # segments that cross have distance zero
+    d1 = (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    d2 = (q[0] - p[0]) * (s[1] - p[1]) - (q[1] - p[1]) * (s[0] - p[0])
+    d3 = (s[0] - r[0]) * (p[1] - r[1]) - (s[1] - r[1]) * (p[0] - r[0])
+    d4 = (s[0] - r[0]) * (q[1] - r[1]) - (s[1] - r[1]) * (q[0] - r[0])
+    if d1 * d2 < 0.0 and d3 * d4 < 0.0:
+        return 0.0
+    return best
+
+
+@njit(cache=True)
+def _coast(state, rest, acc, radius, detect, t, dt, out_t, out_s, out_f, out_sl, idx):
+    """Finish both cars in closed form when each rests or runs straight, and their paths to rest
+    keep the bodies apart (or contacts are ignored). Writes samples along the way; returns the
+    new time and sample index (unchanged when the cars do not qualify)."""
+    if rest[0] and rest[1]:
+        return t, idx
+    # this runs after every step: decide on scalars, allocate only when the cars do coast
+    t0s, dx0, dy0 = (0.0, 0.0, 0.0) if rest[0] else _straight_stop(state, acc, 0)
+    if t0s < 0.0:
+        return t, idx
+    t1s, dx1, dy1 = (0.0, 0.0, 0.0) if rest[1] else _straight_stop(state, acc, 1)
+    if t1s < 0.0:
+        return t, idx
+    if detect:
+        p0 = np.array([state[0, 0], state[0, 1]])
+        p1 = np.array([state[1, 0], state[1, 1]])
+        gap = _segment_distance(p0, p0 + np.array([dx0, dy0]), p1, p1 + np.array([dx1, dy1]))
+        if gap < radius[0] + radius[1] + 0.1:
+            return t, idx
+    ts = np.array([t0s, t1s])
+    disp = np.array([[dx0, dy0], [dx1, dy1]])
+    start = state.copy()
+    cap = out_t.shape[0]
+    last = max(ts[0], ts[1])
+    n = int(last / max(COAST_SAMPLE_S, dt))
+    f_last = idx - 1 if idx > 0 else 0
+    for k in range(1, n + 1):
+        tau = k * max(COAST_SAMPLE_S, dt)
+        if idx < cap:
+            out_t[idx] = t + tau
+            for c in range(2):
+                out_s[idx, c] = start[c]
+                if ts[c] > 0.0:
+                    h = min(tau, ts[c])
+                    g = h - 0.5 * h * h / ts[c]  # fraction of v*t travelled under uniform deceleration
+                    out_s[idx, c, 0] = start[c, 0] + start[c, 3] * g
+                    out_s[idx, c, 1] = start[c, 1] + start[c, 4] * g
+                    out_s[idx, c, 3] = start[c, 3] * (1.0 - h / ts[c])
+                    out_s[idx, c, 4] = start[c, 4] * (1.0 - h / ts[c])
+                    # straight and uniformly decelerating: the tyre forces keep their last values
+                    moving = tau < ts[c]
+                    for i in range(4):
+                        out_f[idx, c, i, 0] = out_f[f_last, c, i, 0] if moving else 0.0
+                        out_f[idx, c, i, 1] = out_f[f_last, c, i, 1] if moving else 0.0
+                        out_sl[idx, c, i] = out_sl[f_last, c, i] and moving
+                else:
+                    for i in range(4):
+                        out_f[idx, c, i, 0] = 0.0
+                        out_f[idx, c, i, 1] = 0.0
+                        out_sl[idx, c, i] = False
+            idx += 1
+    for c in range(2):
+        if ts[c] > 0.0:
+            state[c, 0] += disp[c, 0]
+            state[c, 1] += disp[c, 1]
+            state[c, 3] = 0.0
+            state[c, 4] = 0.0
+            state[c, 5] = 0.0
+            acc[c, 0] = 0.0
+            acc[c, 1] = 0.0
+            rest[c] = True
+    return t + last, idx
+
+
 @njit(cache=True)
 def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha, mu, f_roll,
-            v_eps, v_stop, w_stop, pieces, npieces, nverts, radius, detect, contact, prev,
+            v_eps, v_stop, w_stop, pieces, npieces, nverts, radius, detect, coast, contact, prev,
             prev_rest, prev_acc, out_t, out_s, out_f, out_sl, idx):
     """Advance both cars from ``state`` at ``t0`` by steps of ``dt`` until an event.
 
@@ -181,6 +301,10 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
     at ``out_*[idx]``. Returns ``(event, time, next_idx, steps_taken)``; for a contact the state
     is the one after the penetrating step and ``prev``, ``prev_rest``, ``prev_acc`` hold the
     state before it (to locate the first touch with a finer step).
+
+    With ``coast``, a car that runs straight (no yaw, no sideways slip) under constant
+    deceleration is finished in closed form once nothing can reach it any more (see
+    :func:`_coast`): rolling cars would otherwise take tens of seconds of steps to stop.
     """
     ds1 = np.zeros((2, 6))
     ds2 = np.zeros((2, 6))
@@ -242,4 +366,8 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
                 contact[0] = 1.0
             elif d > contact[1] + contact[3]:
                 return EV_CONTACT, t, idx, step + 1
+        # yaw rates first, here: the call below passes many arrays and would cost every step
+        if coast and (rest[0] or abs(state[0, 5]) <= STRAIGHT_YAW_RAD_S) and \
+                (rest[1] or abs(state[1, 5]) <= STRAIGHT_YAW_RAD_S):
+            t, idx = _coast(state, rest, acc, radius, detect, t, dt, out_t, out_s, out_f, out_sl, idx)
     return EV_LIMIT, t, idx, max_steps

@@ -41,6 +41,9 @@ class SimConfig:
     """The first touch of a later impact is located with a step of dt / fine_divisions, then
     bisected to ``contact_time_tol_s``."""
     contact_time_tol_s: float = 1e-6
+    coast: bool = True
+    """Finish a car that runs straight under constant deceleration in closed form once nothing
+    can reach it (exact for the tyre model; off only to check exactly that)."""
     max_time_s: float = 30.0
     v_stop_ms: float = 0.01
     w_stop_rad_s: float = 0.01
@@ -314,6 +317,8 @@ class World:
 
     def _integrate(self, state, wheels, impacts, second_restitution, notes, record, detect, t0, t_end, dt):
         cfg, scn = self.config, self.scenario
+        # a run to a set time must stop there, so only runs to rest may finish in closed form
+        coast = cfg.coast and t_end >= t0 + cfg.max_time_s
         ids = scn.ids
         start = state.copy()
         n_max = int(round((t_end - t0) / dt))
@@ -337,7 +342,7 @@ class World:
             if steps_left <= 0:
                 break
             can_detect = detect and len(impacts) < cfg.max_impacts
-            ev, t, idx, _ = advance(state, t, dt, steps_left, rest, acc, *arrays, can_detect, contact,
+            ev, t, idx, _ = advance(state, t, dt, steps_left, rest, acc, *arrays, can_detect, coast, contact,
                                     prev, prev_rest, prev_acc, out_t, out_s, out_f, out_sl, idx)
             if ev != EV_CONTACT:
                 break
@@ -346,7 +351,7 @@ class World:
             t = t - dt
             idx = max(0, idx - 1) if record else 0
             fine = dt / cfg.fine_divisions
-            ev2, t, idx, _ = advance(state, t, fine, 2 * cfg.fine_divisions, rest, acc, *arrays, True,
+            ev2, t, idx, _ = advance(state, t, fine, 2 * cfg.fine_divisions, rest, acc, *arrays, True, False,
                                      contact, prev, prev_rest, prev_acc, out_t, out_s, out_f, out_sl, idx)
             if ev2 == EV_REST:
                 break
@@ -412,7 +417,7 @@ class World:
 
         def probe(h):
             s, r, a = base[0].copy(), base[1].copy(), base[2].copy()
-            ev, *_ = advance(s, t_prev, h, 1, r, a, *arrays, True, contact.copy(), *scratch, 0)
+            ev, *_ = advance(s, t_prev, h, 1, r, a, *arrays, True, False, contact.copy(), *scratch, 0)
             return ev == EV_CONTACT, s, r, a
 
         lo, hi = 0.0, h_max

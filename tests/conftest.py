@@ -30,7 +30,7 @@ def car(**kw) -> Vehicle:
 
 def run_single(v: Vehicle, speed_ms: float, heading_deg: float = 0.0, travel_deg: float | None = None,
                yaw_rate: float = 0.0, mu: float = 0.7, f_roll: float = 0.015, dt: float = 0.004,
-               steps: int = 20000, locked=(True,) * 4):
+               steps: int = 20000, locked=(True,) * 4, coast: bool = False):
     """Run one car alone through the kernel (the other parked far away, at rest).
 
     Returns ``(t, states)`` for the moving car.
@@ -52,7 +52,7 @@ def run_single(v: Vehicle, speed_ms: float, heading_deg: float = 0.0, travel_deg
     out_f, out_sl = np.zeros((n, 2, 4, 2)), np.zeros((n, 2, 4), dtype=np.bool_)
     ev, t, idx, _ = advance(state, 0.0, dt, steps, rest, acc, cars, wpos, fz0, lk,
                             CORNERING_STIFFNESS_PER_N * fz0, mu, f_roll, 1e-3, 0.01, 0.01, pieces,
-                            np.array([1, 1]), np.array([[4], [4]]), np.array([3.0, 3.0]), False,
+                            np.array([1, 1]), np.array([[4], [4]]), np.array([3.0, 3.0]), False, coast,
                             np.zeros(5), np.zeros((2, 6)), np.zeros(2, dtype=np.bool_), np.zeros((2, 2)),
                             out_t, out_s, out_f, out_sl, 0)
     return out_t[:idx], out_s[:idx, 0], ev == EV_REST

@@ -160,3 +160,31 @@ def test_a_spinning_car_with_rolling_wheels_does_not_move_with_the_step():
     for c in range(2):
         a, b = runs[0].rest_pose(c), runs[1].rest_pose(c)
         assert math.hypot(a.x - b.x, a.y - b.y) < 0.02
+
+
+def test_closed_form_finish_of_a_straight_rolling_car_matches_the_integration():
+    scn = jari("t1")
+    vel = tuple(initial_velocity(v, Motion(40.0)) for v in scn.vehicles)
+    wheels = (WHEEL_PRESETS["locked"], WHEEL_PRESETS["free"])
+    stepped = World(scn, SimConfig(coast=False)).run(vel, wheels)
+    coasted = World(scn, SimConfig(coast=True)).run(vel, wheels)
+    assert all(stepped.at_rest) and all(coasted.at_rest)
+    assert len(coasted.t) < len(stepped.t) / 2  # most of the roll-out was not stepped
+    for c in range(2):
+        a, b = stepped.rest_pose(c), coasted.rest_pose(c)
+        assert math.hypot(a.x - b.x, a.y - b.y) < 0.01 and abs(a.heading_deg - b.heading_deg) < 0.01
+    # the stepped run stops at v_stop (0.01 m/s), 0.07 s before a roll at 0.15 m/s^2 reaches zero
+    assert coasted.duration_s == pytest.approx(stepped.duration_s, abs=0.1)
+    # the samples written along the coast decelerate uniformly (rolling resistance only)
+    i = int(np.argmax(np.diff(coasted.t) > 0.9 * 0.05))
+    seg = slice(i + 1, len(coasted.t) - 1)
+    speed = np.hypot(coasted.states[seg, 1, 3], coasted.states[seg, 1, 4])
+    decel = -np.diff(speed) / np.diff(coasted.t[seg])
+    assert np.allclose(decel, decel[0], rtol=1e-6) and decel[0] == pytest.approx(0.015 * 9.80665, rel=0.02)
+
+
+def test_a_rolling_car_is_followed_to_rest_past_the_step_limit():
+    scn = jari("t3")
+    vel = tuple(initial_velocity(v, Motion(s)) for v, s in zip(scn.vehicles, (50.0, 16.0)))
+    tr = World(scn).run(vel, (WHEEL_PRESETS["free"], WHEEL_PRESETS["locked"]))
+    assert all(tr.at_rest) and tr.duration_s > SimConfig().max_time_s
