@@ -214,8 +214,7 @@ def cmd_validate(args) -> int:
     doc = {"rows": rows, "summary": summaries[methods[0]], "summary_by_method": summaries,
            "skipped": skipped}
     report.write_json(args.json, doc)
-    tmp = Path(args.markdown)
-    tmp.write_text(md + "\n", encoding="utf-8")
+    report.write_text(args.markdown, md + "\n")
     print(f"wrote {args.json} and {args.markdown}")
     return 0
 

@@ -100,12 +100,17 @@ def format_rest_table(scn: Scenario, traj: Trajectory) -> list[str]:
 
 
 def write_json(path: str | Path, obj: dict) -> None:
-    """Write JSON atomically: a temporary file in the same folder, renamed when complete."""
+    """Write JSON atomically (see :func:`write_text`)."""
+    write_text(path, json.dumps(obj, indent=1))
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """Write a text file atomically: a temporary file in the same folder, renamed when complete."""
     p = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=str(p.parent or "."))
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
-            json.dump(obj, f, indent=1)
+            f.write(text)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes the file private; give it the usual mode

@@ -39,7 +39,7 @@ def mark_points(scn: Scenario) -> list[np.ndarray] | None:
     return None if any(p is None for p in pts) else pts
 
 
-def marks_world(traj: Trajectory, marks: list[np.ndarray], states: np.ndarray) -> list[np.ndarray]:
+def marks_world(marks: list[np.ndarray], states: np.ndarray) -> list[np.ndarray]:
     """Ground-frame positions of each car's mark for an array of states (n, 2, 6)."""
     out = []
     for c in range(2):
@@ -65,11 +65,11 @@ def evaluate(scn: Scenario, traj: Trajectory, mark_sigma_m: float = 0.5) -> Fit:
     if marks is not None:
         if k is not None:
             st = traj.state_at(k.time_s)[None]
-            wa, wb = marks_world(traj, marks, st)
+            wa, wb = marks_world(marks, st)
             dist = 0.5 * (math.dist(wa[0], k.center) + math.dist(wb[0], k.center))
             j += (dist / mark_sigma_m) ** 2
         else:
-            wa, wb = marks_world(traj, marks, traj.states)
+            wa, wb = marks_world(marks, traj.states)
             dist = float(np.min(np.hypot(*(wa - wb).T)))
             j += (dist / mark_sigma_m) ** 2 + MISSING_SECOND_IMPACT
     elif scn.second_impact is not None and k is None:

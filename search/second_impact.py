@@ -64,7 +64,7 @@ def estimate_second_impact(scn: Scenario, traj: Trajectory) -> SecondImpactEstim
     if marks is None or len(traj.t) < 2:
         return None
     start = zone_cleared_index(scn, traj)
-    wa, wb = marks_world(traj, marks, traj.states)
+    wa, wb = marks_world(marks, traj.states)
     d = np.hypot(*(wa - wb).T)
     beta = np.array([axis_angle(s[0, 2], s[1, 2]) for s in traj.states])
     score = d + beta

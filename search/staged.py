@@ -52,7 +52,7 @@ class _Stages:
             self.tick()
         return self.world.run_out(poses, vel, self.wheels, t0=t0, until_s=until, record=record)
 
-    def pose_cost(self, c, state, target) -> float:
+    def pose_cost(self, state, target) -> float:
         ex = (state[0] - target.x) / self.tol.x
         ey = (state[1] - target.y) / self.tol.y
         eh = heading_error_deg(math.degrees(state[2]), target.heading_deg, self.tol.heading_unwrapped) / self.tol.heading_deg
@@ -67,7 +67,7 @@ class _Stages:
                 trial = vel.copy()
                 trial[c] = x
                 tr = self.run_out(poses, trial, t0)
-                return self.pose_cost(c, tr.states[-1, c], v.rest)
+                return self.pose_cost(tr.states[-1, c], v.rest)
             # the guess and the shortest turn first; a further full turn only if they cannot fit
             # (headings compare modulo 360, so a needless spin would fit just as well)
             starts = [guess[c]] + self._runout_guesses(c, poses[c])
@@ -118,7 +118,7 @@ class _Stages:
         return vel, costs
 
 
-def _second_impact_normal(states: np.ndarray, center) -> tuple[float, float]:
+def _second_impact_normal(states: np.ndarray) -> tuple[float, float]:
     # the struck side faces the other car: take the car whose long axis lies most across the line
     # between the CGs, and the normal across that axis, pointing from A to B
     ab = states[1, :2] - states[0, :2]
@@ -205,7 +205,7 @@ def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick)
         stages["c_post_second_impact"] = post2.tolist()
         stages["c_cost"] = cost_c
         # (d) backward through the second impact
-        normal = _second_impact_normal(k.states, k.center)
+        normal = _second_impact_normal(k.states)
         a = Body2D(bodies[0].mass, bodies[0].inertia, tuple(poses_k[0, :2]))
         b = Body2D(bodies[1].mass, bodies[1].inertia, tuple(poses_k[1, :2]))
         back = solve_backward(a, tuple(post2[0]), b, tuple(post2[1]), k.center, normal, *e2)

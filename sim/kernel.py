@@ -82,6 +82,17 @@ def _car_forces(s, c, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt
 
 
 @njit(cache=True)
+def _settle(state, acc, rest, c):
+    """Car ``c`` at rest: no velocity, no acceleration, no more integration."""
+    state[c, 3] = 0.0
+    state[c, 4] = 0.0
+    state[c, 5] = 0.0
+    acc[c, 0] = 0.0
+    acc[c, 1] = 0.0
+    rest[c] = True
+
+
+@njit(cache=True)
 def _deriv(s, rest, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, ds, forces, slide, acc_new):
     for c in range(2):
         if rest[c]:
@@ -278,12 +289,7 @@ def _coast(state, rest, acc, radius, detect, t, dt, out_t, out_s, out_f, out_sl,
         if ts[c] > 0.0:
             state[c, 0] += disp[c, 0]
             state[c, 1] += disp[c, 1]
-            state[c, 3] = 0.0
-            state[c, 4] = 0.0
-            state[c, 5] = 0.0
-            acc[c, 0] = 0.0
-            acc[c, 1] = 0.0
-            rest[c] = True
+            _settle(state, acc, rest, c)
     return t + last, idx
 
 
@@ -297,8 +303,8 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
     threshold, rearm_margin, widest_gap]``: an armed detector fires when the penetration exceeds
     the threshold; after an impact it is disarmed, fires again only if the bodies dig in by the
     margin beyond ``depth_ref``, and re-arms once they no longer interpenetrate. ``widest_gap``
-    tracks the largest gap seen (the caller resets it), which tells whether the bodies parted. Each step's starting state is recorded
-    at ``out_*[idx]``. Returns ``(event, time, next_idx, steps_taken)``; for a contact the state
+    tracks the largest gap seen (the caller resets it), which tells whether the bodies parted.
+    Each step's starting state is recorded at ``out_*[idx]``. Returns ``(event, time, next_idx, steps_taken)``; for a contact the state
     is the one after the penetrating step and ``prev``, ``prev_rest``, ``prev_acc`` hold the
     state before it (to locate the first touch with a finer step).
 
@@ -347,13 +353,8 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
                 state[c, k] += 0.5 * dt * (ds1[c, k] + ds2[c, k])
             acc[c, 0] = 0.5 * (acc1[c, 0] + acc2[c, 0])
             acc[c, 1] = 0.5 * (acc1[c, 1] + acc2[c, 1])
-            if (state[c, 3] ** 2 + state[c, 4] ** 2 < v_stop * v_stop and abs(state[c, 5]) < w_stop):
-                state[c, 3] = 0.0
-                state[c, 4] = 0.0
-                state[c, 5] = 0.0
-                acc[c, 0] = 0.0
-                acc[c, 1] = 0.0
-                rest[c] = True
+            if state[c, 3] ** 2 + state[c, 4] ** 2 < v_stop * v_stop and abs(state[c, 5]) < w_stop:
+                _settle(state, acc, rest, c)
         t += dt
         if detect:
             d = penetration(state, pieces, npieces, nverts, radius, wa, wb)
