@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from sim.scenario import Scenario, ScenarioError, load_scenario
-from sim.world import SimConfig, SimulationError, World, initial_velocity, Motion, parse_wheels
+from sim.world import CRUSH_MODES, WHEEL_PRESETS, SimConfig, SimulationError, World, initial_velocity, Motion
 
 from . import report
 
@@ -36,6 +36,17 @@ def _per_car(values: list[str] | None, flag: str, scn: Scenario, conv) -> dict:
         except ValueError as e:
             raise UsageError(f"{flag} {item!r}: {e}") from None
     return out
+
+
+def parse_wheels(text: str) -> tuple[bool, bool, bool, bool]:
+    """``locked|free|front|rear`` or four bits LF,RF,LR,RR such as ``1100``."""
+    t = text.strip().lower()
+    if t in WHEEL_PRESETS:
+        return WHEEL_PRESETS[t]
+    bits = t.replace(",", "")
+    if len(bits) == 4 and set(bits) <= {"0", "1"}:
+        return tuple(b == "1" for b in bits)  # type: ignore[return-value]
+    raise ValueError(f"wheel state {text!r}: use locked, free, front, rear or four bits LF,RF,LR,RR like 1100")
 
 
 def _number(lo: float | None = None):
@@ -301,8 +312,9 @@ def assumption_lines(a: dict) -> list[str]:
     return lines
 
 
-CRUSH_HELP = ("how the first impact's overlap becomes crush: full (each car loses all of it, the default) "
-              "or shared (split along the impact plane)")
+CRUSH_HELP = ("how the first impact's overlap becomes crush: split (default: taken once, shared between the "
+              "cars along the impact plane in inverse proportion to their crush_stiffness) or full (cut out of "
+              "both cars, which counts it twice; for comparison)")
 
 
 def _add_media_flags(p: argparse.ArgumentParser) -> None:
@@ -328,7 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--yaw-rate", action="append", metavar="ID=RAD_S", help="pre-impact yaw rate, rad/s")
     p.add_argument("--restitution", metavar="E_N,E_T", help="first impact's restitution (default: the scenario's, midpoint of a range)")
     p.add_argument("--second-restitution", metavar="E_N,E_T", help="restitution of later impacts")
-    p.add_argument("--crush", choices=("full", "shared"), default="full", help=CRUSH_HELP)
+    p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
     p.add_argument("--dt", type=float, help=f"time step, s (default {SimConfig().dt_s})")
     p.add_argument("--json", metavar="OUT", help="write the result as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -345,7 +357,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fit-yaw-rate", action="store_true", help="also fit each car's pre-impact yaw rate")
     p.add_argument("--fixed-restitution", action="store_true",
                    help="use the midpoints of restitution ranges instead of fitting them")
-    p.add_argument("--crush", choices=("full", "shared"), default="full", help=CRUSH_HELP)
+    p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
     p.add_argument("--max-evaluations", type=int, metavar="N",
                    help="simulations per full search of one lock-state combination (default 1200)")
     p.add_argument("--json", metavar="OUT", help="write the result as JSON")
@@ -357,7 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenarios", nargs="+", help="scenario files with measured speeds")
     p.add_argument("--method", choices=("forward", "staged", "both"), default="both",
                    help="which method to score (default both)")
-    p.add_argument("--crush", choices=("full", "shared"), default="full", help=CRUSH_HELP)
+    p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
     p.add_argument("--json", metavar="OUT", default="validation.json", help="JSON table (default validation.json)")
     p.add_argument("--markdown", metavar="OUT", default="validation.md", help="markdown table (default validation.md)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -116,3 +116,52 @@ def edge_inside_length(a: np.ndarray, i: int, b: np.ndarray) -> float:
             else:
                 t1 = min(t1, t)
     return max(0.0, t1 - t0) * float(np.linalg.norm(q - p))
+
+
+def split_line_offset(poly: np.ndarray, point: np.ndarray, normal: np.ndarray, share_beyond: float) -> float:
+    """Offset ``s`` along ``normal`` of the line through ``point + s * normal`` (across ``normal``)
+    that leaves ``share_beyond`` of the convex polygon's area on the side ``normal`` points to."""
+    n = np.asarray(normal, float)
+    tangent = np.array([n[1], -n[0]])  # the normal points to the left of the tangent
+    total = area(poly)
+    proj = (poly - point) @ n
+    lo, hi = float(proj.min()), float(proj.max())
+    for _ in range(60):  # bisection on a monotone area: 60 halvings reach float resolution
+        mid = 0.5 * (lo + hi)
+        beyond = area(clip_halfplane(poly, point + mid * n, tangent, keep_left=True))
+        if beyond > share_beyond * total:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def crushed_outlines(wa: np.ndarray, wb: np.ndarray, center: np.ndarray, normal: np.ndarray,
+                     mode: str = "split", share_a: float = 0.5) -> tuple[list[np.ndarray], list[np.ndarray], float]:
+    """Both cars' ground-frame outlines with the first impact's crush taken out, as convex pieces.
+
+    ``normal`` points from car A to car B. ``"split"``: the overlap is cut once, along a line
+    parallel to the impact plane, so that A loses ``share_a`` of its area and B the rest; the
+    crushed surfaces meet on that line. ``"full"``: each car loses the whole overlap (the crush
+    counted twice, a gap as deep as the overlap between them; kept for comparison). Returns the
+    two lists of pieces and the line's offset from ``center`` along the normal (0 for "full").
+    """
+    ov = intersect_convex(wa, wb)
+    if len(ov) < 3 or area(ov) < AREA_EPS:
+        return [wa], [wb], 0.0
+    if mode == "full":
+        return subtract_convex(wa, wb), subtract_convex(wb, wa), 0.0
+    if mode != "split":
+        raise ValueError(f"crush mode {mode!r}: use split or full")
+    n = np.asarray(normal, float) / math.hypot(*normal)
+    tangent = np.array([n[1], -n[0]])
+    s = split_line_offset(ov, np.asarray(center, float), n, share_a)
+    p0 = np.asarray(center, float) + s * n
+    # A is on the -normal side: it loses the overlap beyond the line, B the part before it
+    lost_a = clip_halfplane(ov, p0, tangent, keep_left=True)
+    lost_b = clip_halfplane(ov, p0, tangent, keep_left=False)
+    out = []
+    for mine, lost in ((wa, lost_a), (wb, lost_b)):
+        ok = len(lost) >= 3 and area(lost) > AREA_EPS
+        out.append(subtract_convex(mine, _dedupe(lost)) if ok else [mine])
+    return out[0], out[1], float(s)

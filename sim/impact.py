@@ -169,3 +169,99 @@ def paper_backward_impulse(a: Body2D, va_post, b: Body2D, vb_post, center, norma
     p_eta = -(m_eta * r_ds * (1 + 1 / e_n) + big_m * r_ss * (1 + 1 / e_t)) / den
     p_tau = -(big_m * r_ds * (1 + 1 / e_n) + m_tau * r_ss * (1 + 1 / e_t)) / den
     return float(p_tau), float(p_eta)
+
+
+# ---------------------------------------------------------------- contacts inside one impact
+#
+# The impulse model stands for the whole crash pulse. When the crushed bodies touch again
+# elsewhere before they have parted, that contact is part of the same impact: it may stop the
+# bodies from interpenetrating, but it must not add rebound.
+
+
+def point_compliance(mass: float, inertia: float, r_at: np.ndarray, r_from: np.ndarray) -> np.ndarray:
+    """Velocity change of the body point at lever arm ``r_at`` per unit impulse applied at lever
+    arm ``r_from`` (ground frame, 2x2)."""
+    pa = np.array([-r_at[1], r_at[0]])
+    pf = np.array([-r_from[1], r_from[0]])
+    return np.eye(2) / mass + np.outer(pa, pf) / inertia
+
+
+def pair_compliance(a: Body2D, b: Body2D, ra_at, rb_at, ra_from, rb_from) -> np.ndarray:
+    """Change of the relative velocity (B's point minus A's) at one contact per unit impulse on
+    A at another (B receives the opposite); the relative velocity changes by ``-K @ P``."""
+    return point_compliance(a.mass, a.inertia, ra_at, ra_from) + point_compliance(b.mass, b.inertia, rb_at, rb_from)
+
+
+def relative_velocity(va, ra, vb, rb) -> np.ndarray:
+    """Velocity of B's body point at lever ``rb`` minus A's at lever ``ra`` (ground frame)."""
+    return contact_velocity(vb, rb) - contact_velocity(va, ra)
+
+
+@dataclass(frozen=True)
+class ContactResolution:
+    """Impulses applied inside an impact: ``impulses[i]`` on A at lever arms ``levers_a[i]`` (B:
+    the opposite impulse at ``levers_b[i]``), and both cars' velocities after them."""
+
+    impulses: tuple[tuple[float, float], ...]
+    levers_a: tuple[tuple[float, float], ...]
+    levers_b: tuple[tuple[float, float], ...]
+    post_a: tuple[float, float, float]
+    post_b: tuple[float, float, float]
+    energy_dissipated_j: float
+    rule: str
+    """"plastic" (the contact's approach stopped, nothing else) or "centre kept" (the same, with
+    the impact centre's relative velocity held at its restitution target)."""
+
+
+def _apply_all(a: Body2D, va, b: Body2D, vb, impulses, levers_a, levers_b, rule) -> ContactResolution:
+    pa, pb = tuple(map(float, va)), tuple(map(float, vb))
+    for p, ra, rb in zip(impulses, levers_a, levers_b):
+        pa = apply_impulse(a, pa, ra, p)
+        pb = apply_impulse(b, pb, rb, (-p[0], -p[1]))
+    lost = kinetic_energy(a, va) + kinetic_energy(b, vb) - kinetic_energy(a, pa) - kinetic_energy(b, pb)
+    as_t = lambda vs: tuple((float(v[0]), float(v[1])) for v in vs)  # noqa: E731
+    return ContactResolution(as_t(impulses), as_t(levers_a), as_t(levers_b), pa, pb, float(lost), rule)
+
+
+def plastic_contact(a: Body2D, va, b: Body2D, vb, ra, rb, normal) -> ContactResolution | None:
+    """A frictionless impulse along ``normal`` (A to B) that stops the contact points' approach
+    without rebound; ``None`` when they are not approaching."""
+    n = np.asarray(normal, float) / math.hypot(*normal)
+    u_n = float(relative_velocity(va, ra, vb, rb) @ n)
+    if u_n >= 0.0:
+        return None
+    k = pair_compliance(a, b, ra, rb, ra, rb)
+    lam = -u_n / float(n @ k @ n)
+    return _apply_all(a, va, b, vb, [-lam * n], [ra], [rb], "plastic")
+
+
+def contact_keeping_centre(a: Body2D, va, b: Body2D, vb, centre_at, centre_from, normal_k, du_centre_n: float,
+                           contact, normal_q) -> ContactResolution | None:
+    """Stop the approach at a new contact q (plastic, frictionless) while the impulses change
+    the normal relative velocity at the impact centre k by exactly ``du_centre_n``.
+
+    Unknowns: a normal impulse correction at k and the normal impulse at q; conditions: the
+    normal change at k and no normal approach at q. The impulse then acts on a line between k
+    and q, as a crush pulse spread over the contact would; nothing tangential is added, so no
+    friction is called for. Lever arms are ``(r_a, r_b)`` pairs: ``centre_at`` where k's
+    velocity is measured, ``centre_from`` where its impulse acts (the centre's body points now),
+    ``contact`` at q. ``None`` when that needs a pull at q (q would part anyway) or the system is
+    singular.
+    """
+    nk = np.asarray(normal_k, float) / math.hypot(*normal_k)
+    nq = np.asarray(normal_q, float) / math.hypot(*normal_q)
+    u_q = relative_velocity(va, contact[0], vb, contact[1])
+    # impulse on A: -mu * nk at k and -lam * nq at q; relative velocity changes by -K p
+    m = np.array([[nk @ pair_compliance(a, b, *centre_at, *centre_from) @ nk,
+                   nk @ pair_compliance(a, b, *centre_at, *contact) @ nq],
+                  [nq @ pair_compliance(a, b, *contact, *centre_from) @ nk,
+                   nq @ pair_compliance(a, b, *contact, *contact) @ nq]])
+    rhs = np.array([du_centre_n, -(nq @ u_q)])
+    try:
+        mu, lam = np.linalg.solve(m, rhs)
+    except np.linalg.LinAlgError:
+        return None
+    if not (math.isfinite(mu) and math.isfinite(lam)) or lam < 0.0:
+        return None
+    return _apply_all(a, va, b, vb, [-mu * nk, -lam * nq], [centre_from[0], contact[0]],
+                      [centre_from[1], contact[1]], "centre kept")

@@ -95,6 +95,14 @@ class Scenario:
                 return v
         raise KeyError(vid)
 
+    def restitution(self, which: str = "first") -> tuple[float, float]:
+        """``(e_n, e_t)`` used for the first impact (``"first"``) or later ones (``"second"``)
+        when they are not fitted: a range's midpoint, the defaults where the file says nothing."""
+        spec = self.impact if which == "first" else self.second_impact
+        if spec is None:
+            return (DEFAULT_RESTITUTION_NORMAL, DEFAULT_RESTITUTION_TANGENTIAL)
+        return (spec.restitution_normal.value, spec.restitution_tangential.value)
+
     @property
     def ids(self) -> tuple[str, str]:
         """The two vehicle ids, in file order."""
@@ -227,7 +235,7 @@ class _Reader:
             raise self.fail(w, "must be a table")
         self.keys(t, {"id", "mass", "yaw_radius_of_gyration", "cg_to_front_axle", "wheelbase",
                       "track", "length", "width", "front_overhang", "cg_height", "wheels_locked",
-                      "impact", "rest", "second_impact_mark", "measured_speed_kmh"}, w)
+                      "impact", "rest", "second_impact_mark", "measured_speed_kmh", "crush_stiffness"}, w)
         vid = self.string(t, "id", w)
         w = f"vehicle[{i}] ({vid})"
         pos = dict(lo=0.0, lo_open=True)
@@ -272,6 +280,7 @@ class _Reader:
             rest=self.pose(t, "rest", w, required=False),
             second_impact_mark=mark,
             measured_speed_kmh=self.number(t, "measured_speed_kmh", w, None, lo=0.0),
+            crush_stiffness=self.number(t, "crush_stiffness", w, 1.0, lo=0.01, hi=100.0),
         )
 
 

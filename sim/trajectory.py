@@ -22,12 +22,36 @@ FORMAT_NAME = "crashrecon-trajectory"
 FORMAT_VERSION = 1
 
 
+@dataclass(frozen=True)
+class ContactImpulse:
+    """One impulse of an impact: the impulse on the first car at each application point (the
+    second car receives the opposite), and the kinetic energy this impulse itself dissipated."""
+
+    time_s: float
+    points: tuple[tuple[float, float], ...]
+    impulses: tuple[tuple[float, float], ...]
+    """Impulse on the first car at each point, N s (ground frame)."""
+    energy_dissipated_j: float
+    rule: str
+    """"restitution" (the impact's own impulse), "centre kept" (a contact inside the crash pulse:
+    its approach stopped while the impact centre keeps its restitution) or "plastic" (a contact
+    before the bodies have parted: its approach stopped, no rebound)."""
+    cgs: tuple[tuple[float, float], tuple[float, float]] = ((math.nan, math.nan), (math.nan, math.nan))
+    """Both cars' CG positions at this impulse (its moments about them turned the cars)."""
+
+    @property
+    def energy_gain(self) -> bool:
+        """True when this impulse created kinetic energy."""
+        return bool(self.energy_dissipated_j < -1e-6)
+
+
 @dataclass(frozen=True, eq=False)
 class ImpactEvent:
     """One impact between the two cars, resolved by the impulse model.
 
     Vectors are in the ground frame. ``impulse`` acts on the first car; the second car receives
-    its negative. Velocities are ``(vx, vy, yaw_rate)`` per car id.
+    its negative. Velocities are ``(vx, vy, yaw_rate)`` per car id. An impact may consist of
+    several impulses (``impulses``): contacts before the bodies have parted belong to it.
     """
 
     index: int
@@ -38,28 +62,59 @@ class ImpactEvent:
     restitution_normal: float
     restitution_tangential: float
     impulse: tuple[float, float]
-    """Impulse on the first car, N s."""
+    """Sum of the impulses on the first car, N s."""
     pre: dict[str, tuple[float, float, float]]
+    """Velocities just before the first impulse."""
     post: dict[str, tuple[float, float, float]]
+    """Velocities just after the last impulse (tyre forces between the impulses included)."""
     energy_dissipated_j: float
-    """Kinetic energy lost; negative means the impulse created energy (flagged, never hidden)."""
+    """Sum of the impulses' own dissipation; negative means energy was created (flagged)."""
     source: str = "pymunk"
     """How the contact was found: "scenario" (given), "overlap" (first impact) or "pymunk"."""
-    contacts: int = 1
-    """Impulses merged into this impact: while the bodies keep touching after an impulse (a
-    sliding, oblique impact), each renewed penetration is resolved as part of the same impact."""
-    end_time_s: float | None = None
-    """Time of the last merged impulse (``None`` for a single impulse)."""
+    impulses: tuple[ContactImpulse, ...] = ()
+    velocity_change: dict[str, tuple[float, float, float]] | None = None
+    """Change of (vx, vy, yaw_rate) per car made by the impulses alone (no tyre forces);
+    ``None``: the post minus the pre velocities (a single impulse)."""
+    achieved_restitution: tuple[float, float] | None = None
+    """(e_n, e_t) the impact as a whole achieved at its centre: the relative velocity of the two
+    body points at the centre after all its impulses against before, in the contact frame."""
+
+    @property
+    def contacts(self) -> int:
+        """Number of impulses in this impact."""
+        return max(1, len(self.impulses))
+
+    @property
+    def end_time_s(self) -> float | None:
+        """Time of the last impulse, or ``None`` for a single impulse."""
+        return self.impulses[-1].time_s if len(self.impulses) > 1 else None
+
+    @property
+    def duration_s(self) -> float:
+        """From the first impulse to the last, s."""
+        return 0.0 if self.end_time_s is None else self.end_time_s - self.time_s
 
     @property
     def energy_gain(self) -> bool:
-        """True when the impulse map created kinetic energy (an unphysical input)."""
-        return bool(self.energy_dissipated_j < -1e-6)
+        """True when any of the impact's impulses (or the impact as a whole) created energy."""
+        return bool(self.energy_dissipated_j < -1e-6 or any(c.energy_gain for c in self.impulses))
+
+    @property
+    def energy_gained_j(self) -> float:
+        """Kinetic energy created by the impulses that created any, J (0 when none did)."""
+        parts = [c.energy_dissipated_j for c in self.impulses] or [self.energy_dissipated_j]
+        return float(sum(-e for e in parts if e < -1e-6))
+
+    def _change(self, vid: str) -> tuple[float, float, float]:
+        if self.velocity_change is not None:
+            return self.velocity_change[vid]
+        a, b = self.pre[vid], self.post[vid]
+        return (b[0] - a[0], b[1] - a[1], b[2] - a[2])
 
     def delta_v(self, vid: str) -> tuple[float, float]:
-        """Change of CG velocity of car ``vid``, m/s."""
-        a, b = self.pre[vid], self.post[vid]
-        return (b[0] - a[0], b[1] - a[1])
+        """Change of CG velocity of car ``vid`` made by the impulses, m/s (|sum P| / m)."""
+        d = self._change(vid)
+        return (d[0], d[1])
 
     def delta_v_kmh(self, vid: str) -> float:
         """Magnitude of the CG velocity change of car ``vid``, km/h."""
@@ -67,8 +122,8 @@ class ImpactEvent:
         return ms_to_kmh(math.hypot(dx, dy))
 
     def delta_omega(self, vid: str) -> float:
-        """Change of yaw rate of car ``vid``, rad/s."""
-        return self.post[vid][2] - self.pre[vid][2]
+        """Change of yaw rate of car ``vid`` made by the impulses, rad/s."""
+        return self._change(vid)[2]
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,6 +150,9 @@ class Trajectory:
     at_rest: tuple[bool, bool]
     dt_s: float
     notes: tuple[str, ...] = field(default=())
+    first_closing_speed_ms: float = math.nan
+    """Speed at which the contact points approached each other along the normal at the first
+    impact; zero or negative means they were not closing (no impact: no reconstruction)."""
 
     @property
     def duration_s(self) -> float:
@@ -148,6 +206,7 @@ class Trajectory:
             "wheel_positions": [r6(w) for w in self.wheel_positions],
             "wheels_locked": [list(w) for w in self.wheels_locked],
             "at_rest": list(self.at_rest), "notes": list(self.notes),
+            "first_closing_speed_ms": _finite_or_none(self.first_closing_speed_ms),
         }
 
     @classmethod
@@ -174,33 +233,54 @@ class Trajectory:
                 wheels_locked=tuple(tuple(bool(b) for b in w) for w in d["wheels_locked"]),
                 at_rest=tuple(bool(b) for b in d["at_rest"]), dt_s=float(d["dt_s"]),
                 notes=tuple(d.get("notes", ())),
+                first_closing_speed_ms=float(d.get("first_closing_speed_ms") or math.nan),
             )
         except (KeyError, TypeError, IndexError) as e:
             raise ValueError(f"damaged trajectory: {type(e).__name__} {e}") from None
 
 
+def _finite_or_none(v: float) -> float | None:
+    return None if v is None or not math.isfinite(v) else round(float(v), 6)
+
+
 def impact_to_dict(e: ImpactEvent) -> dict:
     """JSON form of an impact (the ``--json`` contract plus the full vectors)."""
+    ids = list(e.pre)
     return {
         "index": e.index, "time_s": round(e.time_s, 6), "center": [round(c, 4) for c in e.center],
         "normal": list(e.normal), "restitution_normal": e.restitution_normal,
         "restitution_tangential": e.restitution_tangential, "impulse_ns": list(e.impulse),
-        "delta_v_kmh": {k: round(e.delta_v_kmh(k), 3) for k in e.pre},
-        "delta_v_ms": {k: list(e.delta_v(k)) for k in e.pre},
-        "delta_omega_rad_s": {k: e.delta_omega(k) for k in e.pre},
+        "delta_v_kmh": {k: round(e.delta_v_kmh(k), 3) for k in ids},
+        "delta_v_ms": {k: list(e.delta_v(k)) for k in ids},
+        "delta_omega_rad_s": {k: e.delta_omega(k) for k in ids},
         "pre": {k: list(v) for k, v in e.pre.items()}, "post": {k: list(v) for k, v in e.post.items()},
         "energy_dissipated_j": round(e.energy_dissipated_j, 3), "energy_gain": e.energy_gain,
-        "source": e.source, "contacts": e.contacts, "end_time_s": e.end_time_s,
+        "energy_gained_j": round(e.energy_gained_j, 3),
+        "achieved_restitution": None if e.achieved_restitution is None else
+        {"normal": _finite_or_none(e.achieved_restitution[0]), "tangential": _finite_or_none(e.achieved_restitution[1])},
+        "source": e.source, "contacts": e.contacts, "end_time_s": e.end_time_s, "duration_s": round(e.duration_s, 6),
+        "velocity_change": {k: list(e._change(k)) for k in ids},
+        "impulses": [{"time_s": round(c.time_s, 6), "points": [list(p) for p in c.points],
+                      "impulses_ns": [list(p) for p in c.impulses], "energy_dissipated_j": round(c.energy_dissipated_j, 3),
+                      "energy_gain": c.energy_gain, "rule": c.rule, "cgs": [list(g) for g in c.cgs]}
+                     for c in e.impulses],
     }
 
 
 def impact_from_dict(d: dict) -> ImpactEvent:
     """Inverse of :func:`impact_to_dict`."""
+    ach = d.get("achieved_restitution")
     return ImpactEvent(
         index=int(d["index"]), time_s=float(d["time_s"]), center=tuple(d["center"]),
         normal=tuple(d["normal"]), restitution_normal=float(d["restitution_normal"]),
         restitution_tangential=float(d["restitution_tangential"]), impulse=tuple(d["impulse_ns"]),
         pre={k: tuple(v) for k, v in d["pre"].items()}, post={k: tuple(v) for k, v in d["post"].items()},
         energy_dissipated_j=float(d["energy_dissipated_j"]), source=d.get("source", "pymunk"),
-        contacts=int(d.get("contacts", 1)), end_time_s=d.get("end_time_s"),
+        impulses=tuple(ContactImpulse(float(c["time_s"]), tuple(tuple(p) for p in c["points"]),
+                                      tuple(tuple(p) for p in c["impulses_ns"]), float(c["energy_dissipated_j"]),
+                                      str(c["rule"]), tuple(tuple(g) for g in c.get("cgs", ((math.nan,) * 2,) * 2)))
+                        for c in d.get("impulses", ())),
+        velocity_change={k: tuple(v) for k, v in d["velocity_change"].items()} if d.get("velocity_change") else None,
+        achieved_restitution=None if not ach else (float(ach["normal"] if ach["normal"] is not None else math.nan),
+                                                   float(ach["tangential"] if ach["tangential"] is not None else math.nan)),
     )

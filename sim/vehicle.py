@@ -66,6 +66,9 @@ class Vehicle:
     second_impact_mark: Mark | None = None
     measured_speed_kmh: float | None = None
     """Ground truth for validation only: never an input to the simulation or the search."""
+    crush_stiffness: float = 1.0
+    """Relative stiffness of the struck structure: the first impact's overlap is shared between
+    the cars in inverse proportion (a car twice as stiff takes a third of it). Equal by default."""
 
     @property
     def yaw_inertia(self) -> float:

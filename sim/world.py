@@ -2,30 +2,39 @@
 kernel (:mod:`sim.kernel`) integrates the motion under tyre forces; the impulse model
 (:mod:`sim.impact`) resolves every impact in place of pymunk's own collision response.
 
-Sequence of one forward simulation: first impulse at t = 0 from the impact pose; the first
-impact's overlap is cut out of both outlines as permanent crush; run-out; whenever the bodies
-interpenetrate again the first touch is located with a step of dt/20, pymunk's arbiter gives the
-contact points and normal, and, if the contact points are closing, a new impulse is applied;
-run-out until both cars rest.
+Sequence of one forward simulation: the first impulse at t = 0 from the impact pose, with the
+first impact's overlap taken once as permanent crush, split between the cars; run-out; whenever
+the bodies interpenetrate again, the first touch is located (a step of dt/20, then bisection),
+pymunk gives the contact points and normal, and the contact is resolved:
+
+* before the bodies have parted it belongs to the impact that is still going on: within the
+  crash pulse (``SimConfig.pulse_s``) its approach is stopped while the impact centre keeps the
+  relative velocity its restitution gave it; later, its approach is stopped without rebound;
+* after they have parted it is a new impact with the later impacts' restitution.
+
+Run-out until both cars rest.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import pymunk
 
 from . import geometry as geo
-from .impact import Body2D, ImpulseResult, solve_forward
+from .impact import (Body2D, ContactResolution, contact_keeping_centre, frame, plastic_contact,
+                     relative_velocity, solve_forward)
 from .kernel import EV_CONTACT, EV_REST, advance
-from .scenario import DEFAULT_RESTITUTION_NORMAL, DEFAULT_RESTITUTION_TANGENTIAL, Scenario
-from .trajectory import ImpactEvent, Trajectory
+from .kernel import _convex_depth as convex_depth
+from .scenario import Scenario
+from .trajectory import ContactImpulse, ImpactEvent, Trajectory
 from .units import kmh_to_ms
 from .vehicle import CORNERING_STIFFNESS_PER_N, Vehicle
 
 MAX_VERTS = 8
+CRUSH_MODES = ("split", "full")
 
 
 class SimulationError(ValueError):
@@ -38,7 +47,7 @@ class SimConfig:
 
     dt_s: float = 0.004
     fine_divisions: int = 20
-    """The first touch of a later impact is located with a step of dt / fine_divisions, then
+    """The first touch of a later contact is located with a step of dt / fine_divisions, then
     bisected to ``contact_time_tol_s``."""
     contact_time_tol_s: float = 1e-6
     coast: bool = True
@@ -51,11 +60,15 @@ class SimConfig:
     contact_threshold_m: float = 1e-3
     rearm_margin_m: float = 0.02
     part_gap_m: float = 0.02
-    """Bodies count as parted once a gap this wide has opened; a contact before that continues
-    the previous impact instead of starting a new one."""
+    """Bodies count as parted once a gap this wide has opened; a contact before that belongs to
+    the impact still going on instead of starting a new one."""
+    pulse_s: float = 0.1
+    """Duration of the crash pulse the impulse model stands for (car-to-car pulses last about
+    80-150 ms): a contact inside it keeps the impact's restitution at its centre."""
     max_impacts: int = 6
-    crush: str = "full"
-    """How the first impact's overlap becomes crush: "full" or "shared" (see first_impact_geometry)."""
+    crush: str = "split"
+    """How the first impact's overlap becomes crush: "split" between the cars (default) or
+    "full" (cut out of both; counts the crush twice, for comparison)."""
 
 
 @dataclass(frozen=True)
@@ -70,6 +83,10 @@ class Motion:
     heading_of_travel_deg: float | None = None
     yaw_rate_rad_s: float = 0.0
 
+    def travel_deg(self, v: Vehicle) -> float:
+        """Direction of travel: the given one, else the car's heading at impact, degrees."""
+        return v.impact.heading_deg if self.heading_of_travel_deg is None else self.heading_of_travel_deg
+
 
 @dataclass(frozen=True)
 class FirstImpact:
@@ -83,6 +100,8 @@ class FirstImpact:
     """Id of the car whose side or end was entered (None when the plane was given)."""
     center_source: str
     plane_source: str
+    crush_lost_m2: tuple[float, float] = (0.0, 0.0)
+    """Area each car lost to the crush, m^2 (they add up to the overlap with the split crush)."""
 
 
 WHEEL_PRESETS = {
@@ -92,25 +111,15 @@ WHEEL_PRESETS = {
 """Named lock states: all locked, all rolling, front axle locked, rear axle locked."""
 
 
-def parse_wheels(text: str) -> tuple[bool, bool, bool, bool]:
-    """``locked|free|front|rear`` or four bits LF,RF,LR,RR such as ``1100``."""
-    t = text.strip().lower()
-    if t in WHEEL_PRESETS:
-        return WHEEL_PRESETS[t]
-    bits = t.replace(",", "")
-    if len(bits) == 4 and set(bits) <= {"0", "1"}:
-        return tuple(b == "1" for b in bits)  # type: ignore[return-value]
-    raise ValueError(f"wheel state {text!r}: use locked, free, front, rear or four bits LF,RF,LR,RR like 1100")
+def first_impact_geometry(scn: Scenario, crush: str = "split") -> tuple[FirstImpact, list[list[np.ndarray]]]:
+    """Impact centre and plane, and each car's outline with the crush taken out (body frame).
 
-
-def first_impact_geometry(scn: Scenario, crush: str = "full") -> tuple[FirstImpact, list[list[np.ndarray]]]:
-    """Impact centre and plane, and each car's outline with the crush cut out (body frame).
-
-    ``crush="full"``: each car loses all of the overlap (the part of it that lay inside the
-    other), which leaves a gap as deep as the overlap between them. ``"shared"``: the overlap is
-    split along the impact plane through the impact centre and each car loses the part on the
-    other car's side, so the crushed bodies meet along that line.
+    The overlap of the impact poses is the crush. ``"split"`` shares it between the cars along a
+    line parallel to the impact plane, in inverse proportion to their ``crush_stiffness``, so
+    that the crushed bodies meet on that line; ``"full"`` cuts all of it out of both.
     """
+    if crush not in CRUSH_MODES:
+        raise SimulationError(f"crush {crush!r}: use {' or '.join(CRUSH_MODES)}")
     va, vb = scn.vehicles
     wa = geo.to_world(va.outline(), va.impact.x, va.impact.y, va.impact.heading_rad)
     wb = geo.to_world(vb.outline(), vb.impact.x, vb.impact.y, vb.impact.heading_rad)
@@ -135,20 +144,13 @@ def first_impact_geometry(scn: Scenario, crush: str = "full") -> tuple[FirstImpa
         struck, n = _entered_edge(va, wa, vb, wb)
         p_src = f"edge of {struck} entered by the other car"
     plane = math.degrees(math.atan2(n[0], -n[1]))
-    pieces = []
-    tangent = np.array([n[1], -n[0]])
-    for c, (v, mine, other) in enumerate(((va, wa, wb), (vb, wb, wa))):
-        if ov_area < 1e-4:
-            parts = [mine]
-        elif crush == "shared":
-            # the normal points from A to B: A loses the overlap beyond the plane, B the part before it
-            lost = geo.clip_halfplane(ov, center, tangent if c == 0 else -tangent, keep_left=True)
-            parts = geo.subtract_convex(mine, lost) if len(lost) >= 3 and geo.area(lost) > 1e-6 else [mine]
-        else:
-            parts = geo.subtract_convex(mine, other)
-        pieces.append([geo.to_body(p, v.impact.x, v.impact.y, v.impact.heading_rad) for p in parts])
+    share_a = vb.crush_stiffness / (va.crush_stiffness + vb.crush_stiffness)
+    parts_a, parts_b, _ = geo.crushed_outlines(wa, wb, center, n, crush, share_a)
+    lost = tuple(float(geo.area(w) - sum(geo.area(p) for p in parts)) for w, parts in ((wa, parts_a), (wb, parts_b)))
+    pieces = [[geo.to_body(p, v.impact.x, v.impact.y, v.impact.heading_rad) for p in parts]
+              for v, parts in ((va, parts_a), (vb, parts_b))]
     fi = FirstImpact((float(center[0]), float(center[1])), (float(n[0]), float(n[1])), plane,
-                     ov_area, struck, c_src, p_src)
+                     ov_area, struck, c_src, p_src, lost)
     return fi, pieces
 
 
@@ -174,15 +176,130 @@ def _entered_edge(va: Vehicle, wa: np.ndarray, vb: Vehicle, wb: np.ndarray):
 
 def initial_velocity(v: Vehicle, m: Motion) -> tuple[float, float, float]:
     """Ground-frame (vx, vy, yaw_rate) of a car just before the first impact."""
-    hd = v.impact.heading_deg if m.heading_of_travel_deg is None else m.heading_of_travel_deg
+    hd = math.radians(m.travel_deg(v))
     sp = kmh_to_ms(m.speed_kmh)
-    return (sp * math.cos(math.radians(hd)), sp * math.sin(math.radians(hd)), m.yaw_rate_rad_s)
+    return (sp * math.cos(hd), sp * math.sin(hd), m.yaw_rate_rad_s)
+
+
+def _rotate(r: tuple[float, float], angle: float) -> tuple[float, float]:
+    c, s = math.cos(angle), math.sin(angle)
+    return (c * r[0] - s * r[1], s * r[0] + c * r[1])
+
+
+class _Impact:
+    """An impact while it is being resolved: its centre, restitution target and impulses."""
+
+    def __init__(self, index: int, t: float, state: np.ndarray, bodies, center, normal, e, source: str):
+        self.index, self.time_s, self.source = index, t, source
+        self.bodies = bodies
+        self.center = (float(center[0]), float(center[1]))
+        self.normal = (float(normal[0]), float(normal[1]))
+        self.e = (float(e[0]), float(e[1]))
+        self.angles0 = (float(state[0, 2]), float(state[1, 2]))
+        # the body points at the centre, as lever arms from each CG at the start (ground frame)
+        self.levers0 = tuple((self.center[0] - float(state[c, 0]), self.center[1] - float(state[c, 1])) for c in range(2))
+        self.pre = (tuple(map(float, state[0, 3:])), tuple(map(float, state[1, 3:])))
+        self.post = self.pre
+        self.parts: list[ContactImpulse] = []
+        self.change = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+        self.centre_impulse = [0.0, 0.0]
+        tau, eta = frame(normal)
+        u = relative_velocity(self.pre[0], self.levers0[0], self.pre[1], self.levers0[1])
+        u_t, u_n = float(u @ tau), float(u @ eta)
+        self.u_pre = (u_t, u_n)
+        self.u_pre_xy = u
+        self.target = -self.e[1] * u_t * tau - self.e[0] * u_n * eta
+
+    def impulse_only(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """Both cars' velocities as the impulses alone would leave them (no tyre forces)."""
+        return tuple(tuple(self.pre[c][k] + self.change[c][k] for k in range(3)) for c in range(2))
+
+    def centre_change_needed(self) -> np.ndarray:
+        """What the impulses still have to change at the centre to reach the restitution target."""
+        after = self.impulse_only()
+        u = relative_velocity(after[0], self.levers0[0], after[1], self.levers0[1])
+        return self.target - u
+
+    def levers(self, state: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Lever arms from each CG at ``state`` to the point where a correction at the centre
+        acts: midway between the two cars' centre body points, which drift apart slightly as the
+        cars turn (one point for both, so the pair of impulses makes no couple)."""
+        pts = []
+        for c in range(2):
+            r = _rotate(self.levers0[c], float(state[c, 2]) - self.angles0[c])
+            pts.append((float(state[c, 0]) + r[0], float(state[c, 1]) + r[1]))
+        mid = (0.5 * (pts[0][0] + pts[1][0]), 0.5 * (pts[0][1] + pts[1][1]))
+        return tuple((mid[0] - float(state[c, 0]), mid[1] - float(state[c, 1])) for c in range(2))
+
+    def add(self, t: float, state: np.ndarray, r: ContactResolution, centre_parts: int) -> None:
+        """Record a resolution whose first ``centre_parts`` impulses act at the centre."""
+        pts = []
+        for k, (p, ra, rb) in enumerate(zip(r.impulses, r.levers_a, r.levers_b)):
+            pts.append((float(state[0, 0]) + ra[0], float(state[0, 1]) + ra[1]))  # B's lever ends there too
+            for c, (sign, lever) in enumerate(((1.0, ra), (-1.0, rb))):
+                b = self.bodies[c]
+                self.change[c][0] += sign * p[0] / b.mass
+                self.change[c][1] += sign * p[1] / b.mass
+                self.change[c][2] += sign * (lever[0] * p[1] - lever[1] * p[0]) / b.inertia
+            if k < centre_parts:
+                self.centre_impulse[0] += p[0]
+                self.centre_impulse[1] += p[1]
+        cgs = ((float(state[0, 0]), float(state[0, 1])), (float(state[1, 0]), float(state[1, 1])))
+        self.parts.append(ContactImpulse(float(t), tuple(pts), r.impulses, r.energy_dissipated_j, r.rule, cgs))
+        self.post = (r.post_a, r.post_b)
+
+    def centre_stays_compressed(self, extra: tuple[float, float]) -> bool:
+        """True when the centre still pushes the cars apart with ``extra`` added to its impulse."""
+        return (self.centre_impulse[0] + extra[0]) * self.normal[0] + (self.centre_impulse[1] + extra[1]) * self.normal[1] < 0.0
+
+    def event(self, ids: tuple[str, str]) -> ImpactEvent:
+        """The finished impact."""
+        pre, ch = self.pre, self.change
+        after = self.impulse_only()
+        tau, eta = frame(self.normal)
+        u = relative_velocity(after[0], self.levers0[0], after[1], self.levers0[1])
+        u_t, u_n = self.u_pre
+        e_n = -float(u @ eta) / u_n if abs(u_n) > 1e-9 else math.nan
+        e_t = -float(u @ tau) / u_t if abs(u_t) > 1e-6 else math.nan
+        total = (sum(p[0] for c in self.parts for p in c.impulses), sum(p[1] for c in self.parts for p in c.impulses))
+        return ImpactEvent(
+            index=self.index, time_s=float(self.time_s), center=self.center, normal=self.normal,
+            restitution_normal=self.e[0], restitution_tangential=self.e[1], impulse=total,
+            pre={ids[0]: pre[0], ids[1]: pre[1]}, post={ids[0]: self.post[0], ids[1]: self.post[1]},
+            energy_dissipated_j=float(sum(c.energy_dissipated_j for c in self.parts)), source=self.source,
+            impulses=tuple(self.parts), velocity_change={ids[0]: tuple(ch[0]), ids[1]: tuple(ch[1])},
+            achieved_restitution=(e_n, e_t))
+
+
+class _Run:
+    """The arrays of one simulation the kernel works on (state, rest flags, recording)."""
+
+    def __init__(self, state: np.ndarray, cfg: SimConfig, n_max: int, record: bool):
+        self.state = state
+        self.rest = np.zeros(2, dtype=np.bool_)
+        self.acc = np.zeros((2, 2))
+        self.prev = np.zeros((2, 6))
+        self.prev_rest = np.zeros(2, dtype=np.bool_)
+        self.prev_acc = np.zeros((2, 2))
+        self.contact = np.array([1.0, 0.0, cfg.contact_threshold_m, cfg.rearm_margin_m, 0.0])
+        cap = n_max + 4 * cfg.fine_divisions * cfg.max_impacts + 8 if record else 1
+        # only the filled part [:idx] is ever read, so the buffers need no zeroing
+        self.out_t = np.empty(cap)
+        self.out_s = np.empty((cap, 2, 6))
+        self.out_f = np.empty((cap, 2, 4, 2))
+        self.out_sl = np.empty((cap, 2, 4), dtype=np.bool_)
+        self.idx = 0
+        self.t = 0.0
+
+    def disarm(self, depth_m: float) -> None:
+        """After a contact the detector waits until the bodies dig in further or come apart."""
+        self.contact[0], self.contact[1] = 0.0, depth_m
 
 
 class World:
     """A scenario made ready for many forward simulations.
 
-    The first impact's geometry, the crushed outlines, the pymunk space and the kernel's arrays
+    The first impact's geometry, the crushed outlines, the pymunk bodies and the kernel's arrays
     are built once; :meth:`run` then costs only the integration.
     """
 
@@ -208,44 +325,41 @@ class World:
                 self._pieces[c, k, :len(poly)] = poly
                 self._nverts[c, k] = len(poly)
         self._radius = np.array([max(np.hypot(*pt) for poly in p for pt in poly) for p in pieces])
-        self._build_space(pieces)
+        self._build_bodies(pieces)
 
     # ---------------------------------------------------------------- pymunk shell
 
-    def _build_space(self, pieces: list[list[np.ndarray]]) -> None:
-        self.space = pymunk.Space()
-        self._pm_bodies = []
-        for c, (v, plist) in enumerate(zip(self.scenario.vehicles, pieces)):
+    def _build_bodies(self, pieces: list[list[np.ndarray]]) -> None:
+        # pymunk's collision response is never used: it only describes contacts, which the
+        # impulse model then resolves
+        self._pm_bodies, self._pm_shapes = [], []
+        for v, plist in zip(self.scenario.vehicles, pieces):
             body = pymunk.Body(v.mass, v.yaw_inertia)
-            shapes = []
-            for poly in plist:
-                s = pymunk.Poly(body, [tuple(p) for p in poly])
-                s.collision_type = c + 1
-                shapes.append(s)
-            self.space.add(body, *shapes)
             self._pm_bodies.append(body)
-        self._contacts: list = []
-        self.space.on_collision(1, 2, pre_solve=self._on_contact)
-
-    def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data) -> None:
-        # pymunk's response is switched off: the impulse model resolves the impact instead
-        arbiter.process_collision = False
-        flip = arbiter.shapes[0].collision_type != 1
-        n = arbiter.normal
-        for p in arbiter.contact_point_set.points:
-            mid = ((p.point_a.x + p.point_b.x) / 2, (p.point_a.y + p.point_b.y) / 2)
-            self._contacts.append((p.distance, mid, (-n.x, -n.y) if flip else (n.x, n.y)))
+            self._pm_shapes.append([pymunk.Poly(body, [tuple(p) for p in poly]) for poly in plist])
 
     def contacts_at(self, state: np.ndarray) -> list[tuple[float, tuple, tuple]]:
         """pymunk's contact points at a state: ``(distance, point, normal A->B)`` per point."""
         for c, body in enumerate(self._pm_bodies):
             body.position = (float(state[c, 0]), float(state[c, 1]))
             body.angle = float(state[c, 2])
-            body.velocity = (0.0, 0.0)
-            body.angular_velocity = 0.0
-        self._contacts = []
-        self.space.step(1e-9)
-        return self._contacts
+            for s in self._pm_shapes[c]:
+                s.cache_bb()
+        out = []
+        world = [[geo.to_world(p, state[c, 0], state[c, 1], state[c, 2]) for p in self.pieces[c]] for c in range(2)]
+        for i, sa in enumerate(self._pm_shapes[0]):
+            for j, sb in enumerate(self._pm_shapes[1]):
+                wa, wb = world[0][i], world[1][j]
+                # pymunk's shapes_collide fails on a pair without contact points: ask only about
+                # pairs the separating-axis test finds interpenetrating
+                if convex_depth(wa, len(wa), wb, len(wb)) <= 0.0:
+                    continue
+                cps = sa.shapes_collide(sb)
+                n = (cps.normal.x, cps.normal.y)
+                for p in cps.points:
+                    mid = ((p.point_a.x + p.point_b.x) / 2, (p.point_a.y + p.point_b.y) / 2)
+                    out.append((p.distance, mid, n))
+        return out
 
     # ---------------------------------------------------------------- simulation
 
@@ -273,29 +387,24 @@ class World:
         bodies pass through each other after the first impact (for the second-impact estimate).
         """
         cfg, scn = self.config, self.scenario
-        e1 = restitution or (scn.impact.restitution_normal.value, scn.impact.restitution_tangential.value)
+        e1 = restitution or scn.restitution("first")
+        e2 = second_restitution or scn.restitution("second")
         notes = []
-        if second_restitution is None:
-            if scn.second_impact is not None:
-                second_restitution = (scn.second_impact.restitution_normal.value,
-                                      scn.second_impact.restitution_tangential.value)
-            else:
-                second_restitution = (DEFAULT_RESTITUTION_NORMAL, DEFAULT_RESTITUTION_TANGENTIAL)
         state = np.zeros((2, 6))
         for c, v in enumerate(scn.vehicles):
             state[c, :3] = (v.impact.x, v.impact.y, v.impact.heading_rad)
-        impacts = []
-        first = self._impulse(1, 0.0, state, velocities, self.first.center, self.first.normal, e1,
-                              "scenario" if self.first.center_source == "scenario" else "overlap")
+            state[c, 3:] = velocities[c]
+        closing = -self._approach(state, self.first.center, self.first.normal)
+        first = self._new_impact(1, 0.0, state, self.first.center, self.first.normal, e1,
+                                 "scenario" if self.first.center_source == "scenario" else "overlap")
+        impacts = [] if first is None else [first]
+        if first is not None:
+            state[0, 3:], state[1, 3:] = first.post
         if first is None:
-            notes.append("the cars' contact points are not closing at the first impact: no impulse applied")
-            for c in range(2):
-                state[c, 3:] = velocities[c]
-        else:
-            impacts.append(first[0])
-            state[0, 3:], state[1, 3:] = first[1].post_a, first[1].post_b
-        return self._integrate(state, wheels, impacts, second_restitution, notes, record, detect,
-                               0.0, cfg.max_time_s, cfg.dt_s)
+            notes.append("the cars' contact points are not closing at the first impact: no impulse applied, "
+                         "so this motion is no collision")
+        return self._integrate(state, wheels, impacts, e2, notes, record, detect, 0.0, cfg.max_time_s, cfg.dt_s,
+                               closing)
 
     def run_out(self, poses: np.ndarray, velocities, wheels, t0: float = 0.0,
                 until_s: float | None = None, record: bool = True) -> Trajectory:
@@ -315,109 +424,69 @@ class World:
             dt = (until_s - t0) / n
         return self._integrate(state, wheels, [], None, [], record, False, t0, t_end, dt)
 
-    def _integrate(self, state, wheels, impacts, second_restitution, notes, record, detect, t0, t_end, dt):
-        cfg, scn = self.config, self.scenario
+    def _arrays(self, locked: np.ndarray) -> tuple:
+        cfg, road = self.config, self.scenario.road
+        return (self._car, self._wpos, self._fz0, locked, self._calpha, road.friction, road.rolling_resistance,
+                cfg.v_eps_ms, cfg.v_stop_ms, cfg.w_stop_rad_s, self._pieces, self._npieces, self._nverts,
+                self._radius)
+
+    def _advance(self, run: _Run, dt: float, steps: int, arrays, detect: bool, coast: bool) -> int:
+        ev, run.t, run.idx, _ = advance(run.state, run.t, dt, steps, run.rest, run.acc, *arrays, detect, coast,
+                                        run.contact, run.prev, run.prev_rest, run.prev_acc, run.out_t, run.out_s,
+                                        run.out_f, run.out_sl, run.idx)
+        return ev
+
+    def _integrate(self, state, wheels, impacts, second_restitution, notes, record, detect, t0, t_end, dt,
+                   closing: float = math.nan) -> Trajectory:
+        cfg = self.config
         # a run to a set time must stop there, so only runs to rest may finish in closed form
         coast = cfg.coast and t_end >= t0 + cfg.max_time_s
-        ids = scn.ids
         start = state.copy()
         n_max = int(round((t_end - t0) / dt))
-        cap = n_max + 4 * cfg.fine_divisions * cfg.max_impacts + 8 if record else 1
-        # only the filled part [:idx] is ever read, so the buffers need no zeroing
-        out_t = np.empty(cap)
-        out_s = np.empty((cap, 2, 6))
-        out_f = np.empty((cap, 2, 4, 2))
-        out_sl = np.empty((cap, 2, 4), dtype=np.bool_)
-        locked = np.array(wheels, dtype=np.bool_)
-        rest = np.zeros(2, dtype=np.bool_)
-        acc = np.zeros((2, 2))
-        prev, prev_rest, prev_acc = np.zeros((2, 6)), np.zeros(2, dtype=np.bool_), np.zeros((2, 2))
-        contact = np.array([1.0, 0.0, cfg.contact_threshold_m, cfg.rearm_margin_m, 0.0])
-        mu, fr = scn.road.friction, scn.road.rolling_resistance
-        t, idx = t0, 0
-        arrays = (self._car, self._wpos, self._fz0, locked, self._calpha, mu, fr, cfg.v_eps_ms,
-                  cfg.v_stop_ms, cfg.w_stop_rad_s, self._pieces, self._npieces, self._nverts, self._radius)
+        run = _Run(state, cfg, n_max, record)
+        run.t = t0
+        arrays = self._arrays(np.array(wheels, dtype=np.bool_))
         while True:
-            steps_left = n_max - int(round((t - t0) / dt))
+            steps_left = n_max - int(round((run.t - t0) / dt))
             if steps_left <= 0:
                 break
             can_detect = detect and len(impacts) < cfg.max_impacts
-            ev, t, idx, _ = advance(state, t, dt, steps_left, rest, acc, *arrays, can_detect, coast, contact,
-                                    prev, prev_rest, prev_acc, out_t, out_s, out_f, out_sl, idx)
-            if ev != EV_CONTACT:
+            if self._advance(run, dt, steps_left, arrays, can_detect, coast) != EV_CONTACT:
                 break
-            # locate the first touch finely, from the state before the penetrating step
-            state[:], rest[:], acc[:] = prev, prev_rest, prev_acc
-            t = t - dt
-            idx = max(0, idx - 1) if record else 0
-            fine = dt / cfg.fine_divisions
-            ev2, t, idx, _ = advance(state, t, fine, 2 * cfg.fine_divisions, rest, acc, *arrays, True, False,
-                                     contact, prev, prev_rest, prev_acc, out_t, out_s, out_f, out_sl, idx)
-            if ev2 == EV_REST:
+            ev = self._locate_touch(run, dt, arrays, record)
+            if ev == EV_REST:
                 break
-            if ev2 != EV_CONTACT:
-                continue
-            t = self._pin_first_touch(state, rest, acc, prev, prev_rest, prev_acc, t - fine, fine, arrays, contact)
-            pts = self.contacts_at(state)
-            if not pts:
-                contact[0], contact[1] = 0.0, contact[2]
-                notes.append(f"t={t:.3f} s: bodies overlap but pymunk reports no contact; ignored")
-                continue
-            dmin, _, normal = min(pts, key=lambda p: p[0])
-            center = tuple(np.mean([p[1] for p in pts], axis=0))
-            vel = (tuple(state[0, 3:]), tuple(state[1, 3:]))
-            continues = bool(impacts) and contact[4] <= cfg.part_gap_m
-            if continues:
-                last = impacts[-1]
-                e = (last.restitution_normal, last.restitution_tangential)
-            else:
-                e = second_restitution
-            hit = self._impulse(len(impacts) + 1, t, state, vel, center, normal, e, "pymunk")
-            contact[0], contact[1] = 0.0, -dmin
-            if hit is None:
-                continue
-            if continues:
-                impacts[-1] = _merge(impacts[-1], hit[0])
-            else:
-                impacts.append(hit[0])
-                contact[4] = 0.0
-            state[0, 3:], state[1, 3:] = hit[1].post_a, hit[1].post_b
-            rest[:] = False
-        if not record:
-            out_t, out_s = np.array([t0, t]), np.array([start, state.copy()])
-            out_f, out_sl = np.zeros((2, 2, 4, 2)), np.zeros((2, 2, 4), dtype=np.bool_)
-            idx = 2
-        elif idx == 0 or out_t[idx - 1] < t:
-            if idx < cap:
-                out_t[idx], out_s[idx] = t, state
-                idx += 1
-        at_rest = (bool(rest[0]), bool(rest[1]))
-        for c in range(2):
-            if not at_rest[c] and t_end >= t0 + cfg.max_time_s:  # a run to a set time may end moving
-                notes.append(f"vehicle {ids[c]} still moving at the time limit {t_end:g} s")
-        return Trajectory(
-            ids=ids, t=out_t[:idx].copy(), states=out_s[:idx].copy(), wheel_forces=out_f[:idx].copy(),
-            sliding=out_sl[:idx].copy(), impacts=tuple(impacts),
-            outlines=tuple(tuple(p) for p in self.pieces),
-            original_outlines=tuple(v.outline() for v in scn.vehicles),
-            wheel_positions=tuple(v.wheel_positions() for v in scn.vehicles),
-            wheels_locked=tuple(tuple(w) for w in wheels), at_rest=at_rest, dt_s=dt, notes=tuple(notes),
-        )
+            if ev == EV_CONTACT:
+                self._resolve_contact(run, impacts, second_restitution, notes)
+        return self._trajectory(run, start, wheels, impacts, notes, record, t0, t_end, dt, closing)
 
-    def _pin_first_touch(self, state, rest, acc, prev, prev_rest, prev_acc, t_prev, h_max, arrays, contact) -> float:
+    def _locate_touch(self, run: _Run, dt: float, arrays, record: bool) -> int:
+        """Go back to the state before the penetrating step and find the first touch: a finer
+        step first, then bisection of that substep; returns the kernel's event."""
+        cfg = self.config
+        run.state[:], run.rest[:], run.acc[:] = run.prev, run.prev_rest, run.prev_acc
+        run.t -= dt
+        run.idx = max(0, run.idx - 1) if record else 0
+        fine = dt / cfg.fine_divisions
+        ev = self._advance(run, fine, 2 * cfg.fine_divisions, arrays, True, False)
+        if ev == EV_CONTACT:
+            run.t = self._pin_first_touch(run, run.t - fine, fine, arrays)
+        return ev
+
+    def _pin_first_touch(self, run: _Run, t_prev: float, h_max: float, arrays) -> float:
         """Bisect the penetrating substep so the first touch lies within ``contact_time_tol_s``.
 
-        The step size then no longer decides when (and so where) an impact happens. ``state``,
-        ``rest`` and ``acc`` end at the touch; returns its time.
+        The step size then no longer decides when (and so where) an impact happens. The run's
+        state ends at the touch; returns its time.
         """
         tol = self.config.contact_time_tol_s
-        base = (prev.copy(), prev_rest.copy(), prev_acc.copy())
+        base = (run.prev.copy(), run.prev_rest.copy(), run.prev_acc.copy())
         scratch = (np.empty((2, 6)), np.empty(2, dtype=np.bool_), np.empty((2, 2)), np.empty(1),
                    np.empty((1, 2, 6)), np.empty((1, 2, 4, 2)), np.empty((1, 2, 4), dtype=np.bool_))
 
         def probe(h):
             s, r, a = base[0].copy(), base[1].copy(), base[2].copy()
-            ev, *_ = advance(s, t_prev, h, 1, r, a, *arrays, True, False, contact.copy(), *scratch, 0)
+            ev, *_ = advance(s, t_prev, h, 1, r, a, *arrays, True, False, run.contact.copy(), *scratch, 0)
             return ev == EV_CONTACT, s, r, a
 
         lo, hi = 0.0, h_max
@@ -429,29 +498,107 @@ class World:
                 lo = mid
         if hi < h_max:
             _, s, r, a = probe(hi)
-            state[:], rest[:], acc[:] = s, r, a
+            run.state[:], run.rest[:], run.acc[:] = s, r, a
         return t_prev + hi
 
-    def _impulse(self, index, t, state, vel, center, normal, e, source):
-        a = Body2D(self.bodies[0].mass, self.bodies[0].inertia, (float(state[0, 0]), float(state[0, 1])))
-        b = Body2D(self.bodies[1].mass, self.bodies[1].inertia, (float(state[1, 0]), float(state[1, 1])))
-        r: ImpulseResult = solve_forward(a, vel[0], b, vel[1], center, normal, e[0], e[1])
+    def _resolve_contact(self, run: _Run, impacts: list[_Impact], second_restitution, notes: list[str]) -> None:
+        """A renewed contact: part of the impact still going on, or a new impact."""
+        cfg, state = self.config, run.state
+        pts = self.contacts_at(state)
+        if not pts:
+            run.contact[0], run.contact[1] = 0.0, run.contact[2]
+            notes.append(f"t={run.t:.3f} s: bodies overlap but pymunk reports no contact; ignored")
+            return
+        dmin, _, normal = min(pts, key=lambda p: p[0])
+        center = tuple(np.mean([p[1] for p in pts], axis=0))
+        run.disarm(-dmin)
+        parted = run.contact[4] > cfg.part_gap_m
+        if not impacts or parted:
+            hit = self._new_impact(len(impacts) + 1, run.t, state, center, normal, second_restitution, "pymunk")
+            if hit is None:
+                return  # contact points not closing: a touch, not an impact
+            impacts.append(hit)
+            run.contact[4] = 0.0
+            post = hit.post
+        else:
+            post = self._continue_impact(impacts[-1], run.t, state, center, normal)
+            if post is None:
+                return
+        state[0, 3:], state[1, 3:] = post
+        run.rest[:] = False
+
+    def _new_impact(self, index, t, state, center, normal, e, source) -> _Impact | None:
+        a, b = self._bodies_at(state)
+        r = solve_forward(a, tuple(state[0, 3:]), b, tuple(state[1, 3:]), center, normal, e[0], e[1])
         if r.u_pre[1] >= 0.0:
             return None  # contact points not closing: a touch, not an impact
-        ids = self.scenario.ids
-        ev = ImpactEvent(index=index, time_s=float(t), center=(float(center[0]), float(center[1])),
-                         normal=(float(normal[0]), float(normal[1])), restitution_normal=e[0],
-                         restitution_tangential=e[1], impulse=r.impulse,
-                         pre={ids[0]: r.pre_a, ids[1]: r.pre_b}, post={ids[0]: r.post_a, ids[1]: r.post_b},
-                         energy_dissipated_j=r.energy_dissipated_j, source=source)
-        return ev, r
+        imp = _Impact(index, t, state, self.bodies, center, normal, e, source)
+        lever_a = (center[0] - a.cg[0], center[1] - a.cg[1])
+        lever_b = (center[0] - b.cg[0], center[1] - b.cg[1])
+        imp.add(t, state, ContactResolution((r.impulse,), (lever_a,), (lever_b,), r.post_a, r.post_b,
+                                            r.energy_dissipated_j, "restitution"), centre_parts=1)
+        return imp
 
+    def _continue_impact(self, imp: _Impact, t, state, center, normal):
+        """A contact before the bodies have parted: stop its approach without rebound; inside the
+        crash pulse, keep the impact centre at its restitution target as well."""
+        a, b = self._bodies_at(state)
+        va, vb = tuple(state[0, 3:]), tuple(state[1, 3:])
+        ra_q = (center[0] - a.cg[0], center[1] - a.cg[1])
+        rb_q = (center[0] - b.cg[0], center[1] - b.cg[1])
+        r = None
+        if t - imp.time_s <= self.config.pulse_s:
+            r = contact_keeping_centre(a, va, b, vb, imp.levers0, imp.levers(state), imp.normal,
+                                       float(imp.centre_change_needed() @ frame(imp.normal)[1]), (ra_q, rb_q), normal)
+            # the centre must not pull the cars together, nor may holding it create energy:
+            # otherwise the contact alone is resolved, without rebound
+            if r is not None and (not imp.centre_stays_compressed(r.impulses[0]) or r.energy_dissipated_j < 0.0):
+                r = None
+        centre_parts = 1
+        if r is None:
+            r = plastic_contact(a, va, b, vb, ra_q, rb_q, normal)
+            centre_parts = 0
+        if r is None:
+            return None
+        imp.add(t, state, r, centre_parts)
+        return (r.post_a, r.post_b)
 
-def _merge(first: ImpactEvent, more: ImpactEvent) -> ImpactEvent:
-    """One impact made of two impulses: the first's pre-state, the second's post-state."""
-    return replace(first, impulse=(first.impulse[0] + more.impulse[0], first.impulse[1] + more.impulse[1]),
-                   post=more.post, energy_dissipated_j=first.energy_dissipated_j + more.energy_dissipated_j,
-                   contacts=first.contacts + 1, end_time_s=more.time_s)
+    def _bodies_at(self, state) -> tuple[Body2D, Body2D]:
+        return tuple(Body2D(b.mass, b.inertia, (float(state[c, 0]), float(state[c, 1])))
+                     for c, b in enumerate(self.bodies))
+
+    def _approach(self, state, center, normal) -> float:
+        """Normal relative velocity of the contact points at ``center`` (negative: closing)."""
+        a, b = self._bodies_at(state)
+        _, eta = frame(normal)
+        u = relative_velocity(tuple(state[0, 3:]), (center[0] - a.cg[0], center[1] - a.cg[1]),
+                              tuple(state[1, 3:]), (center[0] - b.cg[0], center[1] - b.cg[1]))
+        return float(u @ eta)
+
+    def _trajectory(self, run: _Run, start, wheels, impacts, notes, record, t0, t_end, dt, closing) -> Trajectory:
+        cfg, scn = self.config, self.scenario
+        if not record:
+            out_t, out_s = np.array([t0, run.t]), np.array([start, run.state.copy()])
+            out_f, out_sl = np.zeros((2, 2, 4, 2)), np.zeros((2, 2, 4), dtype=np.bool_)
+            idx = 2
+        else:
+            out_t, out_s, out_f, out_sl, idx = run.out_t, run.out_s, run.out_f, run.out_sl, run.idx
+            if (idx == 0 or out_t[idx - 1] < run.t) and idx < len(out_t):
+                out_t[idx], out_s[idx] = run.t, run.state
+                idx += 1
+        at_rest = (bool(run.rest[0]), bool(run.rest[1]))
+        for c in range(2):
+            if not at_rest[c] and t_end >= t0 + cfg.max_time_s:  # a run to a set time may end moving
+                notes.append(f"vehicle {scn.ids[c]} still moving at the time limit {t_end:g} s")
+        return Trajectory(
+            ids=scn.ids, t=out_t[:idx].copy(), states=out_s[:idx].copy(), wheel_forces=out_f[:idx].copy(),
+            sliding=out_sl[:idx].copy(), impacts=tuple(i.event(scn.ids) for i in impacts),
+            outlines=tuple(tuple(p) for p in self.pieces),
+            original_outlines=tuple(v.outline() for v in scn.vehicles),
+            wheel_positions=tuple(v.wheel_positions() for v in scn.vehicles),
+            wheels_locked=tuple(tuple(w) for w in wheels), at_rest=at_rest, dt_s=dt, notes=tuple(notes),
+            first_closing_speed_ms=closing,
+        )
 
 
 def simulate(scenario: Scenario, speeds_kmh: dict[str, float], wheels: dict[str, tuple[bool, ...]] | None = None,

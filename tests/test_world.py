@@ -1,5 +1,6 @@
 """The forward simulation as a whole: impacts, second contact, step-size independence."""
 
+import dataclasses
 import math
 import os
 
@@ -53,9 +54,9 @@ def test_impact_poses_that_do_not_touch_are_an_error():
         World(parse_scenario(d, "apart.toml"))
 
 
-def test_first_impact_overlap_is_cut_out_of_both_bodies():
+def test_full_crush_cuts_the_overlap_out_of_both_bodies():
     scn = jari("t1")
-    w = World(scn)
+    w = World(scn, SimConfig(crush="full"))
     from sim.geometry import area
     for c, v in enumerate(scn.vehicles):
         full = v.length * v.width
@@ -123,36 +124,59 @@ def test_trajectory_round_trips_through_json():
     assert back.impacts[1].center == pytest.approx(tr.impacts[1].center, abs=1e-4)
 
 
-def test_shared_crush_splits_the_overlap_along_the_impact_plane():
-    scn = jari("t1")
-    full, shared = World(scn, SimConfig(crush="full")), World(scn, SimConfig(crush="shared"))
-    from sim.geometry import area
-    kept = [sum(area(p) for p in shared.pieces[c]) for c in range(2)]
-    lost = [v.length * v.width - k for v, k in zip(scn.vehicles, kept)]
-    assert sum(lost) == pytest.approx(shared.first.overlap_area_m2, rel=1e-9)
-    assert all(0 < x < shared.first.overlap_area_m2 for x in lost)
-    # the crushed bodies meet along the plane: no gap, no interpenetration at the impact pose
+def _impact_penetration(world, scn):
     from sim.kernel import penetration
     state = np.array([[v.impact.x, v.impact.y, v.impact.heading_rad, 0, 0, 0] for v in scn.vehicles], float)
-    buf = np.zeros((shared._pieces.shape[1], 8, 2))
-    d_shared = penetration(state, shared._pieces, shared._npieces, shared._nverts, shared._radius, buf, buf.copy())
-    assert abs(d_shared) < 1e-9
+    buf = np.zeros((world._pieces.shape[1], 8, 2))
+    return penetration(state, world._pieces, world._npieces, world._nverts, world._radius, buf, buf.copy())
+
+
+@pytest.mark.parametrize("name", ["t1", "t2", "t3", "t4", "t5"])
+def test_split_crush_takes_the_overlap_once(name):
+    scn = jari(name)
+    w = World(scn)  # the default crush
+    from sim.geometry import area
+    kept = [sum(area(p) for p in w.pieces[c]) for c in range(2)]
+    lost = [v.length * v.width - k for v, k in zip(scn.vehicles, kept)]
+    # the areas the cars lost add up to the overlap, shared equally at equal stiffness
+    assert sum(lost) == pytest.approx(w.first.overlap_area_m2, rel=1e-6)
+    assert lost[0] == pytest.approx(lost[1], rel=1e-6)
+    assert w.first.crush_lost_m2 == pytest.approx(lost, rel=1e-6)
+    # the crushed bodies meet: no interpenetration at the impact pose, and no gap either
+    assert abs(_impact_penetration(w, scn)) < 1e-6
+
+
+def test_split_crush_follows_the_crush_stiffness():
+    scn = jari("t4")
+    stiff = dataclasses.replace(scn, vehicles=(dataclasses.replace(scn.vehicles[0], crush_stiffness=2.0),
+                                               scn.vehicles[1]))
+    w = World(stiff)
+    a, b = w.first.crush_lost_m2
+    # twice as stiff takes half the crush of the other car: a third of the overlap
+    assert a == pytest.approx(w.first.overlap_area_m2 / 3, rel=1e-6)
+    assert a + b == pytest.approx(w.first.overlap_area_m2, rel=1e-6)
+    assert abs(_impact_penetration(w, stiff)) < 1e-6
+
+
+def test_full_crush_leaves_a_gap_the_split_crush_does_not():
+    scn = jari("t1")
+    full, split = World(scn, SimConfig(crush="full")), World(scn, SimConfig(crush="split"))
 
     # the full cut leaves a void where the overlap was: the impact centre is far from car A's
-    # remaining outline, while with the shared cut it lies on it
+    # remaining outline, while with the split cut it lies close to it
     def dist_to_car(world, c):
         v = scn.vehicles[c]
         pts = [to_world(p, v.impact.x, v.impact.y, v.impact.heading_rad) for p in world.pieces[c]]
         k = np.array(world.first.center)
         return min(_dist_to_segment(k, poly[i], poly[(i + 1) % len(poly)]) for poly in pts for i in range(len(poly)))
-    assert dist_to_car(full, 0) > 0.3 and dist_to_car(shared, 0) < 1e-9
+    assert dist_to_car(full, 0) > 0.3 and dist_to_car(split, 0) < 0.05
 
 
 def test_a_spinning_car_with_rolling_wheels_does_not_move_with_the_step():
     # car B spins with its front wheels rolling, which makes its rest pose sensitive to when the
     # second impact happens; the first touch is bisected to 1 us, so the step no longer matters
     scn = jari("t4")
-    vel = tuple(initial_velocity(v, Motion(50.0)) for v in scn.vehicles)
+    vel = tuple(initial_velocity(v, Motion(s)) for v, s in zip(scn.vehicles, (50.0, 40.0)))
     wheels = (WHEEL_PRESETS["rear"], WHEEL_PRESETS["rear"])
     runs = [World(scn, SimConfig(dt_s=dt)).run(vel, wheels, (0.1, 0.0), (0.1, 0.0)) for dt in (0.004, 0.0008)]
     assert runs[0].impact(2) is not None
