@@ -266,13 +266,13 @@ def simulation_assumptions(scn: Scenario, world: World, locks, wheels_given, e1,
     def rest(spec, given, label):
         if given is not None:
             return {"e_n": given[0], "e_t": given[1], "source": "command line"}
+        e_n, e_t = scn.restitution("first" if label == "impact" else "second")
         if spec is None:
-            return {"e_n": 0.1, "e_t": 0.0, "source": f"default (scenario has no [{label}])"}
+            return {"e_n": e_n, "e_t": e_t, "source": f"default (scenario has no [{label}])"}
         src = []
         for name, r in (("e_n", spec.restitution_normal), ("e_t", spec.restitution_tangential)):
             src.append(f"{name} midpoint of [{r.lo:g}, {r.hi:g}]" if r.is_range else f"{name} from scenario")
-        return {"e_n": spec.restitution_normal.value, "e_t": spec.restitution_tangential.value,
-                "source": ", ".join(src)}
+        return {"e_n": e_n, "e_t": e_t, "source": ", ".join(src)}
 
     fi = world.first
     return {
@@ -283,6 +283,8 @@ def simulation_assumptions(scn: Scenario, world: World, locks, wheels_given, e1,
         "first_impact": {"center": list(fi.center), "center_source": fi.center_source,
                          "plane_angle_deg": round(fi.plane_angle_deg, 3), "plane_source": fi.plane_source,
                          "overlap_area_m2": round(fi.overlap_area_m2, 4),
+                         "crush_lost_m2": {v.id: round(x, 4) for v, x in zip(scn.vehicles, fi.crush_lost_m2)},
+                         "crush_stiffness": {v.id: v.crush_stiffness for v in scn.vehicles},
                          "restitution": rest(scn.impact, e1, "impact")},
         "later_impacts": {"restitution": rest(scn.second_impact, e2, "second_impact")},
         "wheels_locked": {v.id: {"LF_RF_LR_RR": list(locks[c]),
@@ -303,7 +305,7 @@ def assumption_lines(a: dict) -> list[str]:
         f"cornering stiffness {a['cornering_stiffness_per_n_per_rad']:g}/rad x load",
         f"first impact: centre ({fi['center'][0]:.2f}, {fi['center'][1]:.2f}) m from {fi['center_source']}, "
         f"plane {fi['plane_angle_deg']:.1f} deg from {fi['plane_source']}, overlap {fi['overlap_area_m2']:.2f} m^2 "
-        f"cut out as crush ({a['crush']})",
+        f"taken as crush ({a['crush']}: " + ", ".join(f"{k} loses {x:.2f} m^2" for k, x in fi["crush_lost_m2"].items()) + ")",
         f"restitution first impact e_n {r1['e_n']:.3g}, e_t {r1['e_t']:.3g} ({r1['source']}); "
         f"later impacts e_n {r2['e_n']:.3g}, e_t {r2['e_t']:.3g} ({r2['source']})",
     ]

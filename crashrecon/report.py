@@ -141,7 +141,7 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
         e["pre_impact_velocity"] = {
             "vx_ms": None if pre is None else pre[0], "vy_ms": None if pre is None else pre[1],
             "yaw_rate_rad_s": m.yaw_rate_rad_s,
-            "heading_of_travel_deg": v.impact.heading_deg if m.heading_of_travel_deg is None else m.heading_of_travel_deg}
+            "heading_of_travel_deg": m.travel_deg(v)}
         e["post_impact_velocities"] = [{"impact": ev.index, "vx_ms": ev.post[v.id][0], "vy_ms": ev.post[v.id][1],
                                         "yaw_rate_rad_s": ev.post[v.id][2],
                                         "speed_kmh": math.hypot(*ev.post[v.id][:2]) * 3.6} for ev in traj.impacts]
@@ -188,7 +188,7 @@ def format_reconstruction(r) -> list[str]:
             ivs = "not computed"
         else:
             ivs = "none (optimum outside)" if iv is None else f"{iv[0]:.1f} - {iv[1]:.1f}"
-        hd = v.impact.heading_deg if m.heading_of_travel_deg is None else m.heading_of_travel_deg
+        hd = m.travel_deg(v)
         meas = "-" if v.measured_speed_kmh is None else f"{v.measured_speed_kmh:.1f}"
         lines.append(f"{v.id:<4}{m.speed_kmh:>11.1f}  {ivs:<27}{hd:>11.1f}{m.yaw_rate_rad_s:>10.2f}  {meas:>9}  "
                      f"{wheels_text(r.wheels[c])}{' inferred' if r.wheels_inferred[c] else ''}")

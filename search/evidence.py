@@ -13,6 +13,9 @@ from sim.trajectory import Trajectory
 
 MISSING_SECOND_IMPACT = 4.0
 """Penalty, in squared tolerance units, when marks show a second impact the simulation lacks."""
+NO_COLLISION = 1e6
+"""Objective of a motion in which the cars do not strike each other at the first impact: worse
+than any motion in which they do, however well its rest poses fit."""
 
 
 @dataclass(frozen=True)
@@ -26,11 +29,14 @@ class Fit:
     """Mean distance of the two marks from the second-impact centre (closest approach of the
     marks when there was no second impact); ``None`` without marks."""
     second_impact: bool
+    collision: bool = True
+    """False when the contact points were not closing at the first impact: the cars never struck
+    each other, so the motion is no reconstruction whatever its rest poses."""
 
     @property
     def inside(self) -> bool:
-        """Every rest coordinate inside its tolerance."""
-        return all(abs(r) <= 1.0 for r in self.residuals)
+        """A collision, and every rest coordinate inside its tolerance."""
+        return self.collision and all(abs(r) <= 1.0 for r in self.residuals)
 
 
 def mark_points(scn: Scenario) -> list[np.ndarray] | None:
@@ -53,6 +59,7 @@ def marks_world(marks: list[np.ndarray], states: np.ndarray) -> list[np.ndarray]
 def evaluate(scn: Scenario, traj: Trajectory, mark_sigma_m: float = 0.5) -> Fit:
     """Score a trajectory against the rest poses and, where there are marks, the second impact."""
     tol = scn.tolerance
+    collision = traj.impact(1) is not None and not traj.first_closing_speed_ms <= 0.0
     res = []
     for e in rest_errors(traj, scn).values():
         if e is None:
@@ -74,12 +81,16 @@ def evaluate(scn: Scenario, traj: Trajectory, mark_sigma_m: float = 0.5) -> Fit:
             j += (dist / mark_sigma_m) ** 2 + MISSING_SECOND_IMPACT
     elif scn.second_impact is not None and k is None:
         j += MISSING_SECOND_IMPACT
-    gain = sum(-e.energy_dissipated_j for e in traj.impacts if e.energy_gain)
+    gain = sum(e.energy_gained_j for e in traj.impacts)
     if gain > 0:
         j += 10.0 + gain / 1000.0  # an impulse that creates energy is not an answer
     if not all(traj.at_rest):
         j += 10.0
-    return Fit(j, tuple(res), dist, k is not None)
+    if not collision:
+        # the search must climb back to closing speeds: the further off, the worse
+        opening = 0.0 if not math.isfinite(traj.first_closing_speed_ms) else max(0.0, -traj.first_closing_speed_ms)
+        j = NO_COLLISION * (1.0 + opening)
+    return Fit(j, tuple(res), dist, k is not None, collision)
 
 
 SIDESLIP_WARN_DEG = 10.0
@@ -95,7 +106,7 @@ def motion_warnings(scn: Scenario, motions: dict, method: str) -> list[str]:
     out = []
     for v in scn.vehicles:
         m = motions[v.id]
-        travel = v.impact.heading_deg if m.heading_of_travel_deg is None else m.heading_of_travel_deg
+        travel = m.travel_deg(v)
         off = math.degrees(math.remainder(math.radians(travel - v.impact.heading_deg), 2 * math.pi))
         if abs(off) > SIDESLIP_WARN_DEG or abs(m.yaw_rate_rad_s) > YAW_WARN_RAD_S:
             out.append(f"vehicle {v.id}: {method} pre-impact velocity is {off:+.0f} deg off the heading with yaw rate "

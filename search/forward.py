@@ -22,7 +22,7 @@ from sim.trajectory import Trajectory
 from sim.world import WHEEL_PRESETS, Motion, SimConfig, World, initial_velocity
 
 from .estimate import momentum_start
-from .evidence import Fit, evaluate, motion_warnings
+from .evidence import NO_COLLISION, Fit, evaluate, motion_warnings
 from .result import Reconstruction, WheelTrial
 
 SPEED_BOUNDS_KMH = (0.5, 200.0)
@@ -200,6 +200,31 @@ def nelder_mead(problem: Problem, x0: np.ndarray, budget: int, tick=None) -> tup
 
 
 GRID_FACTORS = (0.55, 0.75, 1.0, 1.3, 1.7)
+CLOSING_START_MS = 2.0
+"""Closing speed of the contact points given to a start point that had none, m/s."""
+
+
+def closing_start(problem: Problem, x: np.ndarray) -> np.ndarray:
+    """``x`` with its speeds moved, if need be, so that the cars close at the first impact.
+
+    A start on the side where they do not close would leave the search where the rest poses
+    are reached with no collision at all. The closing speed is linear in the two speeds (along
+    the directions of travel, at the first impact's normal), so the smallest move is exact.
+    """
+    motions, _, _ = problem.decode(x)
+    n = np.asarray(problem.world.first.normal)
+    comp = []
+    for v in problem.scenario.vehicles:
+        hd = np.radians(motions[v.id].travel_deg(v))
+        comp.append(float(np.array([np.cos(hd), np.sin(hd)]) @ n))
+    # closing = s_A * comp_A - s_B * comp_B (m/s); the yaw rates are ignored here
+    g = np.array([comp[0], -comp[1]])
+    closing = (x[0] * g[0] + x[1] * g[1]) / 3.6
+    if closing >= CLOSING_START_MS or g @ g < 1e-12:
+        return x
+    y = x.copy()
+    y[:2] = x[:2] + g * (CLOSING_START_MS - closing) * 3.6 / (g @ g)
+    return problem.clip(y)
 
 
 def grid_start(problem: Problem, x0: np.ndarray, tick=None, keep: int = 1) -> list[np.ndarray]:
@@ -217,6 +242,8 @@ def grid_start(problem: Problem, x0: np.ndarray, tick=None, keep: int = 1) -> li
         if tick:
             tick()
     scored.sort(key=lambda s: s[:3])
+    if scored[0][0] >= NO_COLLISION:
+        return [closing_start(problem, x0)]
     return [s[3] for s in scored[:keep]]
 
 
@@ -299,7 +326,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         screened = []
         for combo in combos:
             p = Problem(world, combo, opts, fit_restitution=False)
-            start = grid_start(p, p.x0(momentum_start(scn, combo)), tick)[0]
+            start = grid_start(p, p.x0(momentum_start(scn, combo, world.first.normal)), tick)[0]
             x, fit = nelder_mead(p, start, opts.screen_evaluations, tick)
             evaluations += p.evaluations
             screened.append((fit.objective, combo, x))
@@ -311,7 +338,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     best = None
     for combo, x_screen in finalists:
         p = Problem(world, combo, opts)
-        x0 = p.x0(momentum_start(scn, combo))
+        x0 = p.x0(momentum_start(scn, combo, world.first.normal))
         if x_screen is not None:
             x0[:2] = x_screen[:2]
         else:
@@ -342,8 +369,8 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         bad = [f"{n} {r * tol:+.2f}{u}" for n, r, tol, u in _residual_labels(scn, fit) if abs(r) > 1.0]
         notes.append("not converged: outside the tolerance: " + ", ".join(bad))
     return Reconstruction(
-        scenario=scn, method="forward", motions=motions, restitution=e1 or (0.1, 0.0),
-        second_restitution=e2 or (0.1, 0.0), wheels=p.wheels, wheels_inferred=inferred, trajectory=traj,
+        scenario=scn, method="forward", motions=motions, restitution=e1 or scn.restitution("first"),
+        second_restitution=e2 or scn.restitution("second"), wheels=p.wheels, wheels_inferred=inferred, trajectory=traj,
         fit=fit, converged=fit.inside, evaluations=evaluations + 1, wall_time_s=time.perf_counter() - t0,
         speed_intervals_kmh=intervals, wheel_trials=tuple(trials), unknowns=p.names,
         assumptions=search_assumptions(opts, p), notes=tuple(notes),

@@ -167,17 +167,10 @@ def reconstruct_staged(scn: Scenario, opts: SearchOptions = SearchOptions(),
     )
 
 
-def _mid(spec, default):
-    if spec is None:
-        return default
-    return (spec.restitution_normal.value, spec.restitution_tangential.value)
-
-
 def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick) -> dict:
     st = _Stages(scn, world, wheels, opts, tick)
     notes = []
-    e1 = _mid(scn.impact, (0.1, 0.0))
-    e2 = _mid(scn.second_impact, (0.1, 0.0))
+    e1, e2 = scn.restitution("first"), scn.restitution("second")
     for label, e in (("first", e1), ("second", e2)):
         if e[0] == 0.0 or e[1] == 0.0:
             notes.append(f"{label} impact restitution has a zero component: the backward model needs e != 0, "
