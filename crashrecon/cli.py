@@ -215,7 +215,7 @@ def cmd_validate(args) -> int:
                 r = fn(scn, opts, progress=bar)
             rows += validate.rows_for(r)
             print(f"{scn.name} [{method}]: " + ", ".join(f"{k} {v:.1f} km/h" for k, v in r.speeds_kmh.items())
-                  + f", converged {r.converged}, {r.wall_time_s:.1f} s", flush=True)
+                  + f", {r.verdict}, {r.wall_time_s:.1f} s", flush=True)
     summaries = {m: validate.summary([r for r in rows if r["method"] == m]) for m in methods}
     md = validate.markdown(rows, summaries)
     print()

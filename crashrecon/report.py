@@ -154,7 +154,7 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
             if len(fitting) > 1 else None
     k = traj.impact(2)
     d.update({
-        "method": r.method, "converged": r.converged, "evaluations": r.evaluations,
+        "method": r.method, "verdict": r.verdict, "converged": r.converged, "evaluations": r.evaluations,
         "wall_time_s": round(r.wall_time_s, 3), "objective": r.fit.objective,
         "residuals_in_tolerance_units": list(r.fit.residuals),
         "second_impact": None if k is None else {"time_s": round(k.time_s, 6), "center": [round(c, 4) for c in k.center],
@@ -171,11 +171,19 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
     return d
 
 
+VERDICT_TEXT = {
+    "converged": "one lock-state combination fits every rest coordinate inside the tolerance",
+    "ambiguous": "more than one lock-state combination fits inside the tolerance; the intervals cover them all",
+    "implausible": "it fits only with a pre-impact motion far off the heading or spinning",
+    "not_converged": "no simulated motion fits every rest coordinate inside the tolerance",
+}
+
+
 def format_reconstruction(r) -> list[str]:
     """The terminal report of a reconstruction."""
     scn, traj = r.scenario, r.trajectory
     lines = [f"{scn.name}: reconstruction, method {r.method}, {r.evaluations} simulations, {r.wall_time_s:.1f} s, "
-             f"{'CONVERGED' if r.converged else 'NOT CONVERGED'} (every rest coordinate inside tolerance: {r.converged})"]
+             f"{r.verdict.upper().replace('_', ' ')} ({VERDICT_TEXT[r.verdict]})"]
     lines.append(f"  unknowns: {', '.join(r.unknowns) or '-'}")
     lines.append(f"  restitution: first impact e_n {r.restitution[0]:.3f}, e_t {r.restitution[1]:.3f}; "
                  f"later impacts e_n {r.second_restitution[0]:.3f}, e_t {r.second_restitution[1]:.3f}")

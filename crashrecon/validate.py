@@ -55,7 +55,7 @@ def rows_for(r) -> list[dict]:
             "paper_speed_kmh": ps, "abs_error_kmh": round(abs(err), 2),
             "rel_error_pct": round(100 * abs(err) / v.measured_speed_kmh, 2) if v.measured_speed_kmh else None,
             "paper_abs_error_kmh": None if ps is None else round(abs(ps - v.measured_speed_kmh), 2),
-            "converged": r.converged, "second_impact_error_m": None if k_err is None else round(k_err, 3),
+            "converged": r.converged, "verdict": r.verdict, "second_impact_error_m": None if k_err is None else round(k_err, 3),
             "paper_second_impact_error_m": None if paper_k_err is None else round(paper_k_err, 3),
             "speed_interval_kmh": r.speed_intervals_kmh.get(v.id),
             "wheels_locked": list(r.wheels[scn.ids.index(v.id)]),
@@ -89,7 +89,7 @@ def markdown(rows: list[dict], summaries: dict[str, dict]) -> str:
     for method, s in summaries.items():
         out.append(f"### Method: {method}\n")
         out.append("| scenario | car | test km/h | ours km/h | paper km/h | abs err | rel err % | paper abs err "
-                   "| 2nd impact err m | paper 2nd err m | converged |")
+                   "| 2nd impact err m | paper 2nd err m | verdict |")
         out.append("|---|---|---|---|---|---|---|---|---|---|---|")
         for r in rows:
             if r["method"] != method:
@@ -98,7 +98,7 @@ def markdown(rows: list[dict], summaries: dict[str, dict]) -> str:
                        f"{_f(r['reconstructed_speed_kmh'])} | {_f(r['paper_speed_kmh'], '{:.0f}')} | "
                        f"{_f(r['abs_error_kmh'])} | {_f(r['rel_error_pct'])} | {_f(r['paper_abs_error_kmh'])} | "
                        f"{_f(r['second_impact_error_m'], '{:.2f}')} | {_f(r['paper_second_impact_error_m'], '{:.2f}')} | "
-                       f"{'yes' if r['converged'] else 'no'} |")
+                       f"{r.get('verdict', 'converged' if r['converged'] else 'not_converged')} |")
         k = s.get("second_impact_error_m")
         out.append(f"\nmean absolute error {_f(s['mean_abs_error_kmh'])} km/h, worst {_f(s['max_abs_error_kmh'])} km/h, "
                    f"{s['within_10_pct']} of {s['count']} within 10 %, "

@@ -19,16 +19,16 @@ from scipy.optimize import minimize
 
 from sim.scenario import Scenario
 from sim.trajectory import Trajectory
-from sim.world import WHEEL_PRESETS, Motion, SimConfig, World, initial_velocity
+from sim.world import Motion, SimConfig, World, initial_velocity
 
 from .estimate import momentum_start
 from .evidence import NO_COLLISION, Fit, evaluate, motion_warnings
-from .result import Reconstruction, WheelTrial
+from .locks import WHEEL_CANDIDATES, per_wheel_mixtures, wheel_options
+from .result import Reconstruction, WheelTrial, fitting_trials, verdict_of
 
 SPEED_BOUNDS_KMH = (0.5, 200.0)
 SIDESLIP_BOUNDS_DEG = (-30.0, 30.0)
 YAW_BOUNDS_RAD_S = (-3.0, 3.0)
-WHEEL_CANDIDATES = ("locked", "free", "front", "rear")
 
 
 class SearchError(ValueError):
@@ -287,25 +287,55 @@ def speed_interval(problem: Problem, x: np.ndarray, i: int, step_kmh: float = 0.
     return (float(ends[0]), float(ends[1]))
 
 
-def wheel_options(scn: Scenario, given: dict[str, tuple[bool, ...]] | None):
-    """Every lock-state combination to try, and which cars' states are inferred."""
-    per_car, inferred = [], []
-    for v in scn.vehicles:
-        w = (given or {}).get(v.id, v.wheels_locked)
-        if w is None:
-            per_car.append([WHEEL_PRESETS[n] for n in WHEEL_CANDIDATES])
-            inferred.append(True)
-        else:
-            per_car.append([tuple(w)])
-            inferred.append(False)
-    return [tuple(c) for c in itertools.product(*per_car)], tuple(inferred)
-
-
 def check_can_start(scn: Scenario) -> None:
     """Raise :class:`SearchError` when the evidence cannot drive a search."""
     missing = [f"vehicle[{c}] ({v.id}).rest" for c, v in enumerate(scn.vehicles) if v.rest is None]
     if missing:
         raise SearchError(f"{scn.source}: {', '.join(missing)}: missing; reconstruction needs every rest pose")
+
+
+class _LockSearch:
+    """Searches of one scenario over lock-state combinations, counting every simulation."""
+
+    def __init__(self, world: World, opts: SearchOptions, tick):
+        self.world, self.opts, self.tick = world, opts, tick
+        self.evaluations = 0
+        self.trials: list[WheelTrial] = []
+        self.results: dict = {}
+
+    def _trial(self, p: Problem, combo, x, fit: Fit, stage: str) -> WheelTrial:
+        motions, _, _ = p.decode(x)
+        t = WheelTrial(combo, fit.objective, fit.inside, stage, (float(x[0]), float(x[1])),
+                       not motion_warnings(p.scenario, motions, "forward"))
+        self.trials.append(t)
+        return t
+
+    def screen(self, combos) -> list[tuple[float, tuple, np.ndarray]]:
+        """Speeds alone, restitution at its midpoints, a small budget; sorted best first."""
+        out = []
+        for combo in combos:
+            p = Problem(self.world, combo, self.opts, fit_restitution=False)
+            start = grid_start(p, p.x0(momentum_start(p.scenario, combo, self.world.first.normal)), self.tick)[0]
+            x, fit = nelder_mead(p, start, self.opts.screen_evaluations, self.tick)
+            self.evaluations += p.evaluations
+            self._trial(p, combo, x, fit, "screen")
+            out.append((fit.objective, combo, x))
+        out.sort(key=lambda s: s[0])
+        return out
+
+    def full(self, combo, x_screen) -> tuple[Problem, np.ndarray, Fit]:
+        """Every unknown, the full budget, from the screening's speeds when there are some."""
+        p = Problem(self.world, combo, self.opts)
+        x0 = p.x0(momentum_start(p.scenario, combo, self.world.first.normal))
+        if x_screen is not None:
+            x0[:2] = x_screen[:2]
+        else:
+            x0 = grid_start(p, x0, self.tick)[0]
+        x, fit = nelder_mead(p, x0, self.opts.max_evaluations, self.tick)
+        self.evaluations += p.evaluations
+        self._trial(p, combo, x, fit, "full")
+        self.results[combo] = (p, x, fit)
+        return p, x, fit
 
 
 def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
@@ -315,66 +345,92 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     t0 = time.perf_counter()
     world = World(scn, opts.config)
     combos, inferred = wheel_options(scn, wheels)
-    trials: list[WheelTrial] = []
-    evaluations = 0
     tick = progress.update if progress is not None else None
+    grid = len(GRID_FACTORS) ** 2
+    screen_cost = opts.screen_evaluations + grid
     if progress is not None:
-        grid = len(GRID_FACTORS) ** 2
-        progress.total = (len(combos) * (opts.screen_evaluations + grid) if len(combos) > 1 else grid) + \
+        progress.total = (len(combos) * screen_cost if len(combos) > 1 else grid) + \
             min(len(combos), opts.screen_keep) * opts.max_evaluations
+    search = _LockSearch(world, opts, tick)
     if len(combos) > 1:
-        screened = []
-        for combo in combos:
-            p = Problem(world, combo, opts, fit_restitution=False)
-            start = grid_start(p, p.x0(momentum_start(scn, combo, world.first.normal)), tick)[0]
-            x, fit = nelder_mead(p, start, opts.screen_evaluations, tick)
-            evaluations += p.evaluations
-            screened.append((fit.objective, combo, x))
-            trials.append(WheelTrial(combo, fit.objective, fit.inside, "screen", (float(x[0]), float(x[1]))))
-        screened.sort(key=lambda s: s[0])
-        finalists = [(c, x) for _, c, x in screened[:opts.screen_keep]]
+        finalists = [(c, x) for _, c, x in search.screen(combos)[:opts.screen_keep]]
     else:
         finalists = [(combos[0], None)]
-    best = None
     for combo, x_screen in finalists:
-        p = Problem(world, combo, opts)
-        x0 = p.x0(momentum_start(scn, combo, world.first.normal))
-        if x_screen is not None:
-            x0[:2] = x_screen[:2]
-        else:
-            x0 = grid_start(p, x0, tick)[0]
-        x, fit = nelder_mead(p, x0, opts.max_evaluations, tick)
-        evaluations += p.evaluations
-        trials.append(WheelTrial(combo, fit.objective, fit.inside, "full", (float(x[0]), float(x[1]))))
-        if best is None or fit.objective < best[2].objective:
-            best = (p, x, fit)
-    p, x, fit = best
-    p.evaluations = 0
-    intervals = {}
-    for c, v in enumerate(scn.vehicles):
-        intervals[v.id] = speed_interval(p, x, c)
-    evaluations += p.evaluations
+        search.full(combo, x_screen)
+    notes = []
+    if any(inferred) and not fitting_trials(search.trials):
+        # no axle-level combination fits: try the per-wheel mixtures around the best one
+        best_combo = min(search.results.items(), key=lambda kv: kv[1][2].objective)[0]
+        mixtures = per_wheel_mixtures(best_combo, inferred)
+        if progress is not None:
+            progress.total += len(mixtures) * screen_cost + 2 * opts.max_evaluations
+            progress.refresh()
+        for _, combo, x in search.screen(mixtures)[:2]:
+            search.full(combo, x)
+        notes.append(f"no axle-level lock states fit; {len(mixtures)} per-wheel mixtures were screened "
+                     "(one car at a time, the other at its best state)")
+    # the answer: the best fitting combination with a plausible motion, else the best of all
+    ranked = sorted(search.results.items(), key=lambda kv: kv[1][2].objective)
+    plausible = {t.wheels for t in search.trials if t.stage == "full" and t.inside and t.plausible}
+    combo, (p, x, fit) = next(((c, r) for c, r in ranked if c in plausible), ranked[0])
+    verdict = verdict_of(search.trials)
+    counted = sum(q.evaluations for q, _, _ in search.results.values())
+    intervals = _intervals(search, scn, p, x, verdict)
+    evaluations = search.evaluations + sum(q.evaluations for q, _, _ in search.results.values()) - counted
     fit, traj = p.fit(x)
     motions, e1, e2 = p.decode(x)
-    notes = list(traj.notes) + motion_warnings(scn, motions, "forward")
+    notes = list(traj.notes) + motion_warnings(scn, motions, "forward") + notes
     if scn.second_impact is not None and not fit.second_impact:
         notes.append("the scenario reports a second impact but the best simulation has none")
-    fitting = [t for t in trials if t.stage == "full" and t.inside]
-    if len(fitting) > 1:
-        spans = ", ".join(f"{v.id} {min(t.speeds_kmh[c] for t in fitting):.1f}-{max(t.speeds_kmh[c] for t in fitting):.1f} km/h"
-                          for c, v in enumerate(scn.vehicles))
-        notes.append(f"{len(fitting)} lock-state combinations fit inside the tolerance, with speeds {spans}: "
-                     "the rest poses alone do not decide the lock states; the best objective was taken")
-    if not fit.inside:
-        bad = [f"{n} {r * tol:+.2f}{u}" for n, r, tol, u in _residual_labels(scn, fit) if abs(r) > 1.0]
-        notes.append("not converged: outside the tolerance: " + ", ".join(bad))
+    notes += verdict_notes(scn, verdict, search.trials, fit)
     return Reconstruction(
         scenario=scn, method="forward", motions=motions, restitution=e1 or scn.restitution("first"),
-        second_restitution=e2 or scn.restitution("second"), wheels=p.wheels, wheels_inferred=inferred, trajectory=traj,
-        fit=fit, converged=fit.inside, evaluations=evaluations + 1, wall_time_s=time.perf_counter() - t0,
-        speed_intervals_kmh=intervals, wheel_trials=tuple(trials), unknowns=p.names,
-        assumptions=search_assumptions(opts, p), notes=tuple(notes),
+        second_restitution=e2 or scn.restitution("second"), wheels=p.wheels, wheels_inferred=inferred,
+        trajectory=traj, fit=fit, verdict=verdict, evaluations=evaluations + 1,
+        wall_time_s=time.perf_counter() - t0, speed_intervals_kmh=intervals, wheel_trials=tuple(search.trials),
+        unknowns=p.names, assumptions=search_assumptions(opts, p), notes=tuple(notes),
     )
+
+
+def _intervals(search: _LockSearch, scn: Scenario, p: Problem, x: np.ndarray, verdict: str) -> dict:
+    """Per car, the speeds inside the tolerance: around the answer, and, when several lock-state
+    combinations fit, over all of them (each one's interval, or its speeds where it was only
+    screened)."""
+    out = {v.id: speed_interval(p, x, c) for c, v in enumerate(scn.vehicles)}
+    if verdict != "ambiguous":
+        return out
+    for t in fitting_trials(search.trials):
+        if not t.plausible or t.wheels == p.wheels:
+            continue
+        if t.wheels in search.results:
+            q, y, _ = search.results[t.wheels]
+            spans = [speed_interval(q, y, c) for c in range(2)]
+        else:
+            spans = [(s, s) for s in t.speeds_kmh]
+        for c, v in enumerate(scn.vehicles):
+            if spans[c] is None:
+                continue
+            lo, hi = out[v.id] or spans[c]
+            out[v.id] = (min(lo, spans[c][0]), max(hi, spans[c][1]))
+    return out
+
+
+def verdict_notes(scn: Scenario, verdict: str, trials, fit: Fit) -> list[str]:
+    """What the verdict means for this result, in words."""
+    fitting = fitting_trials(trials)
+    if verdict == "ambiguous":
+        spans = ", ".join(f"{v.id} {min(t.speeds_kmh[c] for t in fitting):.1f}-{max(t.speeds_kmh[c] for t in fitting):.1f} km/h"
+                          for c, v in enumerate(scn.vehicles))
+        return [f"ambiguous: {len(fitting)} lock-state combinations fit inside the tolerance, with speeds {spans}; "
+                "the rest poses alone do not decide the lock states, and the speed intervals cover them all"]
+    if verdict == "implausible":
+        return ["implausible: the rest poses fit only with a pre-impact motion far off the heading or spinning"]
+    if verdict == "not_converged":
+        bad = [f"{n} {r * tol:+.2f}{u}" for n, r, tol, u in _residual_labels(scn, fit) if abs(r) > 1.0]
+        what = "the cars do not strike each other" if not fit.collision else "outside the tolerance: " + ", ".join(bad)
+        return ["not converged: " + what]
+    return []
 
 
 def _residual_labels(scn: Scenario, fit: Fit):

@@ -23,6 +23,38 @@ class WheelTrial:
     """"screen" (speeds only, restitution at midpoints) or "full" (every unknown fitted)."""
     speeds_kmh: tuple[float, float] = (math.nan, math.nan)
     """The best speeds found with these lock states."""
+    plausible: bool = True
+    """False when the best motion with these lock states is flagged (travel far off the heading
+    or a large yaw rate before the impact)."""
+
+
+VERDICTS = ("converged", "ambiguous", "implausible", "not_converged")
+"""converged: one lock-state combination fits inside the tolerance; ambiguous: more than one
+does; implausible: it fits only with a flagged pre-impact motion; not_converged: nothing fits."""
+
+
+def fitting_trials(trials) -> list[WheelTrial]:
+    """The lock-state combinations that fit inside the tolerance, one trial each (the full
+    search's where there was one)."""
+    best: dict = {}
+    for t in trials:
+        if not t.inside:
+            continue
+        k = t.wheels
+        if k not in best or (best[k].stage != "full" and t.stage == "full"):
+            best[k] = t
+    return list(best.values())
+
+
+def verdict_of(trials) -> str:
+    """What the evidence allows, from every lock-state combination tried (see ``VERDICTS``)."""
+    fitting = fitting_trials(trials)
+    plausible = [t for t in fitting if t.plausible]
+    if not fitting:
+        return "not_converged"
+    if not plausible:
+        return "implausible"
+    return "ambiguous" if len(plausible) > 1 else "converged"
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,8 +72,8 @@ class Reconstruction:
     trajectory: Trajectory
     """The forward simulation of the reconstructed motion (what the rest errors come from)."""
     fit: Fit
-    converged: bool
-    """True when every rest coordinate of the forward check lies inside the tolerance."""
+    verdict: str
+    """One of ``VERDICTS``: what the evidence allows."""
     evaluations: int
     wall_time_s: float
     speed_intervals_kmh: dict[str, tuple[float, float] | None]
@@ -53,6 +85,12 @@ class Reconstruction:
     notes: tuple[str, ...] = ()
     stages: dict = field(default_factory=dict)
     """Method-specific intermediate results (the staged method's steps)."""
+
+    @property
+    def converged(self) -> bool:
+        """True only when one answer fits: one lock-state combination, a plausible motion, every
+        rest coordinate of the forward check inside the tolerance."""
+        return self.verdict == "converged"
 
     @property
     def speeds_kmh(self) -> dict[str, float]:

@@ -25,8 +25,9 @@ from sim.units import G, heading_error_deg, ms_to_kmh
 from sim.world import Motion, World, initial_velocity
 
 from .evidence import evaluate, motion_warnings
-from .forward import SearchOptions, check_can_start, wheel_options
-from .result import Reconstruction, WheelTrial
+from .forward import SearchOptions, check_can_start, verdict_notes
+from .locks import wheel_options
+from .result import Reconstruction, WheelTrial, verdict_of
 from .second_impact import estimate_second_impact
 
 VEL_SCALE = np.array([0.5, 0.5, 0.2])
@@ -141,24 +142,27 @@ def reconstruct_staged(scn: Scenario, opts: SearchOptions = SearchOptions(),
     tick = progress.update if progress is not None else None
     if progress is not None:
         progress.total = len(combos) * 2400
-    best, trials, evaluations = None, [], 0
+    best, best_key, trials, evaluations = None, None, [], 0
     for combo in combos:
         out = _staged_once(scn, world, combo, opts, tick)
         evaluations += out["evaluations"]
         sp = tuple(out["motions"][v.id].speed_kmh for v in scn.vehicles)
-        trials.append(WheelTrial(combo, out["fit"].objective, out["fit"].inside, "full", sp))
-        if best is None or out["fit"].objective < best["fit"].objective:
-            best = out
+        out["plausible"] = not motion_warnings(scn, out["motions"], "staged")
+        trials.append(WheelTrial(combo, out["fit"].objective, out["fit"].inside, "full", sp, out["plausible"]))
+        # a plausible motion that fits beats any other; then the smaller objective
+        key = (not (out["fit"].inside and out["plausible"]), out["fit"].objective)
+        if best is None or key < best_key:
+            best, best_key = out, key
     notes = list(best["notes"]) + list(best["trajectory"].notes)
     fit = best["fit"]
     if scn.second_impact is not None and not fit.second_impact:
         notes.append("the scenario reports a second impact but the forward check of the staged speeds has none")
-    if not fit.inside:
-        notes.append("not converged: the forward check of the staged speeds leaves rest coordinates outside the tolerance")
+    verdict = verdict_of(trials)
+    notes += verdict_notes(scn, verdict, trials, fit)
     return Reconstruction(
         scenario=scn, method="staged", motions=best["motions"], restitution=best["e1"],
         second_restitution=best["e2"], wheels=best["wheels"], wheels_inferred=inferred,
-        trajectory=best["trajectory"], fit=fit, converged=fit.inside, evaluations=evaluations,
+        trajectory=best["trajectory"], fit=fit, verdict=verdict, evaluations=evaluations,
         wall_time_s=time.perf_counter() - t0, speed_intervals_kmh={},
         wheel_trials=tuple(trials) if len(combos) > 1 else (), unknowns=("post-impact velocities (staged)",),
         assumptions={"restitution": "midpoints of the scenario's ranges (the staged method does not fit them)",

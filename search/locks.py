@@ -1,0 +1,48 @@
+"""Lock states a search tries where the scenario leaves them unknown.
+
+First the four axle-level candidates per car (all locked, all free, front axle, rear axle);
+where no combination of those fits, the per-wheel mixtures of one car at a time (16 per car),
+the other car keeping its best state.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+from sim.scenario import Scenario
+from sim.world import WHEEL_PRESETS
+
+WHEEL_CANDIDATES = ("locked", "free", "front", "rear")
+"""The axle-level candidates, tried first."""
+
+Combo = tuple[tuple[bool, ...], tuple[bool, ...]]
+
+
+def wheel_options(scn: Scenario, given: dict[str, tuple[bool, ...]] | None) -> tuple[list[Combo], tuple[bool, bool]]:
+    """Every axle-level lock-state combination to try, and which cars' states are inferred."""
+    per_car, inferred = [], []
+    for v in scn.vehicles:
+        w = (given or {}).get(v.id, v.wheels_locked)
+        if w is None:
+            per_car.append([WHEEL_PRESETS[n] for n in WHEEL_CANDIDATES])
+            inferred.append(True)
+        else:
+            per_car.append([tuple(w)])
+            inferred.append(False)
+    return [tuple(c) for c in itertools.product(*per_car)], tuple(inferred)
+
+
+def per_wheel_mixtures(best: Combo, inferred: tuple[bool, bool]) -> list[Combo]:
+    """Per-wheel mixtures not yet tried: each inferred car's 16 states with the other car at
+    its state in ``best`` (axle-level states already tried are left out)."""
+    axle = set(WHEEL_PRESETS.values())
+    out = []
+    for c in range(2):
+        if not inferred[c]:
+            continue
+        for bits in itertools.product((True, False), repeat=4):
+            if bits in axle:
+                continue
+            combo = (bits, best[1]) if c == 0 else (best[0], bits)
+            out.append(combo)
+    return out
