@@ -1,0 +1,69 @@
+"""Verdicts: converged means one answer fits, not several, and not a flagged motion."""
+
+import dataclasses
+import os
+
+import pytest
+
+from search.forward import SearchOptions, reconstruct_forward
+from search.locks import per_wheel_mixtures
+from search.result import WheelTrial, verdict_of
+from sim.scenario import load_scenario, parse_scenario
+from sim.world import WHEEL_PRESETS
+
+from conftest import SCENARIOS, scenario_dict
+from test_search import made_by_simulator
+
+L, F = WHEEL_PRESETS["locked"], WHEEL_PRESETS["free"]
+
+
+def trial(wheels, inside, stage="full", plausible=True, speeds=(40.0, 30.0)):
+    return WheelTrial(wheels, 1.0, inside, stage, speeds, plausible)
+
+
+def test_verdict_counts_the_fitting_lock_states():
+    assert verdict_of([trial((L, L), True), trial((F, L), False)]) == "converged"
+    assert verdict_of([trial((L, L), True), trial((F, L), True, stage="screen")]) == "ambiguous"
+    # one combination found inside by both its screening and its full search is one answer
+    assert verdict_of([trial((L, L), True, stage="screen"), trial((L, L), True)]) == "converged"
+    assert verdict_of([trial((L, L), False), trial((F, L), False)]) == "not_converged"
+    assert verdict_of([trial((L, L), True, plausible=False)]) == "implausible"
+    assert verdict_of([trial((L, L), True, plausible=False), trial((F, L), True)]) == "converged"
+    assert verdict_of([]) == "not_converged"
+
+
+def test_per_wheel_mixtures_leave_out_what_was_tried():
+    mixes = per_wheel_mixtures((L, F), (True, False))
+    assert len(mixes) == 12 and all(m[1] == F for m in mixes)
+    assert len(set(m[0] for m in mixes)) == 12 and L not in [m[0] for m in mixes]
+    assert len(per_wheel_mixtures((L, F), (True, True))) == 24
+    assert per_wheel_mixtures((L, F), (False, False)) == []
+
+
+def test_two_fitting_lock_states_make_the_answer_ambiguous():
+    # T3 with the lock states unknown: all-locked and front/rear-locked cars both fit the rest
+    # poses, so the answer is ambiguous and each interval covers both
+    scn = load_scenario(os.path.join(SCENARIOS, "jari_t3.toml"))
+    r = reconstruct_forward(scn, SearchOptions())
+    fitting = [t for t in r.wheel_trials if t.inside]
+    assert len({t.wheels for t in fitting}) >= 2
+    assert r.verdict == "ambiguous" and not r.converged
+    for c, v in enumerate(scn.vehicles):
+        lo, hi = r.speed_intervals_kmh[v.id]
+        for t in fitting:
+            assert lo - 1e-6 <= t.speeds_kmh[c] <= hi + 1e-6
+
+
+def test_a_per_wheel_lock_state_is_found_when_no_axle_level_one_fits():
+    # a rear-end made by the simulator with only car A's left-front wheel locked; A's lock
+    # states are then left to the search
+    rear = parse_scenario(scenario_dict(), "rear_end")
+    speeds = {"A": 55.0, "B": 20.0}
+    one = (True, False, False, False)
+    scn, _ = made_by_simulator(rear, speeds, {"A": one, "B": L}, (0.1, 0.0))
+    scn = dataclasses.replace(scn, vehicles=(dataclasses.replace(scn.vehicles[0], wheels_locked=None),
+                                             scn.vehicles[1]))
+    r = reconstruct_forward(scn, SearchOptions(max_evaluations=600))
+    assert any("per-wheel mixtures" in n for n in r.notes)
+    assert r.wheels[0] == one and r.fit.inside
+    assert r.speeds_kmh["A"] == pytest.approx(55.0, rel=0.02) and r.speeds_kmh["B"] == pytest.approx(20.0, rel=0.02)
