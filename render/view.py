@@ -6,34 +6,23 @@ scale (the same on both axes, so shapes and angles are true) and a flip of Y.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from sim.trajectory import TH, X, Y, Trajectory
+from sim import geometry as geo
+from sim.trajectory import Trajectory
 from sim.vehicle import Pose
 
 MIN_SPAN_M = 2.0
 """Smallest extent fitted on either axis, m: keeps the scale finite for a degenerate scene."""
 
 
-def body_to_world(points: np.ndarray, x: float, y: float, heading_rad: float) -> np.ndarray:
-    """Body-frame points (k, 2) placed at pose (x, y, heading) in the ground frame, (k, 2)."""
-    c, s = math.cos(heading_rad), math.sin(heading_rad)
-    p = np.asarray(points, float)
-    return np.column_stack((x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1]))
-
-
-def body_to_world_many(points: np.ndarray, states: np.ndarray) -> np.ndarray:
-    """Body-frame points (k, 2) placed at every pose of ``states`` (n, >=3), shape (n, k, 2)."""
-    p = np.asarray(points, float)
-    c = np.cos(states[:, TH])[:, None]
-    s = np.sin(states[:, TH])[:, None]
-    wx = states[:, X][:, None] + c * p[None, :, 0] - s * p[None, :, 1]
-    wy = states[:, Y][:, None] + s * p[None, :, 0] + c * p[None, :, 1]
-    return np.stack((wx, wy), axis=-1)
+body_to_world = geo.to_world
+"""Body-frame points (k, 2) placed at pose (x, y, heading) in the ground frame, (k, 2)."""
+body_to_world_many = geo.to_world_many
+"""Body-frame points (k, 2) placed at every pose of ``states`` (n, >=3), shape (n, k, 2)."""
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.compare import rest_errors
+from sim.geometry import to_world_many
 from sim.scenario import Scenario
 from sim.trajectory import Trajectory
 
@@ -47,13 +48,7 @@ def mark_points(scn: Scenario) -> list[np.ndarray] | None:
 
 def marks_world(marks: list[np.ndarray], states: np.ndarray) -> list[np.ndarray]:
     """Ground-frame positions of each car's mark for an array of states (n, 2, 6)."""
-    out = []
-    for c in range(2):
-        th = states[:, c, 2]
-        ct, st = np.cos(th), np.sin(th)
-        mx, my = marks[c]
-        out.append(np.column_stack((states[:, c, 0] + ct * mx - st * my, states[:, c, 1] + st * mx + ct * my)))
-    return out
+    return [to_world_many(marks[c], states[:, c])[:, 0] for c in range(2)]
 
 
 def evaluate(scn: Scenario, traj: Trajectory, mark_sigma_m: float = 0.5) -> Fit:

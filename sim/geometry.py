@@ -20,6 +20,17 @@ def to_world(points: np.ndarray, x: float, y: float, heading_rad: float) -> np.n
     return np.column_stack((x + c * p[:, 0] - s * p[:, 1], y + s * p[:, 0] + c * p[:, 1]))
 
 
+def to_world_many(points: np.ndarray, states: np.ndarray) -> np.ndarray:
+    """Body-frame points (k, 2) placed at every pose of ``states`` (n, >=3: x, y, heading),
+    shape (n, k, 2)."""
+    p = np.asarray(points, float).reshape(-1, 2)
+    c = np.cos(states[:, 2])[:, None]
+    s = np.sin(states[:, 2])[:, None]
+    wx = states[:, 0][:, None] + c * p[None, :, 0] - s * p[None, :, 1]
+    wy = states[:, 1][:, None] + s * p[None, :, 0] + c * p[None, :, 1]
+    return np.stack((wx, wy), axis=-1)
+
+
 def to_body(points: np.ndarray, x: float, y: float, heading_rad: float) -> np.ndarray:
     """Ground-frame points to the body frame."""
     c, s = math.cos(heading_rad), math.sin(heading_rad)
