@@ -181,15 +181,19 @@ def penetration(s, pieces, npieces, nverts, radius, wa, wb):
 STRAIGHT_YAW_RAD_S = 1e-3
 STRAIGHT_SLIP_MS = 1e-3
 COAST_SAMPLE_S = 0.05
+COAST_ACC_REL = 1e-9
+"""The closed form waits until a step changes the deceleration by less than this fraction: the
+stopping distance is then off by about as much (30 nm in 30 m)."""
 
 
 @njit(cache=True)
-def _straight_stop(state, acc, c):
+def _straight_stop(state, acc, prev_acc, car, c):
     """Stopping time and displacement of car ``c`` if it runs straight and decelerates.
 
     Returns ``(t_stop, dx, dy)``, or ``t_stop < 0`` when the car is not in that state. Straight
     means no yaw and no sideways slip, so every tyre force is constant until the car stops and
     Heun's method would integrate it exactly: the closed form changes nothing but the cost.
+    ``prev_acc`` is the acceleration before the last step.
     """
     if abs(state[c, 5]) > STRAIGHT_YAW_RAD_S:
         return -1.0, 0.0, 0.0  # the cheap test first: this runs after every step
@@ -200,6 +204,11 @@ def _straight_stop(state, acc, c):
     v_lat = -st * vx + ct * vy
     a = acc[c, 0]
     if abs(v_lat) > STRAIGHT_SLIP_MS or v_lon * a >= 0.0:
+        return -1.0, 0.0, 0.0
+    # With a CG height the loads follow the previous step's deceleration, which follows the
+    # loads: a locked axle's share of the load, so the deceleration, settles over a few steps
+    # (geometrically, by mu*h/wheelbase per step). Only the settled value is constant to the stop.
+    if car[c, H] != 0.0 and abs(a - prev_acc[c, 0]) > COAST_ACC_REL * abs(a):
         return -1.0, 0.0, 0.0
     t_stop = abs(v_lon / a)
     return t_stop, 0.5 * vx * t_stop, 0.5 * vy * t_stop
@@ -234,17 +243,17 @@ def _segment_distance(p, q, r, s):
 
 
 @njit(cache=True)
-def _coast(state, rest, acc, radius, detect, t, dt, out_t, out_s, out_f, out_sl, idx):
+def _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s, out_f, out_sl, idx):
     """Finish both cars in closed form when each rests or runs straight, and their paths to rest
     keep the bodies apart (or contacts are ignored). Writes samples along the way; returns the
     new time and sample index (unchanged when the cars do not qualify)."""
     if rest[0] and rest[1]:
         return t, idx
     # this runs after every step: decide on scalars, allocate only when the cars do coast
-    t0s, dx0, dy0 = (0.0, 0.0, 0.0) if rest[0] else _straight_stop(state, acc, 0)
+    t0s, dx0, dy0 = (0.0, 0.0, 0.0) if rest[0] else _straight_stop(state, acc, prev_acc, car, 0)
     if t0s < 0.0:
         return t, idx
-    t1s, dx1, dy1 = (0.0, 0.0, 0.0) if rest[1] else _straight_stop(state, acc, 1)
+    t1s, dx1, dy1 = (0.0, 0.0, 0.0) if rest[1] else _straight_stop(state, acc, prev_acc, car, 1)
     if t1s < 0.0:
         return t, idx
     if detect:
@@ -308,6 +317,9 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
     is the one after the penetrating step and ``prev``, ``prev_rest``, ``prev_acc`` hold the
     state before it (to locate the first touch with a finer step).
 
+    A car comes to rest when its tyres hold it (they stop it within a step) or once it is slower
+    than ``v_stop`` and ``w_stop``.
+
     With ``coast``, a car that runs straight (no yaw, no sideways slip) under constant
     deceleration is finished in closed form once nothing can reach it any more (see
     :func:`_coast`): rolling cars would otherwise take tens of seconds of steps to stop.
@@ -349,11 +361,22 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
         for c in range(2):
             if rest[c]:
                 continue
+            # Held: this step's tyre forces alone take the yaw rate and the velocity (along
+            # itself) through zero, so the tyres stop the car within the step: it is at rest.
+            # Waiting for v_stop is not enough: the crawl clamp in _car_forces lets each tyre stop
+            # a quarter of the mass, which takes mean(r^2)/k^2 times the yaw rate out of it (r:
+            # wheels from the CG, k: radius of gyration). From 2 on, Heun's second stage, with
+            # friction saturated the other way, undoes the first (exactly, or nearly): the car
+            # freezes or creeps with hundredths of a rad/s that never decay. Rolling resistance
+            # reverses no velocity above f_roll*g*dt, so a rolling car rolls on.
+            held = state[c, 5] * mid[c, 5] <= 0.0 and \
+                state[c, 3] * mid[c, 3] + state[c, 4] * mid[c, 4] <= 0.0
             for k in range(6):
                 state[c, k] += 0.5 * dt * (ds1[c, k] + ds2[c, k])
             acc[c, 0] = 0.5 * (acc1[c, 0] + acc2[c, 0])
             acc[c, 1] = 0.5 * (acc1[c, 1] + acc2[c, 1])
-            if state[c, 3] ** 2 + state[c, 4] ** 2 < v_stop * v_stop and abs(state[c, 5]) < w_stop:
+            if held or (state[c, 3] ** 2 + state[c, 4] ** 2 < v_stop * v_stop
+                        and abs(state[c, 5]) < w_stop):
                 _settle(state, acc, rest, c)
         t += dt
         if detect:
@@ -370,5 +393,6 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
         # yaw rates first, here: the call below passes many arrays and would cost every step
         if coast and (rest[0] or abs(state[0, 5]) <= STRAIGHT_YAW_RAD_S) and \
                 (rest[1] or abs(state[1, 5]) <= STRAIGHT_YAW_RAD_S):
-            t, idx = _coast(state, rest, acc, radius, detect, t, dt, out_t, out_s, out_f, out_sl, idx)
+            t, idx = _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s, out_f,
+                            out_sl, idx)
     return EV_LIMIT, t, idx, max_steps
