@@ -178,18 +178,30 @@ def paper_backward_impulse(a: Body2D, va_post, b: Body2D, vb_post, center, norma
 # bodies from interpenetrating, but it must not add rebound.
 
 
-def point_compliance(mass: float, inertia: float, r_at: np.ndarray, r_from: np.ndarray) -> np.ndarray:
-    """Velocity change of the body point at lever arm ``r_at`` per unit impulse applied at lever
-    arm ``r_from`` (ground frame, 2x2)."""
-    pa = np.array([-r_at[1], r_at[0]])
-    pf = np.array([-r_from[1], r_from[0]])
-    return np.eye(2) / mass + np.outer(pa, pf) / inertia
+def normal_compliance(a: Body2D, b: Body2D, at, n_at, frm, n_frm) -> float:
+    """Change of the relative velocity (B's point minus A's) along ``n_at`` at the contact with
+    lever arms ``at = (r_a, r_b)``, per unit impulse on A along ``-n_frm`` at the contact
+    ``frm`` (B receives the opposite). Plain floats: it runs at every contact of every search
+    step."""
+    out = 0.0
+    for body, r_at, r_frm in ((a, at[0], frm[0]), (b, at[1], frm[1])):
+        out += (n_at[0] * n_frm[0] + n_at[1] * n_frm[1]) / body.mass + \
+            (r_at[0] * n_at[1] - r_at[1] * n_at[0]) * (r_frm[0] * n_frm[1] - r_frm[1] * n_frm[0]) / body.inertia
+    return out
 
 
-def pair_compliance(a: Body2D, b: Body2D, ra_at, rb_at, ra_from, rb_from) -> np.ndarray:
-    """Change of the relative velocity (B's point minus A's) at one contact per unit impulse on
-    A at another (B receives the opposite); the relative velocity changes by ``-K @ P``."""
-    return point_compliance(a.mass, a.inertia, ra_at, ra_from) + point_compliance(b.mass, b.inertia, rb_at, rb_from)
+def approach(va, ra, vb, rb, n) -> float:
+    """Relative velocity of two body points along ``n`` (B's point minus A's, levers ``ra``,
+    ``rb``; negative: closing), on plain floats."""
+    ux = (vb[0] - vb[2] * rb[1]) - (va[0] - va[2] * ra[1])
+    uy = (vb[1] + vb[2] * rb[0]) - (va[1] + va[2] * ra[0])
+    return ux * n[0] + uy * n[1]
+
+
+def unit_vector(n) -> tuple[float, float]:
+    """``n`` scaled to length one, as plain floats."""
+    ln = math.hypot(n[0], n[1])
+    return (float(n[0]) / ln, float(n[1]) / ln)
 
 
 def relative_velocity(va, ra, vb, rb) -> np.ndarray:
@@ -226,13 +238,12 @@ def _apply_all(a: Body2D, va, b: Body2D, vb, impulses, levers_a, levers_b, rule)
 def plastic_contact(a: Body2D, va, b: Body2D, vb, ra, rb, normal) -> ContactResolution | None:
     """A frictionless impulse along ``normal`` (A to B) that stops the contact points' approach
     without rebound; ``None`` when they are not approaching."""
-    n = np.asarray(normal, float) / math.hypot(*normal)
-    u_n = float(relative_velocity(va, ra, vb, rb) @ n)
+    n = unit_vector(normal)
+    u_n = approach(va, ra, vb, rb, n)
     if u_n >= 0.0:
         return None
-    k = pair_compliance(a, b, ra, rb, ra, rb)
-    lam = -u_n / float(n @ k @ n)
-    return _apply_all(a, va, b, vb, [-lam * n], [ra], [rb], "plastic")
+    lam = -u_n / normal_compliance(a, b, (ra, rb), n, (ra, rb), n)
+    return _apply_all(a, va, b, vb, [(-lam * n[0], -lam * n[1])], [ra], [rb], "plastic")
 
 
 def contact_keeping_centre(a: Body2D, va, b: Body2D, vb, centre_at, centre_from, normal_k, du_centre_n: float,
@@ -248,20 +259,19 @@ def contact_keeping_centre(a: Body2D, va, b: Body2D, vb, centre_at, centre_from,
     ``contact`` at q. ``None`` when that needs a pull at q (q would part anyway) or the system is
     singular.
     """
-    nk = np.asarray(normal_k, float) / math.hypot(*normal_k)
-    nq = np.asarray(normal_q, float) / math.hypot(*normal_q)
-    u_q = relative_velocity(va, contact[0], vb, contact[1])
-    # impulse on A: -mu * nk at k and -lam * nq at q; relative velocity changes by -K p
-    m = np.array([[nk @ pair_compliance(a, b, *centre_at, *centre_from) @ nk,
-                   nk @ pair_compliance(a, b, *centre_at, *contact) @ nq],
-                  [nq @ pair_compliance(a, b, *contact, *centre_from) @ nk,
-                   nq @ pair_compliance(a, b, *contact, *contact) @ nq]])
-    rhs = np.array([du_centre_n, -(nq @ u_q)])
-    try:
-        mu, lam = np.linalg.solve(m, rhs)
-    except np.linalg.LinAlgError:
+    nk, nq = unit_vector(normal_k), unit_vector(normal_q)
+    u_q = approach(va, contact[0], vb, contact[1], nq)
+    # impulse on A: -mu * nk at k and -lam * nq at q; [[m11, m12], [m21, m22]] (mu, lam) = rhs
+    m11 = normal_compliance(a, b, centre_at, nk, centre_from, nk)
+    m12 = normal_compliance(a, b, centre_at, nk, contact, nq)
+    m21 = normal_compliance(a, b, contact, nq, centre_from, nk)
+    m22 = normal_compliance(a, b, contact, nq, contact, nq)
+    det = m11 * m22 - m12 * m21
+    if abs(det) < 1e-12 * abs(m11 * m22) or not math.isfinite(det):
         return None
-    if not (math.isfinite(mu) and math.isfinite(lam)) or lam < 0.0:
+    mu = (du_centre_n * m22 - m12 * -u_q) / det
+    lam = (m11 * -u_q - m21 * du_centre_n) / det
+    if lam < 0.0:
         return None
-    return _apply_all(a, va, b, vb, [-mu * nk, -lam * nq], [centre_from[0], contact[0]],
-                      [centre_from[1], contact[1]], "centre kept")
+    return _apply_all(a, va, b, vb, [(-mu * nk[0], -mu * nk[1]), (-lam * nq[0], -lam * nq[1])],
+                      [centre_from[0], contact[0]], [centre_from[1], contact[1]], "centre kept")

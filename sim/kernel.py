@@ -12,6 +12,7 @@ Array layout (see :mod:`sim.trajectory`): ``state[c] = [x, y, heading, vx, vy, y
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
@@ -20,6 +21,21 @@ from .tyre import wheel_force
 
 EV_REST, EV_CONTACT, EV_LIMIT = 0, 1, 2
 """Event codes returned by :func:`advance`."""
+
+CarParams = namedtuple("CarParams", ["car", "wpos", "fz0", "locked", "calpha", "mu", "f_roll", "v_eps",
+                                     "v_stop", "w_stop"])
+CarParams.__doc__ = """Both cars and the road as the kernel needs them: ``car[c]`` (see the module
+docstring), tyre contact patches ``wpos[c, w]`` (body frame), static loads ``fz0[c, w]``, lock
+states ``locked[c, w]``, cornering stiffnesses ``calpha[c, w]``; friction, rolling resistance, the
+speed floor of the direction terms and the rest thresholds."""
+Shapes = namedtuple("Shapes", ["pieces", "npieces", "nverts", "radius"])
+Shapes.__doc__ = """Both cars' convex pieces in their body frames, ``pieces[c, p, k]`` padded to one size,
+with their counts and each car's bounding radius (for a cheap far-apart test)."""
+Dynamics = namedtuple("Dynamics", ["state", "rest", "acc"])
+Dynamics.__doc__ = """The integrated state ``state[c]`` (see the module docstring), rest flags and the
+body-frame accelerations of the last step (for load transfer); changed in place."""
+Recording = namedtuple("Recording", ["t", "s", "f", "sl"])
+Recording.__doc__ = """Sample buffers: times, states, per-wheel ground-frame forces and sliding flags."""
 
 M, INERTIA, H, WB, TRACK = range(5)
 
@@ -93,7 +109,7 @@ def _settle(state, acc, rest, c):
 
 
 @njit(cache=True)
-def _deriv(s, rest, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, ds, forces, slide, acc_new):
+def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new):
     for c in range(2):
         if rest[c]:
             for k in range(6):
@@ -105,14 +121,14 @@ def _deriv(s, rest, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, 
             acc_new[c, 0] = 0.0
             acc_new[c, 1] = 0.0
             continue
-        fx, fy, mz, axb, ayb = _car_forces(s, c, car, wpos, fz0, locked, calpha, acc, mu, f_roll,
-                                           v_eps, dt, forces, slide)
+        fx, fy, mz, axb, ayb = _car_forces(s, c, p.car, p.wpos, p.fz0, p.locked, p.calpha, acc, p.mu, p.f_roll,
+                                           p.v_eps, dt, forces, slide)
         ds[c, 0] = s[c, 3]
         ds[c, 1] = s[c, 4]
         ds[c, 2] = s[c, 5]
-        ds[c, 3] = fx / car[c, M]
-        ds[c, 4] = fy / car[c, M]
-        ds[c, 5] = mz / car[c, INERTIA]
+        ds[c, 3] = fx / p.car[c, M]
+        ds[c, 4] = fy / p.car[c, M]
+        ds[c, 5] = mz / p.car[c, INERTIA]
         acc_new[c, 0] = axb
         acc_new[c, 1] = ayb
 
@@ -151,6 +167,20 @@ def _convex_depth(a, na, b, nb):
 
 
 @njit(cache=True)
+def _place_pieces(s, pieces, npieces, nverts, wa, wb):
+    # both cars' pieces in the ground frame at state s (the kernel's own body-to-ground
+    # transform: sim.geometry.to_world is the same on numpy arrays, outside the hot path)
+    for c in range(2):
+        ct, st = math.cos(s[c, 2]), math.sin(s[c, 2])
+        w = wa if c == 0 else wb
+        for p in range(npieces[c]):
+            for k in range(nverts[c, p]):
+                bx, by = pieces[c, p, k, 0], pieces[c, p, k, 1]
+                w[p, k, 0] = s[c, 0] + ct * bx - st * by
+                w[p, k, 1] = s[c, 1] + st * bx + ct * by
+
+
+@njit(cache=True)
 def penetration(s, pieces, npieces, nverts, radius, wa, wb):
     """Signed penetration between the two cars' convex pieces at state ``s``, m.
 
@@ -161,14 +191,7 @@ def penetration(s, pieces, npieces, nverts, radius, wa, wb):
     dist = math.sqrt(dx * dx + dy * dy)
     if dist > radius[0] + radius[1]:
         return radius[0] + radius[1] - dist
-    for c in range(2):
-        ct, st = math.cos(s[c, 2]), math.sin(s[c, 2])
-        w = wa if c == 0 else wb
-        for p in range(npieces[c]):
-            for k in range(nverts[c, p]):
-                bx, by = pieces[c, p, k, 0], pieces[c, p, k, 1]
-                w[p, k, 0] = s[c, 0] + ct * bx - st * by
-                w[p, k, 1] = s[c, 1] + st * bx + ct * by
+    _place_pieces(s, pieces, npieces, nverts, wa, wb)
     best = -1e30
     for p in range(npieces[0]):
         for q in range(npieces[1]):
@@ -176,6 +199,19 @@ def penetration(s, pieces, npieces, nverts, radius, wa, wb):
             if d > best:
                 best = d
     return best
+
+
+@njit(cache=True)
+def piece_depths(s, pieces, npieces, nverts, out):
+    """Signed penetration of every pair of the two cars' convex pieces at state ``s``:
+    ``out[p, q]`` for piece p of the first car and piece q of the second (see
+    :func:`_convex_depth`)."""
+    wa = np.zeros((pieces.shape[1], pieces.shape[2], 2))
+    wb = np.zeros((pieces.shape[1], pieces.shape[2], 2))
+    _place_pieces(s, pieces, npieces, nverts, wa, wb)
+    for p in range(npieces[0]):
+        for q in range(npieces[1]):
+            out[p, q] = _convex_depth(wa[p], nverts[0, p], wb[q], nverts[1, q])
 
 
 STRAIGHT_YAW_RAD_S = 1e-3
@@ -303,19 +339,19 @@ def _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s,
 
 
 @njit(cache=True)
-def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha, mu, f_roll,
-            v_eps, v_stop, w_stop, pieces, npieces, nverts, radius, detect, coast, contact, prev,
-            prev_rest, prev_acc, out_t, out_s, out_f, out_sl, idx):
-    """Advance both cars from ``state`` at ``t0`` by steps of ``dt`` until an event.
+def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx):
+    """Advance both cars from ``dyn`` (:class:`Dynamics`) at ``t0`` by steps of ``dt`` until an
+    event, with car parameters ``p`` (:class:`CarParams`) and ``shapes`` (:class:`Shapes`).
 
-    ``state``, ``rest`` and ``acc`` are updated in place. ``contact`` is ``[armed, depth_ref,
+    ``dyn`` is updated in place. ``contact`` is ``[armed, depth_ref,
     threshold, rearm_margin, widest_gap]``: an armed detector fires when the penetration exceeds
     the threshold; after an impact it is disarmed, fires again only if the bodies dig in by the
     margin beyond ``depth_ref``, and re-arms once they no longer interpenetrate. ``widest_gap``
     tracks the largest gap seen (the caller resets it), which tells whether the bodies parted.
-    Each step's starting state is recorded at ``out_*[idx]``. Returns ``(event, time, next_idx, steps_taken)``; for a contact the state
-    is the one after the penetrating step and ``prev``, ``prev_rest``, ``prev_acc`` hold the
-    state before it (to locate the first touch with a finer step).
+    Each step's starting state is recorded in ``rec`` (:class:`Recording`) at ``idx``. Returns
+    ``(event, time, next_idx, steps_taken)``; for a contact the state is the one after the
+    penetrating step and ``prev`` (:class:`Dynamics`) holds the one before it (to locate the
+    first touch with a finer step).
 
     A car comes to rest when its tyres hold it (they stop it within a step) or once it is slower
     than ``v_stop`` and ``w_stop``.
@@ -331,6 +367,9 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
     sl_tmp = np.zeros((2, 4), dtype=np.bool_)
     acc1 = np.zeros((2, 2))
     acc2 = np.zeros((2, 2))
+    state, rest, acc = dyn.state, dyn.rest, dyn.acc
+    out_t, out_s, out_f, out_sl = rec.t, rec.s, rec.f, rec.sl
+    pieces, radius = shapes.pieces, shapes.radius
     wa = np.zeros((pieces.shape[1], pieces.shape[2], 2))
     wb = np.zeros((pieces.shape[1], pieces.shape[2], 2))
     t = t0
@@ -344,11 +383,10 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
                 out_sl[idx] = False
                 idx += 1
             return EV_REST, t, idx, step
-        prev[:, :] = state
-        prev_rest[:] = rest
-        prev_acc[:, :] = acc
-        _deriv(state, rest, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, ds1,
-               out_f[min(idx, cap - 1)], out_sl[min(idx, cap - 1)], acc1)
+        prev.state[:, :] = state
+        prev.rest[:] = rest
+        prev.acc[:, :] = acc
+        _deriv(state, rest, p, acc, dt, ds1, out_f[min(idx, cap - 1)], out_sl[min(idx, cap - 1)], acc1)
         if idx < cap:
             out_t[idx] = t
             out_s[idx] = state
@@ -356,8 +394,7 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
         for c in range(2):
             for k in range(6):
                 mid[c, k] = state[c, k] + dt * ds1[c, k]
-        _deriv(mid, rest, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, ds2, f_tmp,
-               sl_tmp, acc2)
+        _deriv(mid, rest, p, acc, dt, ds2, f_tmp, sl_tmp, acc2)
         for c in range(2):
             if rest[c]:
                 continue
@@ -375,12 +412,12 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
                 state[c, k] += 0.5 * dt * (ds1[c, k] + ds2[c, k])
             acc[c, 0] = 0.5 * (acc1[c, 0] + acc2[c, 0])
             acc[c, 1] = 0.5 * (acc1[c, 1] + acc2[c, 1])
-            if held or (state[c, 3] ** 2 + state[c, 4] ** 2 < v_stop * v_stop
-                        and abs(state[c, 5]) < w_stop):
+            if held or (state[c, 3] ** 2 + state[c, 4] ** 2 < p.v_stop * p.v_stop
+                        and abs(state[c, 5]) < p.w_stop):
                 _settle(state, acc, rest, c)
         t += dt
         if detect:
-            d = penetration(state, pieces, npieces, nverts, radius, wa, wb)
+            d = penetration(state, pieces, shapes.npieces, shapes.nverts, radius, wa, wb)
             if -d > contact[4]:
                 contact[4] = -d
             if contact[0] > 0.5:
@@ -393,6 +430,42 @@ def advance(state, t0, dt, max_steps, rest, acc, car, wpos, fz0, locked, calpha,
         # yaw rates first, here: the call below passes many arrays and would cost every step
         if coast and (rest[0] or abs(state[0, 5]) <= STRAIGHT_YAW_RAD_S) and \
                 (rest[1] or abs(state[1, 5]) <= STRAIGHT_YAW_RAD_S):
-            t, idx = _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s, out_f,
+            t, idx = _coast(state, rest, acc, prev.acc, p.car, radius, detect, t, dt, out_t, out_s, out_f,
                             out_sl, idx)
     return EV_LIMIT, t, idx, max_steps
+
+
+@njit(cache=True)
+def _probe(trial, prev, t_prev, h, p, shapes, contact, probe_contact, scratch, rec):
+    # one step of length h from prev (detector as it is now): does it interpenetrate?
+    trial.state[:, :] = prev.state
+    trial.rest[:] = prev.rest
+    trial.acc[:, :] = prev.acc
+    probe_contact[:] = contact
+    ev, _, _, _ = advance(trial, t_prev, h, 1, p, shapes, True, False, probe_contact, scratch, rec, 0)
+    return ev == EV_CONTACT
+
+
+@njit(cache=True)
+def first_touch(dyn, prev, t_prev, h_max, tol, p, shapes, contact):
+    """Bisect the step of length ``h_max`` from ``prev`` (at ``t_prev``) that made the bodies
+    interpenetrate, until the first touch is known within ``tol``; ``dyn`` ends at the touch.
+    Returns its time. The step size then no longer decides when (and so where) an impact
+    happens."""
+    trial = Dynamics(np.empty((2, 6)), np.empty(2, dtype=np.bool_), np.empty((2, 2)))
+    scratch = Dynamics(np.empty((2, 6)), np.empty(2, dtype=np.bool_), np.empty((2, 2)))
+    rec = Recording(np.empty(1), np.empty((1, 2, 6)), np.empty((1, 2, 4, 2)), np.empty((1, 2, 4), dtype=np.bool_))
+    probe_contact = np.empty_like(contact)
+    lo, hi = 0.0, h_max
+    while hi - lo > tol:
+        h = 0.5 * (lo + hi)
+        if _probe(trial, prev, t_prev, h, p, shapes, contact, probe_contact, scratch, rec):
+            hi = h
+        else:
+            lo = h
+    if hi < h_max:
+        _probe(trial, prev, t_prev, hi, p, shapes, contact, probe_contact, scratch, rec)
+        dyn.state[:, :] = trial.state
+        dyn.rest[:] = trial.rest
+        dyn.acc[:, :] = trial.acc
+    return t_prev + hi

@@ -24,10 +24,9 @@ import numpy as np
 import pymunk
 
 from . import geometry as geo
-from .impact import (Body2D, ContactResolution, contact_keeping_centre, frame, plastic_contact,
-                     relative_velocity, solve_forward)
-from .kernel import EV_CONTACT, EV_REST, advance
-from .kernel import _convex_depth as convex_depth
+from .impact import (Body2D, ContactResolution, approach, contact_keeping_centre, plastic_contact,
+                     solve_forward, unit_vector)
+from .kernel import EV_CONTACT, EV_REST, CarParams, Dynamics, Recording, Shapes, advance, first_touch, piece_depths
 from .scenario import Scenario
 from .trajectory import ContactImpulse, ImpactEvent, Trajectory
 from .units import kmh_to_ms
@@ -193,7 +192,7 @@ class _Impact:
         self.index, self.time_s, self.source = index, t, source
         self.bodies = bodies
         self.center = (float(center[0]), float(center[1]))
-        self.normal = (float(normal[0]), float(normal[1]))
+        self.normal = unit_vector(normal)
         self.e = (float(e[0]), float(e[1]))
         self.angles0 = (float(state[0, 2]), float(state[1, 2]))
         # the body points at the centre, as lever arms from each CG at the start (ground frame)
@@ -203,22 +202,27 @@ class _Impact:
         self.parts: list[ContactImpulse] = []
         self.change = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
         self.centre_impulse = [0.0, 0.0]
-        tau, eta = frame(normal)
-        u = relative_velocity(self.pre[0], self.levers0[0], self.pre[1], self.levers0[1])
-        u_t, u_n = float(u @ tau), float(u @ eta)
-        self.u_pre = (u_t, u_n)
-        self.u_pre_xy = u
-        self.target = -self.e[1] * u_t * tau - self.e[0] * u_n * eta
+        n = self.normal
+        t = (n[1], -n[0])  # the contact frame's tangent (see sim.impact.frame)
+        lv = self.levers0
+        self.u_pre = (approach(self.pre[0], lv[0], self.pre[1], lv[1], t),
+                      approach(self.pre[0], lv[0], self.pre[1], lv[1], n))
 
     def impulse_only(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """Both cars' velocities as the impulses alone would leave them (no tyre forces)."""
         return tuple(tuple(self.pre[c][k] + self.change[c][k] for k in range(3)) for c in range(2))
 
-    def centre_change_needed(self) -> np.ndarray:
-        """What the impulses still have to change at the centre to reach the restitution target."""
-        after = self.impulse_only()
-        u = relative_velocity(after[0], self.levers0[0], after[1], self.levers0[1])
-        return self.target - u
+    def achieved(self) -> tuple[float, float]:
+        """Relative velocity (tangential, normal) of the centre's body points after the impulses
+        alone, measured where they were when the impact began."""
+        after, n, lv = self.impulse_only(), self.normal, self.levers0
+        return (approach(after[0], lv[0], after[1], lv[1], (n[1], -n[0])),
+                approach(after[0], lv[0], after[1], lv[1], n))
+
+    def normal_change_needed(self) -> float:
+        """What the impulses still have to change at the centre, along the normal, to part the
+        body points there at e_n times the speed at which they closed."""
+        return -self.e[0] * self.u_pre[1] - self.achieved()[1]
 
     def levers(self, state: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:
         """Lever arms from each CG at ``state`` to the point where a correction at the centre
@@ -255,12 +259,10 @@ class _Impact:
     def event(self, ids: tuple[str, str]) -> ImpactEvent:
         """The finished impact."""
         pre, ch = self.pre, self.change
-        after = self.impulse_only()
-        tau, eta = frame(self.normal)
-        u = relative_velocity(after[0], self.levers0[0], after[1], self.levers0[1])
         u_t, u_n = self.u_pre
-        e_n = -float(u @ eta) / u_n if abs(u_n) > 1e-9 else math.nan
-        e_t = -float(u @ tau) / u_t if abs(u_t) > 1e-6 else math.nan
+        a_t, a_n = self.achieved()
+        e_n = -a_n / u_n if abs(u_n) > 1e-9 else math.nan
+        e_t = -a_t / u_t if abs(u_t) > 1e-6 else math.nan
         total = (sum(p[0] for c in self.parts for p in c.impulses), sum(p[1] for c in self.parts for p in c.impulses))
         return ImpactEvent(
             index=self.index, time_s=float(self.time_s), center=self.center, normal=self.normal,
@@ -271,25 +273,57 @@ class _Impact:
             achieved_restitution=(e_n, e_t))
 
 
+def kernel_params(vehicles, locked, friction: float, rolling_resistance: float,
+                  config: SimConfig = SimConfig()) -> CarParams:
+    """The kernel's car parameters for two vehicles, their lock states ``locked[c][w]`` and the
+    road; the lock-state array may be refilled in place between runs."""
+    fz0 = np.array([v.static_wheel_loads() for v in vehicles])
+    return CarParams(
+        car=np.array([[v.mass, v.yaw_inertia, v.cg_height or 0.0, v.wheelbase, v.track] for v in vehicles]),
+        wpos=np.array([v.wheel_positions() for v in vehicles]), fz0=fz0,
+        locked=np.array(locked, dtype=np.bool_), calpha=CORNERING_STIFFNESS_PER_N * fz0,
+        mu=float(friction), f_roll=float(rolling_resistance), v_eps=config.v_eps_ms,
+        v_stop=config.v_stop_ms, w_stop=config.w_stop_rad_s)
+
+
+def kernel_shapes(pieces: list[list[np.ndarray]]) -> Shapes:
+    """The kernel's view of both cars' convex pieces (body frame), padded to one array."""
+    n_p = max(len(p) for p in pieces)
+    arr = np.zeros((2, n_p, MAX_VERTS, 2))
+    nverts = np.zeros((2, n_p), dtype=np.int64)
+    for c, plist in enumerate(pieces):
+        for k, poly in enumerate(plist):
+            arr[c, k, :len(poly)] = poly
+            nverts[c, k] = len(poly)
+    return Shapes(pieces=arr, npieces=np.array([len(p) for p in pieces], dtype=np.int64), nverts=nverts,
+                  radius=np.array([max(np.hypot(*pt) for poly in p for pt in poly) for p in pieces]))
+
+
+def new_dynamics(state: np.ndarray | None = None) -> Dynamics:
+    """A kernel state (zeros where ``state`` is not given), nobody at rest."""
+    return Dynamics(np.zeros((2, 6)) if state is None else state, np.zeros(2, dtype=np.bool_), np.zeros((2, 2)))
+
+
+def new_recording(capacity: int) -> Recording:
+    """Sample buffers for ``capacity`` samples (only the filled part is ever read)."""
+    return Recording(np.empty(capacity), np.empty((capacity, 2, 6)), np.empty((capacity, 2, 4, 2)),
+                     np.empty((capacity, 2, 4), dtype=np.bool_))
+
+
 class _Run:
     """The arrays of one simulation the kernel works on (state, rest flags, recording)."""
 
     def __init__(self, state: np.ndarray, cfg: SimConfig, n_max: int, record: bool):
-        self.state = state
-        self.rest = np.zeros(2, dtype=np.bool_)
-        self.acc = np.zeros((2, 2))
-        self.prev = np.zeros((2, 6))
-        self.prev_rest = np.zeros(2, dtype=np.bool_)
-        self.prev_acc = np.zeros((2, 2))
+        self.dyn = new_dynamics(state)
+        self.prev = new_dynamics()
         self.contact = np.array([1.0, 0.0, cfg.contact_threshold_m, cfg.rearm_margin_m, 0.0])
-        cap = n_max + 4 * cfg.fine_divisions * cfg.max_impacts + 8 if record else 1
-        # only the filled part [:idx] is ever read, so the buffers need no zeroing
-        self.out_t = np.empty(cap)
-        self.out_s = np.empty((cap, 2, 6))
-        self.out_f = np.empty((cap, 2, 4, 2))
-        self.out_sl = np.empty((cap, 2, 4), dtype=np.bool_)
+        self.rec = new_recording(n_max + 4 * cfg.fine_divisions * cfg.max_impacts + 8 if record else 1)
         self.idx = 0
         self.t = 0.0
+
+    @property
+    def state(self) -> np.ndarray:
+        return self.dyn.state
 
     def disarm(self, depth_m: float) -> None:
         """After a contact the detector waits until the bodies dig in further or come apart."""
@@ -311,20 +345,11 @@ class World:
         va, vb = scenario.vehicles
         self.bodies = (Body2D(va.mass, va.yaw_inertia, (va.impact.x, va.impact.y)),
                        Body2D(vb.mass, vb.yaw_inertia, (vb.impact.x, vb.impact.y)))
-        self._car = np.array([[v.mass, v.yaw_inertia, v.cg_height or 0.0, v.wheelbase, v.track]
-                              for v in scenario.vehicles])
-        self._wpos = np.array([v.wheel_positions() for v in scenario.vehicles])
-        self._fz0 = np.array([v.static_wheel_loads() for v in scenario.vehicles])
-        self._calpha = CORNERING_STIFFNESS_PER_N * self._fz0
-        n_p = max(len(p) for p in pieces)
-        self._pieces = np.zeros((2, n_p, MAX_VERTS, 2))
-        self._npieces = np.array([len(p) for p in pieces], dtype=np.int64)
-        self._nverts = np.zeros((2, n_p), dtype=np.int64)
-        for c, plist in enumerate(pieces):
-            for k, poly in enumerate(plist):
-                self._pieces[c, k, :len(poly)] = poly
-                self._nverts[c, k] = len(poly)
-        self._radius = np.array([max(np.hypot(*pt) for poly in p for pt in poly) for p in pieces])
+        self._params = kernel_params(scenario.vehicles, [[False] * 4] * 2, scenario.road.friction,
+                                     scenario.road.rolling_resistance, config)
+        self._shapes = kernel_shapes(pieces)
+        n_p = self._shapes.pieces.shape[1]
+        self._depths = np.zeros((n_p, n_p))
         self._build_bodies(pieces)
 
     # ---------------------------------------------------------------- pymunk shell
@@ -346,13 +371,14 @@ class World:
             for s in self._pm_shapes[c]:
                 s.cache_bb()
         out = []
-        world = [[geo.to_world(p, state[c, 0], state[c, 1], state[c, 2]) for p in self.pieces[c]] for c in range(2)]
+        depth = self._depths
+        sh = self._shapes
+        piece_depths(state, sh.pieces, sh.npieces, sh.nverts, depth)
         for i, sa in enumerate(self._pm_shapes[0]):
             for j, sb in enumerate(self._pm_shapes[1]):
-                wa, wb = world[0][i], world[1][j]
                 # pymunk's shapes_collide fails on a pair without contact points: ask only about
                 # pairs the separating-axis test finds interpenetrating
-                if convex_depth(wa, len(wa), wb, len(wb)) <= 0.0:
+                if depth[i, j] <= 0.0:
                     continue
                 cps = sa.shapes_collide(sb)
                 n = (cps.normal.x, cps.normal.y)
@@ -424,16 +450,9 @@ class World:
             dt = (until_s - t0) / n
         return self._integrate(state, wheels, [], None, [], record, False, t0, t_end, dt)
 
-    def _arrays(self, locked: np.ndarray) -> tuple:
-        cfg, road = self.config, self.scenario.road
-        return (self._car, self._wpos, self._fz0, locked, self._calpha, road.friction, road.rolling_resistance,
-                cfg.v_eps_ms, cfg.v_stop_ms, cfg.w_stop_rad_s, self._pieces, self._npieces, self._nverts,
-                self._radius)
-
-    def _advance(self, run: _Run, dt: float, steps: int, arrays, detect: bool, coast: bool) -> int:
-        ev, run.t, run.idx, _ = advance(run.state, run.t, dt, steps, run.rest, run.acc, *arrays, detect, coast,
-                                        run.contact, run.prev, run.prev_rest, run.prev_acc, run.out_t, run.out_s,
-                                        run.out_f, run.out_sl, run.idx)
+    def _advance(self, run: _Run, dt: float, steps: int, detect: bool, coast: bool) -> int:
+        ev, run.t, run.idx, _ = advance(run.dyn, run.t, dt, steps, self._params, self._shapes, detect, coast,
+                                        run.contact, run.prev, run.rec, run.idx)
         return ev
 
     def _integrate(self, state, wheels, impacts, second_restitution, notes, record, detect, t0, t_end, dt,
@@ -445,61 +464,35 @@ class World:
         n_max = int(round((t_end - t0) / dt))
         run = _Run(state, cfg, n_max, record)
         run.t = t0
-        arrays = self._arrays(np.array(wheels, dtype=np.bool_))
+        self._params.locked[:] = np.array(wheels, dtype=np.bool_)
         while True:
             steps_left = n_max - int(round((run.t - t0) / dt))
             if steps_left <= 0:
                 break
             can_detect = detect and len(impacts) < cfg.max_impacts
-            if self._advance(run, dt, steps_left, arrays, can_detect, coast) != EV_CONTACT:
+            if self._advance(run, dt, steps_left, can_detect, coast) != EV_CONTACT:
                 break
-            ev = self._locate_touch(run, dt, arrays, record)
+            ev = self._locate_touch(run, dt, record)
             if ev == EV_REST:
                 break
             if ev == EV_CONTACT:
                 self._resolve_contact(run, impacts, second_restitution, notes)
         return self._trajectory(run, start, wheels, impacts, notes, record, t0, t_end, dt, closing)
 
-    def _locate_touch(self, run: _Run, dt: float, arrays, record: bool) -> int:
+    def _locate_touch(self, run: _Run, dt: float, record: bool) -> int:
         """Go back to the state before the penetrating step and find the first touch: a finer
-        step first, then bisection of that substep; returns the kernel's event."""
+        step first, then bisection of that substep (in the kernel); returns the kernel's event."""
         cfg = self.config
-        run.state[:], run.rest[:], run.acc[:] = run.prev, run.prev_rest, run.prev_acc
+        for now, before in zip(run.dyn, run.prev):
+            now[...] = before
         run.t -= dt
         run.idx = max(0, run.idx - 1) if record else 0
         fine = dt / cfg.fine_divisions
-        ev = self._advance(run, fine, 2 * cfg.fine_divisions, arrays, True, False)
+        ev = self._advance(run, fine, 2 * cfg.fine_divisions, True, False)
         if ev == EV_CONTACT:
-            run.t = self._pin_first_touch(run, run.t - fine, fine, arrays)
+            run.t = first_touch(run.dyn, run.prev, run.t - fine, fine, cfg.contact_time_tol_s, self._params,
+                                self._shapes, run.contact)
         return ev
-
-    def _pin_first_touch(self, run: _Run, t_prev: float, h_max: float, arrays) -> float:
-        """Bisect the penetrating substep so the first touch lies within ``contact_time_tol_s``.
-
-        The step size then no longer decides when (and so where) an impact happens. The run's
-        state ends at the touch; returns its time.
-        """
-        tol = self.config.contact_time_tol_s
-        base = (run.prev.copy(), run.prev_rest.copy(), run.prev_acc.copy())
-        scratch = (np.empty((2, 6)), np.empty(2, dtype=np.bool_), np.empty((2, 2)), np.empty(1),
-                   np.empty((1, 2, 6)), np.empty((1, 2, 4, 2)), np.empty((1, 2, 4), dtype=np.bool_))
-
-        def probe(h):
-            s, r, a = base[0].copy(), base[1].copy(), base[2].copy()
-            ev, *_ = advance(s, t_prev, h, 1, r, a, *arrays, True, False, run.contact.copy(), *scratch, 0)
-            return ev == EV_CONTACT, s, r, a
-
-        lo, hi = 0.0, h_max
-        while hi - lo > tol:
-            mid = 0.5 * (lo + hi)
-            if probe(mid)[0]:
-                hi = mid
-            else:
-                lo = mid
-        if hi < h_max:
-            _, s, r, a = probe(hi)
-            run.state[:], run.rest[:], run.acc[:] = s, r, a
-        return t_prev + hi
 
     def _resolve_contact(self, run: _Run, impacts: list[_Impact], second_restitution, notes: list[str]) -> None:
         """A renewed contact: part of the impact still going on, or a new impact."""
@@ -525,7 +518,7 @@ class World:
             if post is None:
                 return
         state[0, 3:], state[1, 3:] = post
-        run.rest[:] = False
+        run.dyn.rest[:] = False
 
     def _new_impact(self, index, t, state, center, normal, e, source) -> _Impact | None:
         a, b = self._bodies_at(state)
@@ -549,7 +542,7 @@ class World:
         r = None
         if t - imp.time_s <= self.config.pulse_s:
             r = contact_keeping_centre(a, va, b, vb, imp.levers0, imp.levers(state), imp.normal,
-                                       float(imp.centre_change_needed() @ frame(imp.normal)[1]), (ra_q, rb_q), normal)
+                                       imp.normal_change_needed(), (ra_q, rb_q), normal)
             # the centre must not pull the cars together, nor may holding it create energy:
             # otherwise the contact alone is resolved, without rebound
             if r is not None and (not imp.centre_stays_compressed(r.impulses[0]) or r.energy_dissipated_j < 0.0):
@@ -569,11 +562,8 @@ class World:
 
     def _approach(self, state, center, normal) -> float:
         """Normal relative velocity of the contact points at ``center`` (negative: closing)."""
-        a, b = self._bodies_at(state)
-        _, eta = frame(normal)
-        u = relative_velocity(tuple(state[0, 3:]), (center[0] - a.cg[0], center[1] - a.cg[1]),
-                              tuple(state[1, 3:]), (center[0] - b.cg[0], center[1] - b.cg[1]))
-        return float(u @ eta)
+        levers = [(center[0] - state[c, 0], center[1] - state[c, 1]) for c in range(2)]
+        return approach(tuple(state[0, 3:]), levers[0], tuple(state[1, 3:]), levers[1], unit_vector(normal))
 
     def _trajectory(self, run: _Run, start, wheels, impacts, notes, record, t0, t_end, dt, closing) -> Trajectory:
         cfg, scn = self.config, self.scenario
@@ -582,11 +572,11 @@ class World:
             out_f, out_sl = np.zeros((2, 2, 4, 2)), np.zeros((2, 2, 4), dtype=np.bool_)
             idx = 2
         else:
-            out_t, out_s, out_f, out_sl, idx = run.out_t, run.out_s, run.out_f, run.out_sl, run.idx
+            (out_t, out_s, out_f, out_sl), idx = run.rec, run.idx
             if (idx == 0 or out_t[idx - 1] < run.t) and idx < len(out_t):
                 out_t[idx], out_s[idx] = run.t, run.state
                 idx += 1
-        at_rest = (bool(run.rest[0]), bool(run.rest[1]))
+        at_rest = (bool(run.dyn.rest[0]), bool(run.dyn.rest[1]))
         for c in range(2):
             if not at_rest[c] and t_end >= t0 + cfg.max_time_s:  # a run to a set time may end moving
                 notes.append(f"vehicle {scn.ids[c]} still moving at the time limit {t_end:g} s")

@@ -12,8 +12,9 @@ import pytest
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
 from sim.kernel import EV_REST, advance  # noqa: E402
+from sim.world import kernel_params, kernel_shapes, new_dynamics, new_recording  # noqa: E402
 from sim.scenario import parse_scenario  # noqa: E402
-from sim.vehicle import CORNERING_STIFFNESS_PER_N, Pose, Vehicle  # noqa: E402
+from sim.vehicle import Pose, Vehicle  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SCENARIOS = os.path.join(ROOT, "scenarios")
@@ -40,22 +41,13 @@ def run_single(v: Vehicle, speed_ms: float, heading_deg: float = 0.0, travel_deg
     state = np.zeros((2, 6))
     state[0] = (0.0, 0.0, th, speed_ms * math.cos(tr), speed_ms * math.sin(tr), yaw_rate)
     state[1, :2] = (1e4, 1e4)
-    cars = np.array([[v.mass, v.yaw_inertia, v.cg_height or 0.0, v.wheelbase, v.track]] * 2)
-    wpos = np.array([v.wheel_positions()] * 2)
-    fz0 = np.array([v.static_wheel_loads()] * 2)
-    lk = np.array([locked, locked], dtype=np.bool_)
-    rest = np.array([False, True])
-    acc = np.zeros((2, 2))
-    pieces = np.zeros((2, 1, 8, 2))
-    n = steps + 2
-    out_t, out_s = np.zeros(n), np.zeros((n, 2, 6))
-    out_f, out_sl = np.zeros((n, 2, 4, 2)), np.zeros((n, 2, 4), dtype=np.bool_)
-    ev, t, idx, _ = advance(state, 0.0, dt, steps, rest, acc, cars, wpos, fz0, lk,
-                            CORNERING_STIFFNESS_PER_N * fz0, mu, f_roll, 1e-3, 0.01, 0.01, pieces,
-                            np.array([1, 1]), np.array([[4], [4]]), np.array([3.0, 3.0]), False, coast,
-                            np.zeros(5), np.zeros((2, 6)), np.zeros(2, dtype=np.bool_), np.zeros((2, 2)),
-                            out_t, out_s, out_f, out_sl, 0)
-    return out_t[:idx], out_s[:idx, 0], ev == EV_REST
+    params = kernel_params((v, v), (locked, locked), mu, f_roll)
+    shapes = kernel_shapes([[v.outline()], [v.outline()]])
+    dyn = new_dynamics(state)
+    dyn.rest[1] = True
+    rec = new_recording(steps + 2)
+    ev, t, idx, _ = advance(dyn, 0.0, dt, steps, params, shapes, False, coast, np.zeros(5), new_dynamics(), rec, 0)
+    return rec.t[:idx], rec.s[:idx, 0], ev == EV_REST
 
 
 def scenario_dict(**overrides) -> dict:

@@ -127,8 +127,9 @@ def test_trajectory_round_trips_through_json():
 def _impact_penetration(world, scn):
     from sim.kernel import penetration
     state = np.array([[v.impact.x, v.impact.y, v.impact.heading_rad, 0, 0, 0] for v in scn.vehicles], float)
-    buf = np.zeros((world._pieces.shape[1], 8, 2))
-    return penetration(state, world._pieces, world._npieces, world._nverts, world._radius, buf, buf.copy())
+    sh = world._shapes
+    buf = np.zeros((sh.pieces.shape[1], 8, 2))
+    return penetration(state, sh.pieces, sh.npieces, sh.nverts, sh.radius, buf, buf.copy())
 
 
 @pytest.mark.parametrize("name", ["t1", "t2", "t3", "t4", "t5"])
