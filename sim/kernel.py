@@ -134,11 +134,13 @@ def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new):
 
 
 @njit(cache=True)
-def _convex_depth(a, na, b, nb):
+def _convex_depth(a, na, b, nb, floor=-1e30):
     """Signed penetration of two convex CCW polygons by the separating-axis test.
 
     Positive: depth of interpenetration. Negative: the gap along the best separating axis (equal
-    to the distance for edge-to-edge approaches, a lower bound for corner-to-corner ones).
+    to the distance for edge-to-edge approaches, a lower bound for corner-to-corner ones). The
+    value is a minimum over axes, so once it is at or below ``floor`` the rest of the axes
+    cannot lift it: the search stops there and returns a value <= ``floor``.
     """
     depth = 1e30
     for pass_ in range(2):
@@ -163,6 +165,8 @@ def _convex_depth(a, na, b, nb):
                 bmin = min(bmin, d)
                 bmax = max(bmax, d)
             depth = min(depth, min(amax - bmin, bmax - amin))
+            if depth <= floor:
+                return depth
     return depth
 
 
@@ -195,7 +199,8 @@ def penetration(s, pieces, npieces, nverts, radius, wa, wb):
     best = -1e30
     for p in range(npieces[0]):
         for q in range(npieces[1]):
-            d = _convex_depth(wa[p], nverts[0, p], wb[q], nverts[1, q])
+            # only the deepest pair counts: a pair that cannot beat it need not be finished
+            d = _convex_depth(wa[p], nverts[0, p], wb[q], nverts[1, q], best)
             if d > best:
                 best = d
     return best
@@ -338,16 +343,53 @@ def _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s,
     return t + last, idx
 
 
+SKIP_MAX_STEPS = 50
+
+
+@njit(cache=True)
+def _relative_acceleration_bound(p, radius):
+    # the fastest any body point can gain speed under tyre forces (friction at most mu*Fz on
+    # every wheel, all of it turning the car about its CG), both cars together
+    # (load transfer moves load between the wheels but keeps its sum, the car's weight)
+    a = 0.0
+    for c in range(2):
+        weight = 0.0
+        lever = 0.0
+        for i in range(4):
+            weight += p.fz0[c, i]
+            lever = max(lever, math.sqrt(p.wpos[c, i, 0] ** 2 + p.wpos[c, i, 1] ** 2))
+        f = p.mu * weight
+        a += f / p.car[c, M] + f * lever / p.car[c, INERTIA] * radius[c]
+    return a
+
+
+@njit(cache=True)
+def _steps_apart(state, gap, dt, a_max, radius):
+    """Steps during which the bodies cannot close half of ``gap``: no body point approaches the
+    other car faster than the CGs' relative speed plus each car's yaw rate times its bounding
+    radius, and that bound grows by at most ``a_max`` per second."""
+    vx = state[1, 3] - state[0, 3]
+    vy = state[1, 4] - state[0, 4]
+    v = math.sqrt(vx * vx + vy * vy) + abs(state[0, 5]) * radius[0] + abs(state[1, 5]) * radius[1]
+    # largest T with v T + a T^2 / 2 <= gap / 2
+    t_safe = 0.5 * gap / v if a_max <= 0.0 else (-v + math.sqrt(v * v + a_max * gap)) / a_max
+    n = int(t_safe / dt)
+    return min(n, SKIP_MAX_STEPS)
+
+
 @njit(cache=True)
 def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx):
     """Advance both cars from ``dyn`` (:class:`Dynamics`) at ``t0`` by steps of ``dt`` until an
     event, with car parameters ``p`` (:class:`CarParams`) and ``shapes`` (:class:`Shapes`).
 
     ``dyn`` is updated in place. ``contact`` is ``[armed, depth_ref,
-    threshold, rearm_margin, widest_gap]``: an armed detector fires when the penetration exceeds
-    the threshold; after an impact it is disarmed, fires again only if the bodies dig in by the
-    margin beyond ``depth_ref``, and re-arms once they no longer interpenetrate. ``widest_gap``
-    tracks the largest gap seen (the caller resets it), which tells whether the bodies parted.
+    threshold, rearm_margin, widest_gap, skip_gap]``: an armed detector fires when the
+    penetration exceeds the threshold; after an impact it is disarmed, fires again only if the
+    bodies dig in by the margin beyond ``depth_ref``, and re-arms once they no longer
+    interpenetrate. ``widest_gap`` tracks the largest gap seen (the caller resets it), which
+    tells whether the bodies parted. Once the gap is wider than ``skip_gap`` (the bodies have
+    parted, whatever comes), the test is skipped for as many steps as they provably need to
+    close half of it: the separating-axis test is most of a step's cost.
     Each step's starting state is recorded in ``rec`` (:class:`Recording`) at ``idx``. Returns
     ``(event, time, next_idx, steps_taken)``; for a contact the state is the one after the
     penetrating step and ``prev`` (:class:`Dynamics`) holds the one before it (to locate the
@@ -370,6 +412,8 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
     state, rest, acc = dyn.state, dyn.rest, dyn.acc
     out_t, out_s, out_f, out_sl = rec.t, rec.s, rec.f, rec.sl
     pieces, radius = shapes.pieces, shapes.radius
+    skip = 0
+    a_max = _relative_acceleration_bound(p, radius)
     wa = np.zeros((pieces.shape[1], pieces.shape[2], 2))
     wb = np.zeros((pieces.shape[1], pieces.shape[2], 2))
     t = t0
@@ -416,7 +460,9 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
                         and abs(state[c, 5]) < p.w_stop):
                 _settle(state, acc, rest, c)
         t += dt
-        if detect:
+        if detect and skip > 0:
+            skip -= 1
+        elif detect:
             d = penetration(state, pieces, shapes.npieces, shapes.nverts, radius, wa, wb)
             if -d > contact[4]:
                 contact[4] = -d
@@ -427,6 +473,8 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
                 contact[0] = 1.0
             elif d > contact[1] + contact[3]:
                 return EV_CONTACT, t, idx, step + 1
+            if -d > contact[5]:
+                skip = _steps_apart(state, -d, dt, a_max, radius)
         # yaw rates first, here: the call below passes many arrays and would cost every step
         if coast and (rest[0] or abs(state[0, 5]) <= STRAIGHT_YAW_RAD_S) and \
                 (rest[1] or abs(state[1, 5]) <= STRAIGHT_YAW_RAD_S):

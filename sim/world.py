@@ -316,7 +316,8 @@ class _Run:
     def __init__(self, state: np.ndarray, cfg: SimConfig, n_max: int, record: bool):
         self.dyn = new_dynamics(state)
         self.prev = new_dynamics()
-        self.contact = np.array([1.0, 0.0, cfg.contact_threshold_m, cfg.rearm_margin_m, 0.0])
+        self.contact = np.array([1.0, 0.0, cfg.contact_threshold_m, cfg.rearm_margin_m, 0.0,
+                                 max(cfg.part_gap_m, cfg.rearm_margin_m)])
         self.rec = new_recording(n_max + 4 * cfg.fine_divisions * cfg.max_impacts + 8 if record else 1)
         self.idx = 0
         self.t = 0.0

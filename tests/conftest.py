@@ -46,7 +46,7 @@ def run_single(v: Vehicle, speed_ms: float, heading_deg: float = 0.0, travel_deg
     dyn = new_dynamics(state)
     dyn.rest[1] = True
     rec = new_recording(steps + 2)
-    ev, t, idx, _ = advance(dyn, 0.0, dt, steps, params, shapes, False, coast, np.zeros(5), new_dynamics(), rec, 0)
+    ev, t, idx, _ = advance(dyn, 0.0, dt, steps, params, shapes, False, coast, np.zeros(6), new_dynamics(), rec, 0)
     return rec.t[:idx], rec.s[:idx, 0], ev == EV_REST
 
 

@@ -1,0 +1,98 @@
+"""Where the validation gap comes from: how well the model can fit each JARI test at its own
+measured speeds.
+
+A diagnostic of the model, not a reconstruction: the measured speeds are fixed here (they never
+reach the search), and everything else the search may choose is tuned to them: every per-wheel
+lock-state combination (16 x 16) with the restitution of both impacts fitted inside the
+scenario's bounds. If even the best of those leaves rest coordinates outside the tolerance, no
+search can return the test speeds as a fit: the gap lies in the model or the evidence (impact
+centre, crush, lock states outside the set, friction), not in the search.
+
+Prints one block per scenario: the best objective at the test speeds (squared rest errors in
+tolerance units plus the mark penalty), its lock states and restitution, the rest errors and the
+second-impact centre's distance from the marks and from the measured centre.
+Usage: ``python benchmarks/gap_at_test_speeds.py [SCENARIO ...]`` (default: every shipped JARI
+scenario); about 20 s per scenario.
+"""
+
+from __future__ import annotations
+
+import glob
+import itertools
+import math
+import os
+import sys
+
+import numpy as np
+from scipy.optimize import minimize
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from search.forward import Problem, SearchOptions  # noqa: E402
+from sim.scenario import load_scenario  # noqa: E402
+from sim.world import World  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+STATES = list(itertools.product((True, False), repeat=4))
+BUDGET = 60
+
+
+def bits(w) -> str:
+    return "".join("1" if b else "0" for b in w)
+
+
+def best_at_test_speeds(scn):
+    world = World(scn)
+    speeds = [v.measured_speed_kmh for v in scn.vehicles]
+    best = None
+    for combo in itertools.product(STATES, STATES):
+        p = Problem(world, combo, SearchOptions())
+        x0 = p.x0(dict(zip(scn.ids, speeds)))
+        free = list(range(2, len(x0)))  # restitution only: the speeds stay at the test values
+
+        def f(y, x0=x0, p=p, free=free):
+            x = x0.copy()
+            x[free] = y
+            return p.fit(p.clip(x))[0].objective
+
+        if free:
+            r = minimize(f, x0[free], method="Nelder-Mead", options={"maxfev": BUDGET, "xatol": 1e-3})
+            x = x0.copy()
+            x[free] = r.x
+            x = p.clip(x)
+        else:
+            x = x0
+        fit, traj = p.fit(x)
+        if best is None or fit.objective < best[0].objective:
+            best = (fit, traj, combo, p.decode(x))
+    return best
+
+
+def main() -> None:
+    paths = sys.argv[1:] or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
+    for path in paths:
+        scn = load_scenario(path)
+        fit, traj, combo, (_, e1, e2) = best_at_test_speeds(scn)
+        tol = scn.tolerance
+        res = np.array(fit.residuals) * np.array([tol.x, tol.y, tol.heading_deg] * 2)
+        speeds = ", ".join(f"{v.id} {v.measured_speed_kmh:.1f}" for v in scn.vehicles)
+        print(f"{scn.name}: at the test speeds ({speeds} km/h), best of {len(STATES) ** 2} lock-state combinations "
+              f"with restitution fitted: objective {fit.objective:.2f}, "
+              f"{'inside' if fit.inside else 'OUTSIDE'} the tolerance")
+        print(f"  lock states A {bits(combo[0])} B {bits(combo[1])}; restitution first {e1[0]:.2f}/{e1[1]:.2f}"
+              + ("" if e2 is None else f", later {e2[0]:.2f}/{e2[1]:.2f}"))
+        for c, v in enumerate(scn.vehicles):
+            dx, dy, dh = res[3 * c: 3 * c + 3]
+            print(f"  {v.id} rest error {dx:+.2f} m, {dy:+.2f} m, {dh:+.1f} deg")
+        k = traj.impact(2)
+        if k is None:
+            print("  no second impact")
+        else:
+            meas = "" if scn.measured_second_impact is None else \
+                f", {math.dist(k.center, scn.measured_second_impact):.2f} m from the measured centre"
+            print(f"  second impact at t = {k.time_s:.2f} s, marks {fit.mark_distance_m:.2f} m from it{meas}")
+        sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()
