@@ -60,6 +60,12 @@ def simulation_dict(scn: Scenario, traj: Trajectory, speeds_kmh: dict[str, float
     }
 
 
+def _num(v: float, digits: int = 2) -> str:
+    """A number to ``digits`` decimals, never as -0.00."""
+    text = f"{v:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
+
+
 def format_impacts(scn: Scenario, traj: Trajectory) -> list[str]:
     """One line per impact: time, centre, delta-V, energy, restitution."""
     lines = []
@@ -69,11 +75,14 @@ def format_impacts(scn: Scenario, traj: Trajectory) -> list[str]:
     for e in traj.impacts:
         span = f"-{e.end_time_s:.3f}" if e.end_time_s is not None else ""
         merged = f", {e.contacts} impulses" if e.contacts > 1 else ""
-        gain = "  ENERGY GAIN: restitution pair unphysical here" if e.energy_gain else ""
+        gain = f"  ENERGY GAIN {e.energy_gained_j:.0f} J: restitution pair unphysical here" if e.energy_gain else ""
+        ach = ""
+        if e.achieved_restitution is not None and math.isfinite(e.achieved_restitution[0]):
+            ach = f"; achieved at its centre e_n {_num(e.achieved_restitution[0])}"
         lines.append(f"impact {e.index}  t={e.time_s:.3f}{span} s  centre ({e.center[0]:.2f}, {e.center[1]:.2f}) m  "
                      f"dV {a} {e.delta_v_kmh(a):.1f} km/h, {b} {e.delta_v_kmh(b):.1f} km/h  "
                      f"energy {e.energy_dissipated_j / 1000:.1f} kJ  "
-                     f"(e_n {e.restitution_normal:.2f}, e_t {e.restitution_tangential:.2f}{merged}){gain}")
+                     f"(e_n {_num(e.restitution_normal)}, e_t {_num(e.restitution_tangential)}{merged}{ach}){gain}")
     return lines
 
 
@@ -185,8 +194,8 @@ def format_reconstruction(r) -> list[str]:
     lines = [f"{scn.name}: reconstruction, method {r.method}, {r.evaluations} simulations, {r.wall_time_s:.1f} s, "
              f"{r.verdict.upper().replace('_', ' ')} ({VERDICT_TEXT[r.verdict]})"]
     lines.append(f"  unknowns: {', '.join(r.unknowns) or '-'}")
-    lines.append(f"  restitution: first impact e_n {r.restitution[0]:.3f}, e_t {r.restitution[1]:.3f}; "
-                 f"later impacts e_n {r.second_restitution[0]:.3f}, e_t {r.second_restitution[1]:.3f}")
+    lines.append(f"  restitution: first impact e_n {_num(r.restitution[0], 3)}, e_t {_num(r.restitution[1], 3)}; "
+                 f"later impacts e_n {_num(r.second_restitution[0], 3)}, e_t {_num(r.second_restitution[1], 3)}")
     lines.append(f"{'car':<4}{'speed km/h':>11}  {'interval inside tolerance':<27}{'travel deg':>11}{'yaw rad/s':>10}  "
                  f"{'measured':>9}  wheels LF RF LR RR")
     for c, v in enumerate(scn.vehicles):

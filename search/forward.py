@@ -327,11 +327,14 @@ class _LockSearch:
         """Every unknown, the full budget, from the screening's speeds when there are some."""
         p = Problem(self.world, combo, self.opts)
         x0 = p.x0(momentum_start(p.scenario, combo, self.world.first.normal))
+        start = grid_start(p, x0, self.tick)[0]
         if x_screen is not None:
-            x0[:2] = x_screen[:2]
-        else:
-            x0 = grid_start(p, x0, self.tick)[0]
-        x, fit = nelder_mead(p, x0, self.opts.max_evaluations, self.tick)
+            # the screening's speeds, or the grid's best point if that fits better
+            x1 = x0.copy()
+            x1[:2] = x_screen[:2]
+            if p.fit(x1)[0].objective <= p.fit(start)[0].objective:
+                start = x1
+        x, fit = nelder_mead(p, start, self.opts.max_evaluations, self.tick)
         self.evaluations += p.evaluations
         self._trial(p, combo, x, fit, "full")
         self.results[combo] = (p, x, fit)
@@ -349,8 +352,8 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     grid = len(GRID_FACTORS) ** 2
     screen_cost = opts.screen_evaluations + grid
     if progress is not None:
-        progress.total = (len(combos) * screen_cost if len(combos) > 1 else grid) + \
-            min(len(combos), opts.screen_keep) * opts.max_evaluations
+        progress.total = (len(combos) * screen_cost if len(combos) > 1 else 0) + \
+            min(len(combos), opts.screen_keep) * (opts.max_evaluations + grid + 2)
     search = _LockSearch(world, opts, tick)
     if len(combos) > 1:
         finalists = [(c, x) for _, c, x in search.screen(combos)[:opts.screen_keep]]
@@ -364,7 +367,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         best_combo = min(search.results.items(), key=lambda kv: kv[1][2].objective)[0]
         mixtures = per_wheel_mixtures(best_combo, inferred)
         if progress is not None:
-            progress.total += len(mixtures) * screen_cost + 2 * opts.max_evaluations
+            progress.total += len(mixtures) * screen_cost + 2 * (opts.max_evaluations + grid + 2)
             progress.refresh()
         for _, combo, x in search.screen(mixtures)[:2]:
             search.full(combo, x)

@@ -126,3 +126,14 @@ def test_a_contact_inside_the_pulse_holds_the_centre_and_stops_its_own_approach(
     p = a.mass * np.array(r.post_a[:2]) + b.mass * np.array(r.post_b[:2])
     assert p == pytest.approx(a.mass * np.array(va[:2]) + b.mass * np.array(vb[:2]), rel=1e-12)
     assert angular_momentum(a, r.post_a, b, r.post_b) == pytest.approx(angular_momentum(a, va, b, vb), rel=1e-12)
+
+
+def test_the_report_gives_the_achieved_restitution_and_no_negative_zero(capsys):
+    from crashrecon.cli import main
+    path = os.path.join(SCENARIOS, "jari_t3.toml")
+    assert main(["simulate", path, "--speed", "A=49.7", "--speed", "B=16.3", "--wheels", "A=locked",
+                 "--wheels", "B=locked", "--restitution", "0.1,0", "--second-restitution", "0.1,0"]) == 0
+    out = capsys.readouterr().out
+    line = next(ln for ln in out.splitlines() if ln.startswith("impact 1"))
+    assert "achieved at its centre e_n 0.10" in line and "impulses" in line
+    assert "-0.00" not in out
