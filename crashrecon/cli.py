@@ -303,7 +303,7 @@ def assumption_lines(a: dict) -> list[str]:
         f"step {a['dt_s'] * 1000:g} ms (first touch of later impacts located to {a['fine_dt_s'] * 1000:g} ms); "
         f"mu {a['friction']:g}, rolling resistance {a['rolling_resistance']:g}, "
         f"cornering stiffness {a['cornering_stiffness_per_n_per_rad']:g}/rad x load",
-        f"first impact: centre ({fi['center'][0]:.2f}, {fi['center'][1]:.2f}) m from {fi['center_source']}, "
+        f"first impact: centre {report.point_text(fi['center'])} m from {fi['center_source']}, "
         f"plane {fi['plane_angle_deg']:.1f} deg from {fi['plane_source']}, overlap {fi['overlap_area_m2']:.2f} m^2 "
         f"taken as crush ({a['crush']}: " + ", ".join(f"{k} loses {x:.2f} m^2" for k, x in fi["crush_lost_m2"].items()) + ")",
         f"restitution first impact e_n {r1['e_n']:.3g}, e_t {r1['e_t']:.3g} ({r1['source']}); "

@@ -66,6 +66,11 @@ def _num(v: float, digits: int = 2) -> str:
     return text[1:] if text.startswith("-") and float(text) == 0.0 else text
 
 
+def point_text(p) -> str:
+    """A point as (x, y) to the centimetre."""
+    return f"({_num(p[0])}, {_num(p[1])})"
+
+
 def format_impacts(scn: Scenario, traj: Trajectory) -> list[str]:
     """One line per impact: time, centre, delta-V, energy, restitution."""
     lines = []
@@ -79,7 +84,7 @@ def format_impacts(scn: Scenario, traj: Trajectory) -> list[str]:
         ach = ""
         if e.achieved_restitution is not None and math.isfinite(e.achieved_restitution[0]):
             ach = f"; achieved at its centre e_n {_num(e.achieved_restitution[0])}"
-        lines.append(f"impact {e.index}  t={e.time_s:.3f}{span} s  centre ({e.center[0]:.2f}, {e.center[1]:.2f}) m  "
+        lines.append(f"impact {e.index}  t={e.time_s:.3f}{span} s  centre {point_text(e.center)} m  "
                      f"dV {a} {e.delta_v_kmh(a):.1f} km/h, {b} {e.delta_v_kmh(b):.1f} km/h  "
                      f"energy {e.energy_dissipated_j / 1000:.1f} kJ  "
                      f"(e_n {_num(e.restitution_normal)}, e_t {_num(e.restitution_tangential)}{merged}{ach}){gain}")
@@ -219,8 +224,8 @@ def format_reconstruction(r) -> list[str]:
     if k is not None:
         mk = "" if r.fit.mark_distance_m is None else f", marks {r.fit.mark_distance_m:.2f} m from it"
         meas = "" if scn.measured_second_impact is None else \
-            f"; measured ({scn.measured_second_impact[0]:.2f}, {scn.measured_second_impact[1]:.2f})"
-        lines.append(f"second impact at t = {k.time_s:.3f} s, centre ({k.center[0]:.2f}, {k.center[1]:.2f}) m{mk}{meas}")
+            f"; measured {point_text(scn.measured_second_impact)}"
+        lines.append(f"second impact at t = {k.time_s:.3f} s, centre {point_text(k.center)} m{mk}{meas}")
     else:
         lines.append("no second impact in the reconstructed motion")
     lines += format_rest_table(scn, traj)
