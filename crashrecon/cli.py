@@ -276,7 +276,7 @@ def simulation_assumptions(scn: Scenario, world: World, locks, wheels_given, e1,
 
     fi = world.first
     return {
-        "dt_s": world.config.dt_s, "fine_dt_s": world.config.dt_s / world.config.fine_divisions,
+        "dt_s": world.config.dt_s, "contact_time_tol_s": world.config.contact_time_tol_s,
         "crush": world.config.crush,
         "friction": scn.road.friction, "rolling_resistance": scn.road.rolling_resistance,
         "cornering_stiffness_per_n_per_rad": CORNERING_STIFFNESS_PER_N,
@@ -300,7 +300,7 @@ def assumption_lines(a: dict) -> list[str]:
     fi = a["first_impact"]
     r1, r2 = fi["restitution"], a["later_impacts"]["restitution"]
     lines = [
-        f"step {a['dt_s'] * 1000:g} ms (first touch of later impacts located to {a['fine_dt_s'] * 1000:g} ms); "
+        f"step {a['dt_s'] * 1000:g} ms (first touch of later contacts bisected to {a['contact_time_tol_s'] * 1e6:g} us); "
         f"mu {a['friction']:g}, rolling resistance {a['rolling_resistance']:g}, "
         f"cornering stiffness {a['cornering_stiffness_per_n_per_rad']:g}/rad x load",
         f"first impact: centre {report.point_text(fi['center'])} m from {fi['center_source']}, "

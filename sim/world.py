@@ -26,7 +26,7 @@ import pymunk
 from . import geometry as geo
 from .impact import (Body2D, ContactResolution, approach, contact_keeping_centre, plastic_contact,
                      solve_forward, unit_vector)
-from .kernel import EV_CONTACT, EV_REST, CarParams, Dynamics, Recording, Shapes, advance, first_touch, piece_depths
+from .kernel import EV_CONTACT, CarParams, Dynamics, Recording, Shapes, advance, first_touch, piece_depths
 from .scenario import Scenario
 from .trajectory import ContactImpulse, ImpactEvent, Trajectory
 from .units import kmh_to_ms
@@ -45,10 +45,9 @@ class SimConfig:
     """Numerical settings; the defaults are the ones the benchmark checks against a 5x finer step."""
 
     dt_s: float = 0.004
-    fine_divisions: int = 20
-    """The first touch of a later contact is located with a step of dt / fine_divisions, then
-    bisected to ``contact_time_tol_s``."""
     contact_time_tol_s: float = 1e-6
+    """The step in which the bodies interpenetrate again is bisected until the first touch is
+    known within this time."""
     coast: bool = True
     """Finish a car that runs straight under constant deceleration in closed form once nothing
     can reach it (exact for the tyre model; off only to check exactly that)."""
@@ -318,7 +317,8 @@ class _Run:
         self.prev = new_dynamics()
         self.contact = np.array([1.0, 0.0, cfg.contact_threshold_m, cfg.rearm_margin_m, 0.0,
                                  max(cfg.part_gap_m, cfg.rearm_margin_m)])
-        self.rec = new_recording(n_max + 4 * cfg.fine_divisions * cfg.max_impacts + 8 if record else 1)
+        # a step, or a contact's partial step, records one sample: at most two per step
+        self.rec = new_recording(2 * n_max + 16 if record else 1)
         self.idx = 0
         self.t = 0.0
 
@@ -473,27 +473,15 @@ class World:
             can_detect = detect and len(impacts) < cfg.max_impacts
             if self._advance(run, dt, steps_left, can_detect, coast) != EV_CONTACT:
                 break
-            ev = self._locate_touch(run, dt, record)
-            if ev == EV_REST:
-                break
-            if ev == EV_CONTACT:
-                self._resolve_contact(run, impacts, second_restitution, notes)
+            self._locate_touch(run, dt)
+            self._resolve_contact(run, impacts, second_restitution, notes)
         return self._trajectory(run, start, wheels, impacts, notes, record, t0, t_end, dt, closing)
 
-    def _locate_touch(self, run: _Run, dt: float, record: bool) -> int:
-        """Go back to the state before the penetrating step and find the first touch: a finer
-        step first, then bisection of that substep (in the kernel); returns the kernel's event."""
-        cfg = self.config
-        for now, before in zip(run.dyn, run.prev):
-            now[...] = before
-        run.t -= dt
-        run.idx = max(0, run.idx - 1) if record else 0
-        fine = dt / cfg.fine_divisions
-        ev = self._advance(run, fine, 2 * cfg.fine_divisions, True, False)
-        if ev == EV_CONTACT:
-            run.t = first_touch(run.dyn, run.prev, run.t - fine, fine, cfg.contact_time_tol_s, self._params,
-                                self._shapes, run.contact)
-        return ev
+    def _locate_touch(self, run: _Run, dt: float) -> None:
+        """Go back to the state before the penetrating step and bisect that step (in the
+        kernel) until the first touch is known within ``contact_time_tol_s``."""
+        run.t = first_touch(run.dyn, run.prev, run.t - dt, dt, self.config.contact_time_tol_s, self._params,
+                            self._shapes, run.contact)
 
     def _resolve_contact(self, run: _Run, impacts: list[_Impact], second_restitution, notes: list[str]) -> None:
         """A renewed contact: part of the impact still going on, or a new impact."""
