@@ -157,8 +157,7 @@ def _progress(args, desc: str):
 
 def cmd_reconstruct(args) -> int:
     """Find the pre-impact speeds from the evidence."""
-    from search.forward import SearchOptions, SearchError, check_can_start, reconstruct_forward  # noqa: PLC0415
-    from search.staged import reconstruct_staged  # noqa: PLC0415
+    from search import SearchError, SearchOptions, check_can_start, reconstruct  # noqa: PLC0415
 
     scn = load_scenario(args.scenario)
     _check_outputs(args)
@@ -174,10 +173,7 @@ def cmd_reconstruct(args) -> int:
                          **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))
     World(scn, opts.config)  # the impact poses must touch before anything starts
     with _progress(args, f"{scn.name} {args.method}") as bar:
-        if args.method == "staged":
-            r = reconstruct_staged(scn, opts, wheels, progress=bar)
-        else:
-            r = reconstruct_forward(scn, opts, wheels, progress=bar)
+        r = reconstruct(scn, args.method, opts, wheels, progress=bar)
     for line in report.format_reconstruction(r):
         print(line)
     if args.json:
@@ -189,8 +185,7 @@ def cmd_reconstruct(args) -> int:
 
 def cmd_validate(args) -> int:
     """Reconstruct every scenario with measured speeds and tabulate the errors."""
-    from search.forward import SearchOptions, check_can_start, reconstruct_forward, SearchError  # noqa: PLC0415
-    from search.staged import reconstruct_staged  # noqa: PLC0415
+    from search import METHODS, SearchError, SearchOptions, check_can_start, reconstruct  # noqa: PLC0415
     from . import validate  # noqa: PLC0415
 
     scenarios = [load_scenario(p) for p in args.scenarios]
@@ -205,14 +200,13 @@ def cmd_validate(args) -> int:
             raise UsageError(f"{path}: folder {Path(path).parent} does not exist")
     usable = [s for s in scenarios if validate.has_measurements(s)]
     skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
-    methods = ["forward", "staged"] if args.method == "both" else [args.method]
+    methods = list(METHODS) if args.method in ("both", "all") else [args.method]
     rows = []
     opts = SearchOptions(config=SimConfig(crush=args.crush))
     for method in methods:
         for scn in usable:
             with _progress(args, f"{scn.name} {method}") as bar:
-                fn = reconstruct_staged if method == "staged" else reconstruct_forward
-                r = fn(scn, opts, progress=bar)
+                r = reconstruct(scn, method, opts, progress=bar)
             rows += validate.rows_for(r)
             print(f"{scn.name} [{method}]: " + ", ".join(f"{k} {v:.1f} km/h" for k, v in r.speeds_kmh.items())
                   + f", {r.verdict}, {r.wall_time_s:.1f} s", flush=True)

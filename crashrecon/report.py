@@ -180,6 +180,7 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
                           "speeds_kmh": {scn.ids[c]: round(t.speeds_kmh[c], 3) for c in range(2)}}
                          for t in r.wheel_trials],
         "stages": r.stages,
+        "optimizer_runs": list(r.optimizer_runs),
     })
     d["notes"] = list(r.notes)
     return d

@@ -1,5 +1,34 @@
 """Reconstruction: find the pre-impact velocities that reproduce the evidence.
 
-:func:`~search.forward.reconstruct` runs the forward Nelder-Mead search (the main method) or the
-paper's staged method; both return a :class:`~search.result.Reconstruction`.
+One entry point, :func:`reconstruct`, runs any method by name, as ``scipy.optimize.minimize``
+does; every method returns a :class:`~search.result.Reconstruction` with the same verdicts.
 """
+
+from __future__ import annotations
+
+from .common import SearchError, SearchOptions, check_can_start
+from .result import Reconstruction
+
+METHODS = ("forward", "staged")
+"""forward: Nelder-Mead on the pre-impact unknowns (the main method); staged: the paper's
+method (post-impact fits and the impulse model run backward)."""
+
+
+def reconstruct(scenario, method: str = "forward", options: SearchOptions | None = None,
+                wheels: dict[str, tuple[bool, ...]] | None = None, progress=None) -> Reconstruction:
+    """Reconstruct ``scenario`` with ``method`` (one of :data:`METHODS`).
+
+    ``wheels`` gives lock states per car id where the scenario leaves them unknown (the others
+    are inferred); ``progress`` is a tqdm-like bar or ``None``.
+    """
+    from .forward import reconstruct_forward  # noqa: PLC0415 - the methods import this package
+    from .staged import reconstruct_staged  # noqa: PLC0415
+
+    run = {"forward": reconstruct_forward, "staged": reconstruct_staged}.get(method)
+    if run is None:
+        raise SearchError(f"method {method!r}: use {', '.join(METHODS)}")
+    check_can_start(scenario)
+    return run(scenario, options or SearchOptions(), wheels, progress=progress)
+
+
+__all__ = ["METHODS", "Reconstruction", "SearchError", "SearchOptions", "check_can_start", "reconstruct"]

@@ -12,15 +12,15 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import minimize
 
 from sim.scenario import Scenario
 from sim.trajectory import Trajectory
-from sim.world import Motion, SimConfig, World, initial_velocity
+from sim.world import Motion, World, initial_velocity
 
+from .common import SearchError, SearchOptions, check_can_start, optimizer_record, verdict_notes  # noqa: F401 (re-exported)
 from .estimate import momentum_start
 from .evidence import NO_COLLISION, Fit, evaluate, motion_warnings
 from .locks import WHEEL_CANDIDATES, per_wheel_mixtures, wheel_options
@@ -29,28 +29,6 @@ from .result import Reconstruction, WheelTrial, fitting_trials, verdict_of
 SPEED_BOUNDS_KMH = (0.5, 200.0)
 SIDESLIP_BOUNDS_DEG = (-30.0, 30.0)
 YAW_BOUNDS_RAD_S = (-3.0, 3.0)
-
-
-class SearchError(ValueError):
-    """A search that cannot start (missing evidence, impossible set-up)."""
-
-
-@dataclass(frozen=True)
-class SearchOptions:
-    """Choices for the search; every default is reported with the result."""
-
-    fit_sideslip: bool = False
-    fit_yaw_rate: bool = False
-    fit_restitution: bool = True
-    """Fit restitution inside the scenario's ranges (fixed values stay fixed)."""
-    max_evaluations: int = 1200
-    """Budget of forward simulations for one full search of one lock-state combination."""
-    screen_evaluations: int = 120
-    screen_keep: int = 3
-    """Lock-state combinations that go on from the screening to the full search."""
-    mark_sigma_m: float = 0.5
-    """Distance of the marks from the second-impact centre that costs as much as one tolerance."""
-    config: SimConfig = field(default_factory=SimConfig)
 
 
 class Problem:
@@ -91,6 +69,8 @@ class Problem:
         self.names = tuple(names)
         self.bounds = list(zip(lo, hi))
         self.evaluations = 0
+        self.runs: list = []
+        """Every scipy optimiser result of this problem, in order."""
 
     def midpoint_restitution(self) -> dict[str, float]:
         """The restitution values used where they are not fitted."""
@@ -186,6 +166,7 @@ def nelder_mead(problem: Problem, x0: np.ndarray, budget: int, tick=None) -> tup
         r = minimize(f, x, method="Nelder-Mead", bounds=problem.bounds,
                      options={"maxfev": left, "xatol": 0.02, "fatol": 1e-4, "initial_simplex": np.array(simplex),
                               "adaptive": len(x) > 3})
+        problem.runs.append(r)
         cand = problem.clip(r.x)
         fc = cache.get(np.round(cand, 9).tobytes()) or problem.fit(cand)[0]
         if best is None or fc.objective < best.objective - 1e-12:
@@ -287,13 +268,6 @@ def speed_interval(problem: Problem, x: np.ndarray, i: int, step_kmh: float = 0.
     return (float(ends[0]), float(ends[1]))
 
 
-def check_can_start(scn: Scenario) -> None:
-    """Raise :class:`SearchError` when the evidence cannot drive a search."""
-    missing = [f"vehicle[{c}] ({v.id}).rest" for c, v in enumerate(scn.vehicles) if v.rest is None]
-    if missing:
-        raise SearchError(f"{scn.source}: {', '.join(missing)}: missing; reconstruction needs every rest pose")
-
-
 class _LockSearch:
     """Searches of one scenario over lock-state combinations, counting every simulation."""
 
@@ -302,6 +276,7 @@ class _LockSearch:
         self.evaluations = 0
         self.trials: list[WheelTrial] = []
         self.results: dict = {}
+        self.optimizer_runs: list[dict] = []
 
     def _trial(self, p: Problem, combo, x, fit: Fit, stage: str) -> WheelTrial:
         motions, _, _ = p.decode(x)
@@ -318,6 +293,7 @@ class _LockSearch:
             start = grid_start(p, p.x0(momentum_start(p.scenario, combo, self.world.first.normal)), self.tick)[0]
             x, fit = nelder_mead(p, start, self.opts.screen_evaluations, self.tick)
             self.evaluations += p.evaluations
+            self.optimizer_runs += [optimizer_record("screen", r, combo) for r in p.runs]
             self._trial(p, combo, x, fit, "screen")
             out.append((fit.objective, combo, x))
         out.sort(key=lambda s: s[0])
@@ -336,6 +312,7 @@ class _LockSearch:
                 start = x1
         x, fit = nelder_mead(p, start, self.opts.max_evaluations, self.tick)
         self.evaluations += p.evaluations
+        self.optimizer_runs += [optimizer_record("full", r, combo) for r in p.runs]
         self._trial(p, combo, x, fit, "full")
         self.results[combo] = (p, x, fit)
         return p, x, fit
@@ -393,6 +370,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         trajectory=traj, fit=fit, verdict=verdict, evaluations=evaluations + 1,
         wall_time_s=time.perf_counter() - t0, speed_intervals_kmh=intervals, wheel_trials=tuple(search.trials),
         unknowns=p.names, assumptions=search_assumptions(opts, p), notes=tuple(notes),
+        optimizer_runs=tuple(search.optimizer_runs),
     )
 
 
@@ -416,32 +394,6 @@ def _intervals(search: _LockSearch, scn: Scenario, p: Problem, x: np.ndarray, ve
                 continue
             lo, hi = out[v.id] or spans[c]
             out[v.id] = (min(lo, spans[c][0]), max(hi, spans[c][1]))
-    return out
-
-
-def verdict_notes(scn: Scenario, verdict: str, trials, fit: Fit) -> list[str]:
-    """What the verdict means for this result, in words."""
-    fitting = fitting_trials(trials)
-    if verdict == "ambiguous":
-        spans = ", ".join(f"{v.id} {min(t.speeds_kmh[c] for t in fitting):.1f}-{max(t.speeds_kmh[c] for t in fitting):.1f} km/h"
-                          for c, v in enumerate(scn.vehicles))
-        return [f"ambiguous: {len(fitting)} lock-state combinations fit inside the tolerance, with speeds {spans}; "
-                "the rest poses alone do not decide the lock states, and the speed intervals cover them all"]
-    if verdict == "implausible":
-        return ["implausible: the rest poses fit only with a pre-impact motion far off the heading or spinning"]
-    if verdict == "not_converged":
-        bad = [f"{n} {r * tol:+.2f}{u}" for n, r, tol, u in _residual_labels(scn, fit) if abs(r) > 1.0]
-        what = "the cars do not strike each other" if not fit.collision else "outside the tolerance: " + ", ".join(bad)
-        return ["not converged: " + what]
-    return []
-
-
-def _residual_labels(scn: Scenario, fit: Fit):
-    tol = scn.tolerance
-    out = []
-    for c, v in enumerate(scn.vehicles):
-        for k, (name, t, unit) in enumerate((("x", tol.x, " m"), ("y", tol.y, " m"), ("heading", tol.heading_deg, " deg"))):
-            out.append((f"{v.id} {name}", fit.residuals[3 * c + k], t, unit))
     return out
 
 

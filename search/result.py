@@ -85,6 +85,8 @@ class Reconstruction:
     notes: tuple[str, ...] = ()
     stages: dict = field(default_factory=dict)
     """Method-specific intermediate results (the staged method's steps)."""
+    optimizer_runs: tuple[dict, ...] = ()
+    """Every scipy optimiser run: its stage, lock states, ``success``, ``message`` and ``nfev``."""
 
     @property
     def converged(self) -> bool:

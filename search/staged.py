@@ -25,7 +25,7 @@ from sim.units import G, heading_error_deg, ms_to_kmh
 from sim.world import Motion, World, initial_velocity
 
 from .evidence import evaluate, motion_warnings
-from .forward import SearchOptions, check_can_start, verdict_notes
+from .common import SearchOptions, check_can_start, optimizer_record, verdict_notes
 from .locks import wheel_options
 from .result import Reconstruction, WheelTrial, verdict_of
 from .second_impact import estimate_second_impact
@@ -34,11 +34,21 @@ VEL_SCALE = np.array([0.5, 0.5, 0.2])
 """Velocity misfit (m/s, m/s, rad/s) that costs as much as one pose tolerance in stage (e)."""
 
 
-def _nm(f, x0, steps, budget):
+def _nm(f, x0, steps, budget, runs: list):
     simplex = [x0] + [x0 + np.eye(3)[i] * steps[i] for i in range(3)]
     r = minimize(f, x0, method="Nelder-Mead",
                  options={"maxfev": budget, "xatol": 1e-4, "fatol": 1e-6, "initial_simplex": np.array(simplex)})
+    runs.append(r)
     return r.x, float(r.fun)
+
+
+class _Runs(list):
+    """Optimiser results of the staged fits, each with the stage it belongs to."""
+
+    stage = ""
+
+    def append(self, r) -> None:
+        super().append((self.stage, r))
 
 
 class _Stages:
@@ -46,6 +56,7 @@ class _Stages:
         self.scn, self.world, self.wheels, self.opts, self.tick = scn, world, wheels, opts, tick
         self.evaluations = 0
         self.tol = scn.tolerance
+        self.runs = _Runs()
 
     def run_out(self, poses, vel, t0=0.0, until=None, record=False):
         self.evaluations += 1
@@ -76,7 +87,7 @@ class _Stages:
             for i, s in enumerate(starts):
                 if i == 2 and best_cost <= 1.0:
                     break
-                x, cost = _nm(f, np.array(s, float), np.array([0.5, 0.5, 0.3]), 250)
+                x, cost = _nm(f, np.array(s, float), np.array([0.5, 0.5, 0.3]), 250, self.runs)
                 if cost < best_cost - 1e-9:
                     best_x, best_cost = x, cost
             vel[c] = best_x
@@ -113,7 +124,7 @@ class _Stages:
                 eh = math.degrees(math.remainder(s[2] - tv[2], 2 * math.pi)) / self.tol.heading_deg
                 ev = (s[3:] - tv[3:]) / VEL_SCALE
                 return ex * ex + ey * ey + eh * eh + float(ev @ ev)
-            x, cost = _nm(f, np.array(guess[c], float), np.array([0.5, 0.5, 0.3]), 300)
+            x, cost = _nm(f, np.array(guess[c], float), np.array([0.5, 0.5, 0.3]), 300, self.runs)
             vel[c] = x
             costs.append(cost)
         return vel, costs
@@ -143,9 +154,11 @@ def reconstruct_staged(scn: Scenario, opts: SearchOptions = SearchOptions(),
     if progress is not None:
         progress.total = len(combos) * 2400
     best, best_key, trials, evaluations = None, None, [], 0
+    runs = []
     for combo in combos:
         out = _staged_once(scn, world, combo, opts, tick)
         evaluations += out["evaluations"]
+        runs += out["runs"]
         sp = tuple(out["motions"][v.id].speed_kmh for v in scn.vehicles)
         out["plausible"] = not motion_warnings(scn, out["motions"], "staged")
         trials.append(WheelTrial(combo, out["fit"].objective, out["fit"].inside, "full", sp, out["plausible"]))
@@ -167,7 +180,7 @@ def reconstruct_staged(scn: Scenario, opts: SearchOptions = SearchOptions(),
         wheel_trials=tuple(trials) if len(combos) > 1 else (), unknowns=("post-impact velocities (staged)",),
         assumptions={"restitution": "midpoints of the scenario's ranges (the staged method does not fit them)",
                      "dt_s": opts.config.dt_s, "crush": opts.config.crush},
-        notes=tuple(notes), stages=best["stages"],
+        notes=tuple(notes), stages=best["stages"], optimizer_runs=tuple(runs),
     )
 
 
@@ -183,6 +196,7 @@ def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick)
     e2 = (e2[0] or 0.05, e2[1] or -0.05)
     poses0 = np.array([[v.impact.x, v.impact.y, v.impact.heading_rad] for v in scn.vehicles])
     # (a) post-first-impact velocities to the rest poses, second impact ignored
+    st.runs.stage = "a: post-first-impact velocities to rest"
     guess = np.array([st._runout_guesses(c, poses0[c])[0] for c in range(2)])
     post1_a, cost_a = st.fit_to_rest(poses0, 0.0, guess)
     # (b) second-impact centre and poses
@@ -198,6 +212,7 @@ def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick)
                                      "mark_distance_m": k.mark_distance_m, "axis_angle_rad": k.axis_angle_rad}
         poses_k = k.states[:, :3].copy()
         # (c) post-second-impact velocities from the second-impact poses to rest
+        st.runs.stage = "c: post-second-impact velocities to rest"
         post2, cost_c = st.fit_to_rest(poses_k, k.time_s, k.states[:, 3:].copy())
         stages["c_post_second_impact"] = post2.tolist()
         stages["c_cost"] = cost_c
@@ -210,6 +225,7 @@ def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick)
         stages["d_pre_second_impact"] = pre2.tolist()
         stages["d_energy_dissipated_j"] = back.energy_dissipated_j
         # (e) post-first-impact velocities that arrive at the second impact with those velocities
+        st.runs.stage = "e: post-first-impact velocities to the second impact"
         target = np.column_stack((poses_k, pre2))
         post1, cost_e = st.fit_to_state(poses0, k.time_s, target, post1_a)
         stages["e_post_first_impact"] = post1.tolist()
@@ -233,4 +249,4 @@ def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick)
     st.evaluations += 1
     return {"motions": motions, "e1": e1, "e2": e2, "wheels": wheels, "trajectory": traj,
             "fit": evaluate(scn, traj, opts.mark_sigma_m), "stages": stages, "notes": notes,
-            "evaluations": st.evaluations}
+            "evaluations": st.evaluations, "runs": [optimizer_record(name, r, wheels) for name, r in st.runs]}

@@ -1,0 +1,76 @@
+"""What every reconstruction method shares: its options, the check that it can start, the words
+for its verdict, and the record of each optimiser run."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from sim.scenario import Scenario
+from sim.world import SimConfig
+
+from .evidence import Fit
+from .result import fitting_trials
+
+
+class SearchError(ValueError):
+    """A search that cannot start (missing evidence, impossible set-up)."""
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """Choices for a reconstruction; every default is reported with the result."""
+
+    fit_sideslip: bool = False
+    fit_yaw_rate: bool = False
+    fit_restitution: bool = True
+    """Fit restitution inside the scenario's ranges (fixed values stay fixed)."""
+    max_evaluations: int = 1200
+    """Budget of forward simulations for one full search of one lock-state combination."""
+    screen_evaluations: int = 120
+    screen_keep: int = 3
+    """Lock-state combinations that go on from the screening to the full search."""
+    mark_sigma_m: float = 0.5
+    """Distance of the marks from the second-impact centre that costs as much as one tolerance."""
+    config: SimConfig = field(default_factory=SimConfig)
+
+
+def optimizer_record(stage: str, result, wheels=None) -> dict:
+    """What one scipy optimiser run reported: ``success``, ``message``, ``nfev``."""
+    out = {"stage": stage, "success": bool(result.success), "message": str(result.message), "nfev": int(result.nfev)}
+    if wheels is not None:
+        out["wheels"] = ["".join("1" if b else "0" for b in w) for w in wheels]
+    return out
+
+
+def check_can_start(scn: Scenario) -> None:
+    """Raise :class:`SearchError` when the evidence cannot drive a search."""
+    missing = [f"vehicle[{c}] ({v.id}).rest" for c, v in enumerate(scn.vehicles) if v.rest is None]
+    if missing:
+        raise SearchError(f"{scn.source}: {', '.join(missing)}: missing; reconstruction needs every rest pose")
+
+
+def residual_labels(scn: Scenario, fit: Fit):
+    """``(name, residual in tolerance units, tolerance, unit)`` per rest coordinate."""
+    tol = scn.tolerance
+    out = []
+    for c, v in enumerate(scn.vehicles):
+        for k, (name, t, unit) in enumerate((("x", tol.x, " m"), ("y", tol.y, " m"), ("heading", tol.heading_deg, " deg"))):
+            out.append((f"{v.id} {name}", fit.residuals[3 * c + k], t, unit))
+    return out
+
+
+def verdict_notes(scn: Scenario, verdict: str, trials, fit: Fit) -> list[str]:
+    """What the verdict means for this result, in words."""
+    fitting = fitting_trials(trials)
+    if verdict == "ambiguous":
+        spans = ", ".join(f"{v.id} {min(t.speeds_kmh[c] for t in fitting):.1f}-{max(t.speeds_kmh[c] for t in fitting):.1f} km/h"
+                          for c, v in enumerate(scn.vehicles))
+        return [f"ambiguous: {len(fitting)} lock-state combinations fit inside the tolerance, with speeds {spans}; "
+                "the rest poses alone do not decide the lock states, and the speed intervals cover them all"]
+    if verdict == "implausible":
+        return ["implausible: the rest poses fit only with a pre-impact motion far off the heading or spinning"]
+    if verdict == "not_converged":
+        bad = [f"{n} {r * tol:+.2f}{u}" for n, r, tol, u in residual_labels(scn, fit) if abs(r) > 1.0]
+        what = "the cars do not strike each other" if not fit.collision else "outside the tolerance: " + ", ".join(bad)
+        return ["not converged: " + what]
+    return []
