@@ -345,8 +345,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reconstruct", help="find the pre-impact speeds that reproduce the rest poses")
     p.add_argument("scenario", help="scenario file (TOML, format v1) with rest poses")
-    p.add_argument("--method", choices=("forward", "staged"), default="forward",
-                   help="forward Nelder-Mead search (default) or the paper's staged method")
+    p.add_argument("--method", choices=("forward", "staged", "momentum"), default="forward",
+                   help="forward Nelder-Mead search (default), the paper's staged method, or the momentum method "
+                        "(run-out inversion and conservation of momentum)")
     p.add_argument("--wheels", action="append", metavar="ID=STATE",
                    help="lock state of a car (overrides the scenario; unknown ones are inferred)")
     p.add_argument("--fit-sideslip", action="store_true", help="also fit each car's direction of travel")
@@ -363,8 +364,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="reconstruct staged tests and compare with the measured speeds")
     p.add_argument("scenarios", nargs="+", help="scenario files with measured speeds")
-    p.add_argument("--method", choices=("forward", "staged", "both"), default="both",
-                   help="which method to score (default both)")
+    p.add_argument("--method", choices=("forward", "staged", "momentum", "all"), default="all",
+                   help="which method to score (default all three)")
     p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
     p.add_argument("--json", metavar="OUT", default="validation.json", help="JSON table (default validation.json)")
     p.add_argument("--markdown", metavar="OUT", default="validation.md", help="markdown table (default validation.md)")

@@ -9,9 +9,10 @@ from __future__ import annotations
 from .common import SearchError, SearchOptions, check_can_start
 from .result import Reconstruction
 
-METHODS = ("forward", "staged")
+METHODS = ("forward", "staged", "momentum")
 """forward: Nelder-Mead on the pre-impact unknowns (the main method); staged: the paper's
-method (post-impact fits and the impulse model run backward)."""
+method (post-impact fits and the impulse model run backward); momentum: run-out inversion and
+conservation of momentum (no restitution or impact centre needed as input)."""
 
 
 def reconstruct(scenario, method: str = "forward", options: SearchOptions | None = None,
@@ -22,9 +23,10 @@ def reconstruct(scenario, method: str = "forward", options: SearchOptions | None
     are inferred); ``progress`` is a tqdm-like bar or ``None``.
     """
     from .forward import reconstruct_forward  # noqa: PLC0415 - the methods import this package
+    from .momentum import reconstruct_momentum  # noqa: PLC0415
     from .staged import reconstruct_staged  # noqa: PLC0415
 
-    run = {"forward": reconstruct_forward, "staged": reconstruct_staged}.get(method)
+    run = {"forward": reconstruct_forward, "staged": reconstruct_staged, "momentum": reconstruct_momentum}.get(method)
     if run is None:
         raise SearchError(f"method {method!r}: use {', '.join(METHODS)}")
     check_can_start(scenario)

@@ -21,13 +21,14 @@ from scipy.optimize import minimize
 
 from sim.impact import Body2D, solve_backward
 from sim.scenario import Scenario
-from sim.units import G, heading_error_deg, ms_to_kmh
+from sim.units import ms_to_kmh
 from sim.world import Motion, World, initial_velocity
 
 from .evidence import evaluate, motion_warnings
 from .common import SearchOptions, check_can_start, optimizer_record, verdict_notes
 from .locks import wheel_options
 from .result import Reconstruction, WheelTrial, verdict_of
+from .runout import guesses, pose_cost
 from .second_impact import estimate_second_impact
 
 VEL_SCALE = np.array([0.5, 0.5, 0.2])
@@ -64,12 +65,6 @@ class _Stages:
             self.tick()
         return self.world.run_out(poses, vel, self.wheels, t0=t0, until_s=until, record=record)
 
-    def pose_cost(self, state, target) -> float:
-        ex = (state[0] - target.x) / self.tol.x
-        ey = (state[1] - target.y) / self.tol.y
-        eh = heading_error_deg(math.degrees(state[2]), target.heading_deg, self.tol.heading_unwrapped) / self.tol.heading_deg
-        return ex * ex + ey * ey + eh * eh
-
     def fit_to_rest(self, poses: np.ndarray, t0: float, guess: np.ndarray) -> tuple[np.ndarray, list[float]]:
         """Per car, the velocities at ``poses`` that run out to the measured rest pose."""
         vel = guess.copy()
@@ -79,10 +74,10 @@ class _Stages:
                 trial = vel.copy()
                 trial[c] = x
                 tr = self.run_out(poses, trial, t0)
-                return self.pose_cost(tr.states[-1, c], v.rest)
+                return pose_cost(self.scn, tr.states[-1, c], v.rest)
             # the guess and the shortest turn first; a further full turn only if they cannot fit
             # (headings compare modulo 360, so a needless spin would fit just as well)
-            starts = [guess[c]] + self._runout_guesses(c, poses[c])
+            starts = [guess[c]] + guesses(self.scn, c, poses[c], self.wheels[c])
             best_x, best_cost = None, math.inf
             for i, s in enumerate(starts):
                 if i == 2 and best_cost <= 1.0:
@@ -93,20 +88,6 @@ class _Stages:
             vel[c] = best_x
             costs.append(best_cost)
         return vel, costs
-
-    def _runout_guesses(self, c: int, pose) -> list[np.ndarray]:
-        v = self.scn.vehicles[c]
-        d = np.array([v.rest.x - pose[0], v.rest.y - pose[1]])
-        dist = float(np.linalg.norm(d))
-        a = 0.8 * self.scn.road.friction * G
-        sp = math.sqrt(2 * a * dist)
-        t_stop = max(sp / a, 0.3)
-        dth = math.remainder(math.radians(v.rest.heading_deg) - pose[2], 2 * math.pi)
-        u = d / dist if dist > 1e-9 else np.zeros(2)
-        out = []
-        for turn in (dth, dth - math.copysign(2 * math.pi, dth)):
-            out.append(np.array([sp * u[0], sp * u[1], 2 * turn / t_stop]))
-        return out
 
     def fit_to_state(self, poses0: np.ndarray, t_end: float, target: np.ndarray, guess: np.ndarray):
         """Per car, post-first-impact velocities that arrive at ``target`` states at ``t_end``."""
@@ -197,7 +178,7 @@ def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick)
     poses0 = np.array([[v.impact.x, v.impact.y, v.impact.heading_rad] for v in scn.vehicles])
     # (a) post-first-impact velocities to the rest poses, second impact ignored
     st.runs.stage = "a: post-first-impact velocities to rest"
-    guess = np.array([st._runout_guesses(c, poses0[c])[0] for c in range(2)])
+    guess = np.array([guesses(scn, c, poses0[c], wheels[c])[0] for c in range(2)])
     post1_a, cost_a = st.fit_to_rest(poses0, 0.0, guess)
     # (b) second-impact centre and poses
     ta = st.run_out(poses0, post1_a, record=True)

@@ -321,6 +321,8 @@ class _Run:
         self.rec = new_recording(2 * n_max + 16 if record else 1)
         self.idx = 0
         self.t = 0.0
+        self.after_first = False
+        """True when the run starts just after the first impact, which the run does not contain."""
 
     @property
     def state(self) -> np.ndarray:
@@ -433,6 +435,21 @@ class World:
         return self._integrate(state, wheels, impacts, e2, notes, record, detect, 0.0, cfg.max_time_s, cfg.dt_s,
                                closing)
 
+    def run_after_first_impact(self, velocities, wheels, second_restitution: tuple[float, float] | None = None,
+                               record: bool = True) -> Trajectory:
+        """From the impact poses, with the cars' velocities just after the first impact, to rest,
+        contacts on: before the bodies have parted a contact is stopped without rebound (the
+        first impact's own impulses are not part of this run); after, it is a new impact (the
+        second is numbered 2). For run-out inversions that must see a second impact on the way."""
+        cfg, scn = self.config, self.scenario
+        state = np.zeros((2, 6))
+        for c, v in enumerate(scn.vehicles):
+            state[c, :3] = (v.impact.x, v.impact.y, v.impact.heading_rad)
+            state[c, 3:] = velocities[c]
+        e2 = second_restitution or scn.restitution("second")
+        return self._integrate(state, wheels, [], e2, [], record, True, 0.0, cfg.max_time_s, cfg.dt_s,
+                               after_first=True)
+
     def run_out(self, poses: np.ndarray, velocities, wheels, t0: float = 0.0,
                 until_s: float | None = None, record: bool = True) -> Trajectory:
         """Run-out with no impacts from given poses ``[[x, y, heading_rad], ...]`` and velocities.
@@ -457,7 +474,7 @@ class World:
         return ev
 
     def _integrate(self, state, wheels, impacts, second_restitution, notes, record, detect, t0, t_end, dt,
-                   closing: float = math.nan) -> Trajectory:
+                   closing: float = math.nan, after_first: bool = False) -> Trajectory:
         cfg = self.config
         # a run to a set time must stop there, so only runs to rest may finish in closed form
         coast = cfg.coast and t_end >= t0 + cfg.max_time_s
@@ -465,6 +482,7 @@ class World:
         n_max = int(round((t_end - t0) / dt))
         run = _Run(state, cfg, n_max, record)
         run.t = t0
+        run.after_first = after_first
         self._params.locked[:] = np.array(wheels, dtype=np.bool_)
         while True:
             steps_left = n_max - int(round((run.t - t0) / dt))
@@ -495,8 +513,17 @@ class World:
         center = tuple(np.mean([p[1] for p in pts], axis=0))
         run.disarm(-dmin)
         parted = run.contact[4] > cfg.part_gap_m
-        if not impacts or parted:
-            hit = self._new_impact(len(impacts) + 1, run.t, state, center, normal, second_restitution, "pymunk")
+        if not impacts and not parted and run.after_first:
+            # the first impact is still going on, but its impulses are not known in this run
+            a, b = self._bodies_at(state)
+            lever = [(center[0] - state[c, 0], center[1] - state[c, 1]) for c in range(2)]
+            r = plastic_contact(a, tuple(state[0, 3:]), b, tuple(state[1, 3:]), lever[0], lever[1], normal)
+            if r is None:
+                return
+            post = (r.post_a, r.post_b)
+        elif not impacts or parted:
+            index = len(impacts) + 1 + int(run.after_first)
+            hit = self._new_impact(index, run.t, state, center, normal, second_restitution, "pymunk")
             if hit is None:
                 return  # contact points not closing: a touch, not an impact
             impacts.append(hit)
