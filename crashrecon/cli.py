@@ -170,6 +170,7 @@ def cmd_reconstruct(args) -> int:
         raise UsageError(f"--max-evaluations {args.max_evaluations}: must be at least 10")
     opts = SearchOptions(fit_sideslip=args.fit_sideslip, fit_yaw_rate=args.fit_yaw_rate,
                          fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush),
+                         fit_impact_centre=args.fit_impact_centre, start=args.start,
                          **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))
     World(scn, opts.config)  # the impact poses must touch before anything starts
     with _progress(args, f"{scn.name} {args.method}") as bar:
@@ -352,6 +353,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="lock state of a car (overrides the scenario; unknown ones are inferred)")
     p.add_argument("--fit-sideslip", action="store_true", help="also fit each car's direction of travel")
     p.add_argument("--fit-yaw-rate", action="store_true", help="also fit each car's pre-impact yaw rate")
+    p.add_argument("--fit-impact-centre", action="store_true",
+                   help="also fit where along the impact plane (inside the overlap) the first impulse acts")
+    p.add_argument("--start", choices=("estimate", "momentum"), default="estimate",
+                   help="forward search start: estimate (momentum with run-out distances, grid, lock-state "
+                        "screening; default) or momentum (the momentum method's speeds, lock states and centre)")
     p.add_argument("--fixed-restitution", action="store_true",
                    help="use the midpoints of restitution ranges instead of fitting them")
     p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)

@@ -31,6 +31,12 @@ class SearchOptions:
     """Lock-state combinations that go on from the screening to the full search."""
     mark_sigma_m: float = 0.5
     """Distance of the marks from the second-impact centre that costs as much as one tolerance."""
+    fit_impact_centre: bool = False
+    """Make the first impact's centre an unknown along the impact plane, inside the overlap."""
+    start: str = "estimate"
+    """Where the forward search starts: "estimate" (momentum through the impact with run-out
+    distances, then a grid and a screening of lock states) or "momentum" (the momentum method's
+    answer: its speeds, lock states and impact centre)."""
     config: SimConfig = field(default_factory=SimConfig)
 
 

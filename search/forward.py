@@ -11,6 +11,7 @@ search. The measured speeds in a scenario are never read here.
 from __future__ import annotations
 
 import itertools
+import math
 import time
 
 import numpy as np
@@ -53,6 +54,10 @@ class Problem:
                 names.append(f"yaw_rate_rad_s.{v.id}")
                 lo.append(YAW_BOUNDS_RAD_S[0])
                 hi.append(YAW_BOUNDS_RAD_S[1])
+        if opts.fit_impact_centre:
+            names.append("centre_m.first")
+            lo.append(world.first.plane_extent_m[0])
+            hi.append(world.first.plane_extent_m[1])
         fit_e = opts.fit_restitution if fit_restitution is None else fit_restitution
         self.e_fixed = {}
         specs = {"first": scn.impact, "second": scn.second_impact}
@@ -89,7 +94,7 @@ class Problem:
             kind, key = n.split(".", 1)
             if kind == "speed_kmh":
                 out.append(speeds_kmh[key])
-            elif kind in ("sideslip_deg", "yaw_rate_rad_s"):
+            elif kind in ("sideslip_deg", "yaw_rate_rad_s", "centre_m"):
                 out.append(0.0)
             else:
                 out.append(mid[n])
@@ -101,7 +106,7 @@ class Problem:
         for n, xi, (lo, hi) in zip(self.names, x, self.bounds):
             kind = n.split(".", 1)[0]
             out.append({"speed_kmh": max(3.0, 0.15 * abs(xi)), "sideslip_deg": 5.0,
-                        "yaw_rate_rad_s": 0.3}.get(kind, 0.25 * (hi - lo)))
+                        "yaw_rate_rad_s": 0.3, "centre_m": 0.1}.get(kind, 0.25 * (hi - lo)))
         return np.array(out)
 
     def decode(self, x: np.ndarray) -> tuple[dict[str, Motion], tuple[float, float], tuple[float, float]]:
@@ -121,11 +126,17 @@ class Problem:
 
         return motions, e("first"), e("second")
 
+    def centre(self, x: np.ndarray) -> tuple[float, float] | None:
+        """The first impact's centre at point ``x`` when it is an unknown, else ``None``."""
+        if "centre_m.first" not in self.names:
+            return None
+        return self.world.first.centre_at(float(x[self.names.index("centre_m.first")]))
+
     def simulate(self, x: np.ndarray) -> Trajectory:
         """One forward simulation at point ``x``."""
         motions, e1, e2 = self.decode(x)
         vel = tuple(initial_velocity(v, motions[v.id]) for v in self.scenario.vehicles)
-        return self.world.run(vel, self.wheels, e1, e2)
+        return self.world.run(vel, self.wheels, e1, e2, first_centre=self.centre(x))
 
     def fit(self, x: np.ndarray) -> tuple[Fit, Trajectory]:
         """Simulate and score (counts one evaluation)."""
@@ -286,10 +297,12 @@ class _LockSearch:
         return t
 
     def screen(self, combos) -> list[tuple[float, tuple, np.ndarray]]:
-        """Speeds alone, restitution at its midpoints, a small budget; sorted best first."""
+        """Every unknown, a small budget; sorted best first. (Restitution is fitted here too: held
+        at the middle of its range, the screening can drop the combination that balances
+        momentum only with a sticking or a sliding contact.)"""
         out = []
         for combo in combos:
-            p = Problem(self.world, combo, self.opts, fit_restitution=False)
+            p = Problem(self.world, combo, self.opts)
             start = grid_start(p, p.x0(momentum_start(p.scenario, combo, self.world.first.normal)), self.tick)[0]
             x, fit = nelder_mead(p, start, self.opts.screen_evaluations, self.tick)
             self.evaluations += p.evaluations
@@ -299,15 +312,21 @@ class _LockSearch:
         out.sort(key=lambda s: s[0])
         return out
 
-    def full(self, combo, x_screen) -> tuple[Problem, np.ndarray, Fit]:
-        """Every unknown, the full budget, from the screening's speeds when there are some."""
+    def full(self, combo, x_screen, given: dict[str, float] | None = None) -> tuple[Problem, np.ndarray, Fit]:
+        """Every unknown, the full budget, from the screening's point (or the ``given`` start
+        values by name) when it fits better than the grid's best."""
         p = Problem(self.world, combo, self.opts)
         x0 = p.x0(momentum_start(p.scenario, combo, self.world.first.normal))
         start = grid_start(p, x0, self.tick)[0]
-        if x_screen is not None:
-            # the screening's speeds, or the grid's best point if that fits better
+        if x_screen is not None or given:
             x1 = x0.copy()
-            x1[:2] = x_screen[:2]
+            if x_screen is not None:
+                n = min(len(x_screen), len(x1))
+                x1[:n] = x_screen[:n]
+            for name, val in (given or {}).items():
+                if name in p.names:
+                    x1[p.names.index(name)] = val
+            x1 = p.clip(x1)
             if p.fit(x1)[0].objective <= p.fit(start)[0].objective:
                 start = x1
         x, fit = nelder_mead(p, start, self.opts.max_evaluations, self.tick)
@@ -332,13 +351,15 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         progress.total = (len(combos) * screen_cost if len(combos) > 1 else 0) + \
             min(len(combos), opts.screen_keep) * (opts.max_evaluations + grid + 2)
     search = _LockSearch(world, opts, tick)
-    if len(combos) > 1:
-        finalists = [(c, x) for _, c, x in search.screen(combos)[:opts.screen_keep]]
-    else:
-        finalists = [(combos[0], None)]
-    for combo, x_screen in finalists:
-        search.full(combo, x_screen)
     notes = []
+    started = _start_from_momentum(scn, opts, wheels, search, notes) if opts.start == "momentum" else False
+    if not started:
+        if len(combos) > 1:
+            finalists = [(c, x) for _, c, x in search.screen(combos)[:opts.screen_keep]]
+        else:
+            finalists = [(combos[0], None)]
+        for combo, x_screen in finalists:
+            search.full(combo, x_screen)
     if any(inferred) and not fitting_trials(search.trials):
         # no axle-level combination fits: try the per-wheel mixtures around the best one
         best_combo = min(search.results.items(), key=lambda kv: kv[1][2].objective)[0]
@@ -361,6 +382,15 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     fit, traj = p.fit(x)
     motions, e1, e2 = p.decode(x)
     notes = list(traj.notes) + motion_warnings(scn, motions, "forward") + notes
+    centre = p.centre(x)
+    if centre is not None:
+        moved = math.dist(centre, world.first.center)
+        at_centroid = x.copy()
+        at_centroid[p.names.index("centre_m.first")] = 0.0
+        before = p.fit(at_centroid)[0].objective
+        notes.append(f"fitted impact centre ({centre[0]:.2f}, {centre[1]:.2f}) m, {moved:.2f} m along the impact "
+                     f"plane from the overlap centroid; objective {fit.objective:.2f} there against {before:.2f} "
+                     "with the same motion at the centroid")
     if scn.second_impact is not None and not fit.second_impact:
         notes.append("the scenario reports a second impact but the best simulation has none")
     notes += verdict_notes(scn, verdict, search.trials, fit)
@@ -372,6 +402,28 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         unknowns=p.names, assumptions=search_assumptions(opts, p), notes=tuple(notes),
         optimizer_runs=tuple(search.optimizer_runs),
     )
+
+
+def _start_from_momentum(scn: Scenario, opts: SearchOptions, wheels, search: _LockSearch, notes: list) -> bool:
+    """Full searches of the momentum method's best lock-state combinations, from its speeds,
+    restitution and impact centre. False when none of them fits (the usual screening follows)."""
+    from .momentum import reconstruct_momentum  # noqa: PLC0415 - the momentum method checks with this module's world
+
+    mom = reconstruct_momentum(scn, opts, wheels)
+    search.evaluations += mom.evaluations
+    search.optimizer_runs += list(mom.optimizer_runs)
+    m = mom.stages["momentum"]
+    k0, n = search.world.first.center, search.world.first.normal
+    offset = (m["centre"][0] - k0[0]) * n[1] - (m["centre"][1] - k0[1]) * n[0]
+    given = {"centre_m.first": offset, "e_n.first": mom.restitution[0], "e_t.first": mom.restitution[1]}
+    for t in sorted(mom.wheel_trials, key=lambda t: t.objective)[:opts.screen_keep]:
+        search.full(t.wheels, np.array(t.speeds_kmh), given)
+    notes.append(f"started from the momentum method ({mom.evaluations} simulations): its {min(len(mom.wheel_trials), opts.screen_keep)} "
+                 "best lock-state combinations, speeds, restitution and impact centre")
+    if fitting_trials(search.trials):
+        return True
+    notes.append("none of the momentum method's combinations fits in the forward search: the lock states are screened as usual")
+    return False
 
 
 def _intervals(search: _LockSearch, scn: Scenario, p: Problem, x: np.ndarray, verdict: str) -> dict:
@@ -405,5 +457,6 @@ def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
         "max_evaluations_per_combination": opts.max_evaluations,
         "screen_evaluations_per_combination": opts.screen_evaluations, "screen_keep": opts.screen_keep,
         "mark_sigma_m": opts.mark_sigma_m, "dt_s": opts.config.dt_s, "crush": opts.config.crush,
+        "start": opts.start, "fit_impact_centre": opts.fit_impact_centre,
         "wheel_candidates": list(WHEEL_CANDIDATES),
     }

@@ -100,6 +100,14 @@ class FirstImpact:
     plane_source: str
     crush_lost_m2: tuple[float, float] = (0.0, 0.0)
     """Area each car lost to the crush, m^2 (they add up to the overlap with the split crush)."""
+    plane_extent_m: tuple[float, float] = (0.0, 0.0)
+    """How far the overlap reaches along the impact plane on either side of the centre, m
+    (negative, positive): where else along the plane the impulse could act."""
+
+    def centre_at(self, offset_m: float) -> tuple[float, float]:
+        """The point ``offset_m`` along the impact plane from the centre."""
+        tx, ty = self.normal[1], -self.normal[0]
+        return (self.center[0] + offset_m * tx, self.center[1] + offset_m * ty)
 
 
 WHEEL_PRESETS = {
@@ -147,8 +155,10 @@ def first_impact_geometry(scn: Scenario, crush: str = "split") -> tuple[FirstImp
     lost = tuple(float(geo.area(w) - sum(geo.area(p) for p in parts)) for w, parts in ((wa, parts_a), (wb, parts_b)))
     pieces = [[geo.to_body(p, v.impact.x, v.impact.y, v.impact.heading_rad) for p in parts]
               for v, parts in ((va, parts_a), (vb, parts_b))]
+    tangent = np.array([n[1], -n[0]])
+    along = (ov - center) @ tangent if len(ov) >= 3 else np.zeros(1)
     fi = FirstImpact((float(center[0]), float(center[1])), (float(n[0]), float(n[1])), plane,
-                     ov_area, struck, c_src, p_src, lost)
+                     ov_area, struck, c_src, p_src, lost, (float(min(along.min(), 0.0)), float(max(along.max(), 0.0))))
     return fi, pieces
 
 
@@ -312,13 +322,12 @@ def new_recording(capacity: int) -> Recording:
 class _Run:
     """The arrays of one simulation the kernel works on (state, rest flags, recording)."""
 
-    def __init__(self, state: np.ndarray, cfg: SimConfig, n_max: int, record: bool):
+    def __init__(self, state: np.ndarray, cfg: SimConfig, rec: Recording):
         self.dyn = new_dynamics(state)
         self.prev = new_dynamics()
         self.contact = np.array([1.0, 0.0, cfg.contact_threshold_m, cfg.rearm_margin_m, 0.0,
                                  max(cfg.part_gap_m, cfg.rearm_margin_m)])
-        # a step, or a contact's partial step, records one sample: at most two per step
-        self.rec = new_recording(2 * n_max + 16 if record else 1)
+        self.rec = rec
         self.idx = 0
         self.t = 0.0
         self.after_first = False
@@ -351,9 +360,19 @@ class World:
         self._params = kernel_params(scenario.vehicles, [[False] * 4] * 2, scenario.road.friction,
                                      scenario.road.rolling_resistance, config)
         self._shapes = kernel_shapes(pieces)
+        self._rec: Recording | None = None
+        self._no_recording = new_recording(1)
         n_p = self._shapes.pieces.shape[1]
         self._depths = np.zeros((n_p, n_p))
         self._build_bodies(pieces)
+
+    def _recording(self, n_max: int) -> Recording:
+        # a step, or a contact's partial step, records one sample: at most two per step. The
+        # buffers are kept between runs (each trajectory copies what it filled)
+        need = 2 * n_max + 16
+        if self._rec is None or len(self._rec.t) < need:
+            self._rec = new_recording(need)
+        return self._rec
 
     # ---------------------------------------------------------------- pymunk shell
 
@@ -407,13 +426,15 @@ class World:
             wheels: tuple[tuple[bool, ...], tuple[bool, ...]],
             restitution: tuple[float, float] | None = None,
             second_restitution: tuple[float, float] | None = None,
-            record: bool = True, detect: bool = True) -> Trajectory:
+            record: bool = True, detect: bool = True, first_centre: tuple[float, float] | None = None) -> Trajectory:
         """Simulate from the first impact to rest.
 
         ``velocities`` are each car's ground-frame ``(vx, vy, yaw_rate)`` before the first impact;
         ``restitution`` and ``second_restitution`` are ``(e_n, e_t)`` for the first and the later
         impacts (default: the scenario's values, midpoints of ranges). ``detect=False`` lets the
         bodies pass through each other after the first impact (for the second-impact estimate).
+        ``first_centre`` moves the point where the first impulse acts (default: the centre of
+        :attr:`first`); the crush does not move with it (it is split by area).
         """
         cfg, scn = self.config, self.scenario
         e1 = restitution or scn.restitution("first")
@@ -423,9 +444,10 @@ class World:
         for c, v in enumerate(scn.vehicles):
             state[c, :3] = (v.impact.x, v.impact.y, v.impact.heading_rad)
             state[c, 3:] = velocities[c]
-        closing = -self._approach(state, self.first.center, self.first.normal)
-        first = self._new_impact(1, 0.0, state, self.first.center, self.first.normal, e1,
-                                 "scenario" if self.first.center_source == "scenario" else "overlap")
+        centre = self.first.center if first_centre is None else first_centre
+        closing = -self._approach(state, centre, self.first.normal)
+        source = "scenario" if self.first.center_source == "scenario" else "overlap"
+        first = self._new_impact(1, 0.0, state, centre, self.first.normal, e1, source if first_centre is None else "fitted")
         impacts = [] if first is None else [first]
         if first is not None:
             state[0, 3:], state[1, 3:] = first.post
@@ -480,7 +502,7 @@ class World:
         coast = cfg.coast and t_end >= t0 + cfg.max_time_s
         start = state.copy()
         n_max = int(round((t_end - t0) / dt))
-        run = _Run(state, cfg, n_max, record)
+        run = _Run(state, cfg, self._recording(n_max) if record else self._no_recording)
         run.t = t0
         run.after_first = after_first
         self._params.locked[:] = np.array(wheels, dtype=np.bool_)
