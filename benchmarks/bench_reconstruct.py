@@ -1,8 +1,9 @@
-"""Wall time of a forward reconstruction per JARI scenario.
+"""Wall time of a reconstruction per JARI scenario.
 
-For each scenario: one run that infers the unknown lock states, then several runs with those
-lock states given (the target case); medians are printed. Last line:
-``median_reconstruct_s=<number>`` (median over the five scenarios, lock states given).
+For each scenario: one forward run that infers the unknown lock states, then several forward
+runs with those lock states given (the target case), and the momentum method with the same lock
+states given; medians are printed. Last lines: ``median_momentum_s=<number>`` and
+``median_reconstruct_s=<number>`` (medians over the five scenarios, lock states given).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from search.forward import SearchOptions, reconstruct_forward  # noqa: E402
+from search.momentum import reconstruct_momentum  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -24,7 +26,7 @@ REPEATS = 3
 
 def main() -> None:
     opts = SearchOptions()
-    medians = []
+    medians, mom_medians = [], []
     load_scenario(os.path.join(HERE, "..", "scenarios", "jari_t3.toml"))
     for name in NAMES:
         scn = load_scenario(os.path.join(HERE, "..", "scenarios", f"{name}.toml"))
@@ -39,11 +41,19 @@ def main() -> None:
             times.append(time.perf_counter() - t0)
         med = statistics.median(times)
         medians.append(med)
+        mom_times = []
+        for _ in range(REPEATS):
+            t0 = time.perf_counter()
+            m = reconstruct_momentum(scn, opts, wheels)
+            mom_times.append(time.perf_counter() - t0)
+        mom_medians.append(statistics.median(mom_times))
         bits = " ".join("".join("1" if b else "0" for b in w) for w in inferred.wheels)
         print(f"{name}: lock states given ({bits}) median {med:.2f} s over {REPEATS} "
               f"(min {min(times):.2f}, max {max(times):.2f}), {r.evaluations} simulations; "
-              f"with inference {t_inf:.2f} s, {inferred.evaluations} simulations; converged {r.converged}",
-              flush=True)
+              f"with inference {t_inf:.2f} s, {inferred.evaluations} simulations, {inferred.verdict}; "
+              f"momentum method (lock states given) median {mom_medians[-1]:.2f} s, {m.evaluations} simulations, "
+              f"{m.verdict}", flush=True)
+    print(f"median_momentum_s={statistics.median(mom_medians):.2f}")
     print(f"median_reconstruct_s={statistics.median(medians):.2f}")
 
 

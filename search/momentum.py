@@ -298,7 +298,7 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
     notes = list(traj.notes) + motion_warnings(scn, motions, "momentum") + _solution_notes(scn, use, e1, centre_used)
     if any(inferred):
         notes.append(f"{len(balanced)} of {len(ranked)} lock-state combinations fit the run-outs and balance angular "
-                     f"momentum (lines of action within 0.25 m); {len(to_check)} were checked forward")
+                     f"momentum (lines of action within 0.25 m); {len(to_check)} checked forward")
     if unchecked > 0 and verdict == "converged":
         verdict = "ambiguous"
         notes.append(f"ambiguous: {unchecked} more combinations balance momentum but were not checked forward, so "
