@@ -66,6 +66,12 @@ def _num(v: float, digits: int = 2) -> str:
     return text[1:] if text.startswith("-") and float(text) == 0.0 else text
 
 
+def _signed(v: float, digits: int) -> str:
+    """A number with its sign, never as -0.00 (a zero shows as +0.00)."""
+    text = f"{v:+.{digits}f}"
+    return "+" + text[1:] if float(text) == 0.0 else text
+
+
 def point_text(p) -> str:
     """A point as (x, y) to the centimetre."""
     return f"({_num(p[0])}, {_num(p[1])})"
@@ -107,8 +113,8 @@ def format_rest_table(scn: Scenario, traj: Trajectory) -> list[str]:
             continue
         m = v.rest
         mark = lambda ok: "ok" if ok else "OUT"  # noqa: E731
-        err = (f"{e.x:+.2f} {mark(e.inside[0])}, {e.y:+.2f} {mark(e.inside[1])}, "
-               f"{e.heading_deg:+.1f} {mark(e.inside[2])}")
+        err = (f"{_signed(e.x, 2)} {mark(e.inside[0])}, {_signed(e.y, 2)} {mark(e.inside[1])}, "
+               f"{_signed(e.heading_deg, 1)} {mark(e.inside[2])}")
         lines.append(f"{v.id:<4}{sim:<34}{m.x:7.2f} {m.y:7.2f} {m.heading_deg:8.1f}     {err}{moving}")
     return lines
 

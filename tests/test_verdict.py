@@ -66,4 +66,7 @@ def test_a_per_wheel_lock_state_is_found_when_no_axle_level_one_fits():
     r = reconstruct_forward(scn, SearchOptions(max_evaluations=600))
     assert any("per-wheel mixtures" in n for n in r.notes)
     assert r.wheels[0] == one and r.fit.inside
-    assert r.speeds_kmh["A"] == pytest.approx(55.0, rel=0.02) and r.speeds_kmh["B"] == pytest.approx(20.0, rel=0.02)
+    # inside the tolerance the speeds are known only within the reported intervals
+    for vid, s in speeds.items():
+        lo, hi = r.speed_intervals_kmh[vid]
+        assert lo <= s <= hi
