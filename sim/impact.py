@@ -246,31 +246,6 @@ def plastic_contact(a: Body2D, va, b: Body2D, vb, ra, rb, normal) -> ContactReso
     return _apply_all(a, va, b, vb, [(-lam * n[0], -lam * n[1])], [ra], [rb], "plastic")
 
 
-def plastic_contacts(a: Body2D, va, b: Body2D, vb, levers, normal) -> ContactResolution | None:
-    """Frictionless impulses along ``normal`` at one or two contact points (``levers`` is a list
-    of ``(r_a, r_b)``) that stop their approach together without rebound: each impulse pushes,
-    none pulls (a point that would need a pull is left to part). ``None`` when nothing
-    approaches. Stopping both ends of a contact at once keeps a sliding contact from being
-    struck again at its other end a moment later."""
-    n = unit_vector(normal)
-    u = [approach(va, ra, vb, rb, n) for ra, rb in levers]
-    if len(levers) == 2 and u[0] < 0.0 and u[1] < 0.0:
-        m11 = normal_compliance(a, b, levers[0], n, levers[0], n)
-        m12 = normal_compliance(a, b, levers[0], n, levers[1], n)
-        m21 = normal_compliance(a, b, levers[1], n, levers[0], n)
-        m22 = normal_compliance(a, b, levers[1], n, levers[1], n)
-        det = m11 * m22 - m12 * m21
-        if abs(det) > 1e-12 * m11 * m22:
-            l1 = (-u[0] * m22 + m12 * u[1]) / det
-            l2 = (-u[1] * m11 + m21 * u[0]) / det
-            if l1 >= 0.0 and l2 >= 0.0:
-                return _apply_all(a, va, b, vb, [(-l1 * n[0], -l1 * n[1]), (-l2 * n[0], -l2 * n[1])],
-                                  [levers[0][0], levers[1][0]], [levers[0][1], levers[1][1]], "plastic")
-    # one point: the one approaching faster (the other then approaches less, or parts)
-    i = min(range(len(levers)), key=lambda k: u[k])
-    return plastic_contact(a, va, b, vb, levers[i][0], levers[i][1], n)
-
-
 def contact_keeping_centre(a: Body2D, va, b: Body2D, vb, centre_at, centre_from, normal_k, du_centre_n: float,
                            contact, normal_q) -> ContactResolution | None:
     """Stop the approach at a new contact q (plastic, frictionless) while the impulses change

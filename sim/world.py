@@ -24,7 +24,7 @@ import numpy as np
 import pymunk
 
 from . import geometry as geo
-from .impact import (Body2D, ContactResolution, approach, contact_keeping_centre, plastic_contacts,
+from .impact import (Body2D, ContactResolution, approach, contact_keeping_centre, plastic_contact,
                      solve_forward, unit_vector)
 from .kernel import EV_CONTACT, CarParams, Dynamics, Recording, Shapes, advance, first_touch, piece_depths
 from .scenario import Scenario
@@ -533,13 +533,11 @@ class World:
             return
         dmin, _, normal = min(pts, key=lambda p: p[0])
         center = tuple(np.mean([p[1] for p in pts], axis=0))
-        # the deepest contact's points (pymunk gives up to two per pair of pieces)
-        ends = [p[1] for p in sorted((p for p in pts if p[2] == normal), key=lambda p: p[0])[:2]]
         run.disarm(-dmin)
         parted = run.contact[4] > cfg.part_gap_m
         if not impacts and not parted and run.after_first:
             # the first impact is still going on, but its impulses are not known in this run
-            r = self._plastic(state, ends, normal)
+            r = self._plastic(state, center, normal)
             if r is None:
                 return
             post = (r.post_a, r.post_b)
@@ -552,7 +550,7 @@ class World:
             run.contact[4] = 0.0
             post = hit.post
         else:
-            post = self._continue_impact(impacts[-1], run.t, state, center, normal, ends)
+            post = self._continue_impact(impacts[-1], run.t, state, center, normal)
             if post is None:
                 return
         state[0, 3:], state[1, 3:] = post
@@ -570,12 +568,14 @@ class World:
                                             r.energy_dissipated_j, "restitution"), centre_parts=1)
         return imp
 
-    def _plastic(self, state, ends, normal):
+    def _plastic(self, state, centre, normal):
+        # one impulse at the middle of the contact: stopping its two ends separately would make
+        # the outcome jump between one and two impulses, and with it the rest poses with the step
         a, b = self._bodies_at(state)
-        levers = [tuple((p[0] - state[c, 0], p[1] - state[c, 1]) for c in range(2)) for p in ends]
-        return plastic_contacts(a, tuple(state[0, 3:]), b, tuple(state[1, 3:]), levers, normal)
+        ra, rb = ((centre[0] - state[c, 0], centre[1] - state[c, 1]) for c in range(2))
+        return plastic_contact(a, tuple(state[0, 3:]), b, tuple(state[1, 3:]), ra, rb, normal)
 
-    def _continue_impact(self, imp: _Impact, t, state, center, normal, ends):
+    def _continue_impact(self, imp: _Impact, t, state, center, normal):
         """A contact before the bodies have parted: stop its approach without rebound; inside the
         crash pulse, keep the impact centre at its restitution target as well."""
         a, b = self._bodies_at(state)
@@ -592,7 +592,7 @@ class World:
                 r = None
         centre_parts = 1
         if r is None:
-            r = self._plastic(state, ends, normal)
+            r = self._plastic(state, center, normal)
             centre_parts = 0
         if r is None:
             return None

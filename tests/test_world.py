@@ -177,7 +177,7 @@ def test_a_spinning_car_with_rolling_wheels_does_not_move_with_the_step():
     # car B spins with its front wheels rolling, which makes its rest pose sensitive to when the
     # second impact happens; the first touch is bisected to 1 us, so the step no longer matters
     scn = jari("t4")
-    vel = tuple(initial_velocity(v, Motion(s)) for v, s in zip(scn.vehicles, (60.0, 40.0)))
+    vel = tuple(initial_velocity(v, Motion(s)) for v, s in zip(scn.vehicles, (55.0, 45.0)))
     wheels = (WHEEL_PRESETS["rear"], WHEEL_PRESETS["rear"])
     runs = [World(scn, SimConfig(dt_s=dt)).run(vel, wheels, (0.1, 0.0), (0.1, 0.0)) for dt in (0.004, 0.0008)]
     assert runs[0].impact(2) is not None
