@@ -387,26 +387,24 @@ class World:
 
     def contacts_at(self, state: np.ndarray) -> list[tuple[float, tuple, tuple]]:
         """pymunk's contact points at a state: ``(distance, point, normal A->B)`` per point."""
-        for c, body in enumerate(self._pm_bodies):
-            body.position = (float(state[c, 0]), float(state[c, 1]))
-            body.angle = float(state[c, 2])
-            for s in self._pm_shapes[c]:
-                s.cache_bb()
-        out = []
         depth = self._depths
         sh = self._shapes
         piece_depths(state, sh.pieces, sh.npieces, sh.nverts, depth)
-        for i, sa in enumerate(self._pm_shapes[0]):
-            for j, sb in enumerate(self._pm_shapes[1]):
-                # pymunk's shapes_collide fails on a pair without contact points: ask only about
-                # pairs the separating-axis test finds interpenetrating
-                if depth[i, j] <= 0.0:
-                    continue
-                cps = sa.shapes_collide(sb)
-                n = (cps.normal.x, cps.normal.y)
-                for p in cps.points:
-                    mid = ((p.point_a.x + p.point_b.x) / 2, (p.point_a.y + p.point_b.y) / 2)
-                    out.append((p.distance, mid, n))
+        # pymunk's shapes_collide fails on a pair without contact points: ask only about the
+        # pairs the separating-axis test finds interpenetrating (and place only their shapes)
+        pairs = [(i, j) for i in range(sh.npieces[0]) for j in range(sh.npieces[1]) if depth[i, j] > 0.0]
+        for c, body in enumerate(self._pm_bodies):
+            body.position = (float(state[c, 0]), float(state[c, 1]))
+            body.angle = float(state[c, 2])
+            for k in {p[c] for p in pairs}:
+                self._pm_shapes[c][k].cache_bb()
+        out = []
+        for i, j in pairs:
+            cps = self._pm_shapes[0][i].shapes_collide(self._pm_shapes[1][j])
+            n = (cps.normal.x, cps.normal.y)
+            for p in cps.points:
+                mid = ((p.point_a.x + p.point_b.x) / 2, (p.point_a.y + p.point_b.y) / 2)
+                out.append((p.distance, mid, n))
         return out
 
     # ---------------------------------------------------------------- simulation
