@@ -7,7 +7,9 @@ status 2, and nothing written.
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -15,6 +17,7 @@ from sim.scenario import Scenario, ScenarioError, load_scenario
 from sim.world import CRUSH_MODES, WHEEL_PRESETS, SimConfig, SimulationError, World, initial_velocity, Motion
 
 from . import report
+from .outputs import OutputError, Outputs, check_paths
 
 EXIT_BAD_INPUT = 2
 
@@ -31,6 +34,8 @@ def _per_car(values: list[str] | None, flag: str, scn: Scenario, conv) -> dict:
         vid, val = item.split("=", 1)
         if vid not in scn.ids:
             raise UsageError(f"{flag} {item!r}: no vehicle {vid!r} in {scn.source} (vehicles: {', '.join(scn.ids)})")
+        if vid in out:
+            raise UsageError(f"{flag} {item!r}: vehicle {vid} given twice")
         try:
             out[vid] = conv(val)
         except ValueError as e:
@@ -49,7 +54,7 @@ def parse_wheels(text: str) -> tuple[bool, bool, bool, bool]:
     raise ValueError(f"wheel state {text!r}: use locked, free, front, rear or four bits LF,RF,LR,RR like 1100")
 
 
-def _number(lo: float | None = None):
+def _number(lo: float, hi: float, unit: str = ""):
     def conv(text: str) -> float:
         try:
             v = float(text)
@@ -57,10 +62,16 @@ def _number(lo: float | None = None):
             raise ValueError(f"{text!r} is not a number") from None
         if v != v or v in (float("inf"), float("-inf")):
             raise ValueError(f"{text!r} is not finite")
-        if lo is not None and v < lo:
-            raise ValueError(f"must be >= {lo:g}")
+        if not lo <= v <= hi:
+            raise ValueError(f"must lie in [{lo:g}, {hi:g}]{' ' + unit if unit else ''}")
         return v
     return conv
+
+
+SPEED_KMH = (0.0, 300.0)
+YAW_RATE_RAD_S = (-10.0, 10.0)
+HEADING_DEG = (-3600.0, 3600.0)
+DT_S = (1e-4, 0.05)
 
 
 def _pair(text: str, flag: str) -> tuple[float, float]:
@@ -74,56 +85,74 @@ def _pair(text: str, flag: str) -> tuple[float, float]:
     return e_n, e_t
 
 
-def _check_outputs(args) -> None:
+def _check_outputs(args, inputs: tuple[str, ...] = (), max_duration_s: float | None = None) -> None:
     # every output setting is checked before any work, so a bad one leaves nothing written
+    from render.animation import MAX_FRAMES  # noqa: PLC0415
+
     if getattr(args, "fps", None) is not None and not 1 <= args.fps <= 120:
         raise UsageError(f"--fps {args.fps}: must lie between 1 and 120")
-    if getattr(args, "speed_factor", None) is not None and not 0.05 <= args.speed_factor <= 50:
-        raise UsageError(f"--speed-factor {args.speed_factor}: must lie between 0.05 and 50")
-    for flag in ("json", "gif", "mp4", "png"):
+    sf = getattr(args, "speed_factor", None)
+    if sf is not None and not (math.isfinite(sf) and 0.05 <= sf <= 50):
+        raise UsageError(f"--speed-factor {sf:g}: must lie between 0.05 and 50")
+    for flag in ("gif", "mp4", "png"):
         path = getattr(args, flag, None)
-        if path is None:
-            continue
-        parent = Path(path).parent
-        if not parent.is_dir():
-            raise UsageError(f"--{flag} {path}: folder {parent} does not exist")
-        suffix = {"json": ".json", "gif": ".gif", "mp4": ".mp4", "png": ".png"}[flag]
-        if flag != "json" and Path(path).suffix.lower() != suffix:
-            raise UsageError(f"--{flag} {path}: the file name must end in {suffix}")
+        if path is not None and Path(path).suffix.lower() != f".{flag}":
+            raise UsageError(f"--{flag} {path}: the file name must end in .{flag}")
+    if (getattr(args, "gif", None) or getattr(args, "mp4", None)) and max_duration_s is not None:
+        frames = max_duration_s * args.speed_factor * args.fps
+        if frames > MAX_FRAMES:
+            raise UsageError(f"--fps {args.fps} --speed-factor {sf:g}: up to {frames:.0f} frames for "
+                             f"{max_duration_s:g} s of motion, more than {MAX_FRAMES}; lower --fps or --speed-factor")
+    flags = {f"--{f}": getattr(args, f, None) for f in ("json", "gif", "mp4", "png", "markdown")}
+    try:
+        check_paths(flags, inputs)
+    except OutputError as e:
+        raise UsageError(str(e)) from None
 
 
-def _write_media(args, traj, scn: Scenario, speeds: dict[str, float], label: str) -> None:
+def _warn(*sources) -> None:
+    """Unusual values, one line each on stderr (they do not stop the command)."""
+    for src in sources:
+        for w in getattr(src, "warnings", ()):
+            print(f"warning: {w}", file=sys.stderr)
+
+
+def _write_media(args, out: Outputs, traj, scn: Scenario, speeds: dict[str, float], label: str) -> list[str]:
+    """Animations and the plate, to staged paths; returns the lines to print once written."""
     if not (args.gif or args.mp4 or args.png):
-        return
+        return []
     from render import write_plate  # noqa: PLC0415 - pygame only when asked
 
     measured = {v.id: v.rest for v in scn.vehicles if v.rest is not None}
     progress = None if not args.quiet else False
+    said = []
     for path in (args.gif, args.mp4):
         if path:
             title = f"{label}: " + ", ".join(f"{k} {v:.1f} km/h" for k, v in speeds.items())
-            n = write_animation_safe(traj, path, args, measured, title, progress)
-            print(f"wrote {path} ({n} frames, {args.fps} fps, speed factor {args.speed_factor:g})")
+            n = write_animation_safe(traj, out.stage(path), args, measured, title, progress)
+            said.append(f"wrote {path} ({n} frames, {args.fps} fps, speed factor {args.speed_factor:g})")
     if args.png:
-        write_plate(traj, args.png, measured_rest=measured, title=label, speeds_kmh=speeds)
-        print(f"wrote {args.png}")
+        write_plate(traj, out.stage(args.png), measured_rest=measured, title=label, speeds_kmh=speeds)
+        said.append(f"wrote {args.png}")
+    return said
 
 
 def cmd_simulate(args) -> int:
     """Forward simulation from given pre-impact speeds."""
     scn = load_scenario(args.scenario)
-    _check_outputs(args)
-    speeds = _per_car(args.speed, "--speed", scn, _number(0.0))
+    _check_outputs(args, (args.scenario,), SimConfig().max_time_s)
+    speeds = _per_car(args.speed, "--speed", scn, _number(*SPEED_KMH, "km/h"))
     missing = [v for v in scn.ids if v not in speeds]
     if missing:
         raise UsageError(f"--speed: give every car's pre-impact speed in km/h (missing: {', '.join(missing)})")
     wheels = _per_car(args.wheels, "--wheels", scn, parse_wheels)
-    headings = _per_car(args.heading_of_travel, "--heading-of-travel", scn, _number())
-    yaw = _per_car(args.yaw_rate, "--yaw-rate", scn, _number())
-    cfg = SimConfig(dt_s=args.dt or SimConfig().dt_s, crush=args.crush)
-    if not 1e-4 <= cfg.dt_s <= 0.05:
-        raise UsageError(f"--dt {cfg.dt_s}: must lie between 0.0001 and 0.05 s")
+    headings = _per_car(args.heading_of_travel, "--heading-of-travel", scn, _number(*HEADING_DEG, "deg"))
+    yaw = _per_car(args.yaw_rate, "--yaw-rate", scn, _number(*YAW_RATE_RAD_S, "rad/s"))
+    if args.dt is not None and not (math.isfinite(args.dt) and DT_S[0] <= args.dt <= DT_S[1]):
+        raise UsageError(f"--dt {args.dt:g}: must lie in [{DT_S[0]:g}, {DT_S[1]:g}] s")
+    cfg = SimConfig(dt_s=SimConfig().dt_s if args.dt is None else args.dt, crush=args.crush)
     world = World(scn, cfg)
+    _warn(scn, world.first)
     locks = world.wheel_states(wheels)
     e1 = _pair(args.restitution, "--restitution") if args.restitution else None
     e2 = _pair(args.second_restitution, "--second-restitution") if args.second_restitution else None
@@ -140,10 +169,13 @@ def cmd_simulate(args) -> int:
         print(line)
     for n in traj.notes:
         print(f"note: {n}")
-    if args.json:
-        report.write_json(args.json, report.simulation_dict(scn, traj, speeds, assumptions))
-        print(f"wrote {args.json}")
-    _write_media(args, traj, scn, speeds, f"{scn.name} (simulation)")
+    with Outputs() as out:
+        said = [f"wrote {args.json}"] if args.json else []
+        if args.json:
+            report.write_json(out.stage(args.json), report.simulation_dict(scn, traj, speeds, assumptions))
+        said += _write_media(args, out, traj, scn, speeds, f"{scn.name} (simulation)")
+    for line in said:
+        print(line)
     return 0
 
 
@@ -160,7 +192,7 @@ def cmd_reconstruct(args) -> int:
     from search import SearchError, SearchOptions, check_can_start, reconstruct  # noqa: PLC0415
 
     scn = load_scenario(args.scenario)
-    _check_outputs(args)
+    _check_outputs(args, (args.scenario,), SimConfig().max_time_s)
     try:
         check_can_start(scn)
     except SearchError as e:
@@ -172,15 +204,18 @@ def cmd_reconstruct(args) -> int:
                          fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush),
                          fit_impact_centre=args.fit_impact_centre, start=args.start,
                          **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))
-    World(scn, opts.config)  # the impact poses must touch before anything starts
+    _warn(scn, World(scn, opts.config).first)  # the impact poses must touch before anything starts
     with _progress(args, f"{scn.name} {args.method}") as bar:
         r = reconstruct(scn, args.method, opts, wheels, progress=bar)
     for line in report.format_reconstruction(r):
         print(line)
-    if args.json:
-        report.write_json(args.json, report.reconstruction_dict(r))
-        print(f"wrote {args.json}")
-    _write_media(args, r.trajectory, scn, r.speeds_kmh, f"{scn.name} ({r.method} reconstruction)")
+    with Outputs() as out:
+        said = [f"wrote {args.json}"] if args.json else []
+        if args.json:
+            report.write_json(out.stage(args.json), report.reconstruction_dict(r))
+        said += _write_media(args, out, r.trajectory, scn, r.speeds_kmh, f"{scn.name} ({r.method} reconstruction)")
+    for line in said:
+        print(line)
     return 0
 
 
@@ -195,10 +230,8 @@ def cmd_validate(args) -> int:
             check_can_start(scn)
         except SearchError as e:
             raise UsageError(str(e)) from None
-        World(scn)
-    for path in (args.json, args.markdown):
-        if not Path(path).parent.is_dir():
-            raise UsageError(f"{path}: folder {Path(path).parent} does not exist")
+        _warn(scn, World(scn).first)
+    _check_outputs(args, tuple(args.scenarios))
     usable = [s for s in scenarios if validate.has_measurements(s)]
     skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]
@@ -219,8 +252,9 @@ def cmd_validate(args) -> int:
         print(f"skipped {s}: no measured speeds")
     doc = {"rows": rows, "summary": summaries[methods[0]], "summary_by_method": summaries,
            "skipped": skipped}
-    report.write_json(args.json, doc)
-    report.write_text(args.markdown, md + "\n")
+    with Outputs() as out:
+        report.write_json(out.stage(args.json), doc)
+        report.write_text(out.stage(args.markdown), md + "\n")
     print(f"wrote {args.json} and {args.markdown}")
     return 0
 
@@ -231,18 +265,24 @@ def cmd_render(args) -> int:
 
     if not (args.gif or args.mp4 or args.png):
         raise UsageError("give at least one of --gif, --mp4, --png")
-    _check_outputs(args)
+    _check_outputs(args, (args.result,))
     data = load_result(args.result)
+    _check_outputs(args, (args.result,), data.trajectory.duration_s)
     measured = {k: v for k, v in data.measured_rest.items() if v is not None}
     progress = None if not args.quiet else False
-    for path in (args.gif, args.mp4):
-        if path:
-            n = write_animation_safe(data.trajectory, path, args, measured, data.title, progress)
-            print(f"wrote {path} ({n} frames, {args.fps} fps, speed factor {args.speed_factor:g})")
-    if args.png:
-        from render import write_plate  # noqa: PLC0415
-        write_plate(data.trajectory, args.png, measured_rest=measured, title=data.title, speeds_kmh=data.speeds_kmh)
-        print(f"wrote {args.png}")
+    said = []
+    with Outputs() as out:
+        for path in (args.gif, args.mp4):
+            if path:
+                n = write_animation_safe(data.trajectory, out.stage(path), args, measured, data.title, progress)
+                said.append(f"wrote {path} ({n} frames, {args.fps} fps, speed factor {args.speed_factor:g})")
+        if args.png:
+            from render import write_plate  # noqa: PLC0415
+            write_plate(data.trajectory, out.stage(args.png), measured_rest=measured, title=data.title,
+                        speeds_kmh=data.speeds_kmh)
+            said.append(f"wrote {args.png}")
+    for line in said:
+        print(line)
     return 0
 
 
@@ -325,9 +365,10 @@ def _add_media_flags(p: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with all subcommands."""
-    ap = argparse.ArgumentParser(prog="crashrecon", description="Reconstruct two-car collisions with a second impact.")
+    ap = argparse.ArgumentParser(prog="crashrecon", description="Reconstruct two-car collisions with a second impact.",
+                                 allow_abbrev=False)
     sub = ap.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("simulate", help="forward simulation from given pre-impact speeds")
+    p = sub.add_parser("simulate", allow_abbrev=False, help="forward simulation from given pre-impact speeds")
     p.add_argument("scenario", help="scenario file (TOML, format v1)")
     p.add_argument("--speed", action="append", metavar="ID=KMH", help="pre-impact speed of a car, km/h (every car)")
     p.add_argument("--wheels", action="append", metavar="ID=STATE",
@@ -344,7 +385,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_media_flags(p)
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("reconstruct", help="find the pre-impact speeds that reproduce the rest poses")
+    p = sub.add_parser("reconstruct", allow_abbrev=False, help="find the pre-impact speeds that reproduce the rest poses")
     p.add_argument("scenario", help="scenario file (TOML, format v1) with rest poses")
     p.add_argument("--method", choices=("forward", "staged", "momentum"), default="forward",
                    help="forward Nelder-Mead search (default), the paper's staged method, or the momentum method "
@@ -368,7 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_media_flags(p)
     p.set_defaults(func=cmd_reconstruct)
 
-    p = sub.add_parser("validate", help="reconstruct staged tests and compare with the measured speeds")
+    p = sub.add_parser("validate", allow_abbrev=False, help="reconstruct staged tests and compare with the measured speeds")
     p.add_argument("scenarios", nargs="+", help="scenario files with measured speeds")
     p.add_argument("--method", choices=("forward", "staged", "momentum", "all"), default="all",
                    help="which method to score (default all three)")
@@ -378,7 +419,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_validate)
 
-    p = sub.add_parser("render", help="draw a saved simulation or reconstruction result")
+    p = sub.add_parser("render", allow_abbrev=False, help="draw a saved simulation or reconstruction result")
     p.add_argument("result", help="result JSON written by simulate --json or reconstruct --json")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_media_flags(p)
@@ -386,10 +427,74 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+class _Terminated(BaseException):
+    """SIGTERM, raised where the program is so that staged outputs are removed on the way out."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise _Terminated()
+
+
+class _QuietStdout:
+    """stdout that goes quiet once its reader has gone (``| head -1``): the command carries on
+    and writes its files, it just prints no more."""
+
+    def __init__(self, stream):
+        self._stream, self._closed = stream, False
+
+    def write(self, text: str) -> int:
+        if not self._closed:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._close()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self._closed:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._close()
+
+    def _close(self) -> None:
+        self._closed = True
+        # Python would otherwise report the broken pipe again when it flushes at exit
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, self._stream.fileno())
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script."""
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     args = build_parser().parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    stdout = sys.stdout
+    if not isinstance(stdout, _QuietStdout) and hasattr(stdout, "fileno"):
+        try:
+            stdout.fileno()
+            sys.stdout = _QuietStdout(stdout)
+        except (OSError, ValueError):
+            pass
+    try:
+        return _run(args)
+    except KeyboardInterrupt:
+        print(f"crashrecon {args.command}: interrupted; nothing written", file=sys.stderr)
+        return 130
+    except _Terminated:
+        print(f"crashrecon {args.command}: terminated; nothing written", file=sys.stderr)
+        return 143
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if isinstance(sys.stdout, _QuietStdout):
+            sys.stdout.flush()
+            sys.stdout = stdout
+
+
+def _run(args) -> int:
     try:
         return args.func(args)
     except (ScenarioError, SimulationError, UsageError) as e:

@@ -119,9 +119,22 @@ def format_rest_table(scn: Scenario, traj: Trajectory) -> list[str]:
     return lines
 
 
+def finite(obj):
+    """``obj`` with every NaN or infinite number replaced by ``None`` (JSON has neither)."""
+    if isinstance(obj, dict):
+        return {k: finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):  # numpy scalars
+        return finite(obj.item())
+    return obj
+
+
 def write_json(path: str | Path, obj: dict) -> None:
-    """Write JSON atomically (see :func:`write_text`)."""
-    write_text(path, json.dumps(obj, indent=1))
+    """Write JSON atomically (see :func:`write_text`); never NaN or Infinity."""
+    write_text(path, json.dumps(finite(obj), indent=1, allow_nan=False))
 
 
 def write_text(path: str | Path, text: str) -> None:

@@ -32,6 +32,8 @@ from .view import View
 
 FORMATS = (".gif", ".mp4")
 """File extensions :func:`write_animation` understands."""
+MAX_FRAMES = 3000
+"""Most frames an animation may have (two minutes at 25 fps)."""
 
 GIF_END_HOLD_S = 1.0
 """Extra time a GIF shows its last frame before looping, s (the scene at rest needs a look)."""
@@ -112,16 +114,18 @@ def _write_gif(tmp: Path, renderer: FrameRenderer, times: np.ndarray, fps: float
 
     pal = frame_palette()
     pal_bytes = pal.tobytes()
-    frames = []
-    for t in times:
+
+    def frame(t):
         im = Image.fromarray(pal.indices(renderer.array(float(t))), mode="P")
         im.putpalette(pal_bytes)
-        frames.append(im)
         bar.update(1)
-    # optimize=False keeps the palette as it is (Pillow would otherwise prune it per frame);
-    # consecutive frames are still stored as the rectangle that changed.
-    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
-                   duration=gif_durations_ms(len(frames), fps), loop=0, optimize=False)
+        return im
+
+    # the frames are made as Pillow takes them (it keeps only the rectangle that changed from
+    # one to the next), not held all at once; optimize=False keeps the palette as it is
+    first = frame(times[0])
+    first.save(tmp, format="GIF", save_all=True, append_images=(frame(t) for t in times[1:]),
+               duration=gif_durations_ms(len(times), fps), loop=0, optimize=False)
 
 
 def _write_mp4(tmp: Path, path: Path, renderer: FrameRenderer, times: np.ndarray, fps: float,
@@ -174,6 +178,9 @@ def write_animation(traj: Trajectory, path: str | os.PathLike, *, fps: float = 2
     renderer = FrameRenderer(traj, view, measured_rest=measured_rest, title=title,
                              clock_decimals=clock_decimals(fps, speed_factor))
     times = frame_times(traj.duration_s, fps, speed_factor)
+    if len(times) > MAX_FRAMES:
+        raise RenderError(f"{path}: {len(times)} frames ({traj.duration_s:g} s at {fps:g} fps, speed factor "
+                          f"{speed_factor:g}) is more than {MAX_FRAMES}; lower --fps or --speed-factor")
     try:
         with atomic_output(path) as tmp:
             with tqdm(total=len(times), unit="frame", desc=path.name, file=sys.stderr,

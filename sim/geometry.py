@@ -176,3 +176,20 @@ def crushed_outlines(wa: np.ndarray, wb: np.ndarray, center: np.ndarray, normal:
         ok = len(lost) >= 3 and area(lost) > AREA_EPS
         out.append(subtract_convex(mine, _dedupe(lost)) if ok else [mine])
     return out[0], out[1], float(s)
+
+
+def distance_to_polygon(p: np.ndarray, poly: np.ndarray) -> float:
+    """Distance from point ``p`` to a convex CCW polygon (0 inside)."""
+    p = np.asarray(p, float)
+    n = len(poly)
+    inside = all((poly[(i + 1) % n][0] - poly[i][0]) * (p[1] - poly[i][1]) -
+                 (poly[(i + 1) % n][1] - poly[i][1]) * (p[0] - poly[i][0]) >= 0 for i in range(n))
+    if inside:
+        return 0.0
+    best = math.inf
+    for i in range(n):
+        a, b = poly[i], poly[(i + 1) % n]
+        ab = b - a
+        f = 0.0 if ab @ ab < 1e-18 else min(max(((p - a) @ ab) / (ab @ ab), 0.0), 1.0)
+        best = min(best, float(np.linalg.norm(p - a - f * ab)))
+    return best

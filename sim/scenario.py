@@ -20,6 +20,32 @@ DEFAULT_ROLLING_RESISTANCE = 0.015
 DEFAULT_TOLERANCE = (0.25, 0.25, 5.0)
 
 
+RANGES: dict[str, tuple[tuple[float, float], tuple[float, float], str]] = {
+    # kind: (accepted range: outside it a value is impossible and refused,
+    #        usual range: outside it a value is possible but unusual and warned of, unit)
+    "friction": ((0.05, 1.5), (0.3, 1.1), ""),
+    "rolling_resistance": ((0.0, 0.2), (0.005, 0.05), ""),
+    "mass": ((100.0, 60000.0), (600.0, 3500.0), "kg"),
+    "yaw_radius_of_gyration": ((0.3, 6.0), (0.9, 1.7), "m"),
+    "cg_to_front_axle": ((0.1, 8.0), (0.7, 2.0), "m"),
+    "wheelbase": ((0.5, 12.0), (2.0, 3.6), "m"),
+    "track": ((0.5, 3.0), (1.2, 1.8), "m"),
+    "length": ((1.0, 25.0), (3.0, 5.6), "m"),
+    "width": ((0.5, 3.0), (1.4, 2.1), "m"),
+    "front_overhang": ((0.0, 6.0), (0.5, 1.3), "m"),
+    "cg_height": ((0.1, 3.0), (0.4, 0.9), "m"),
+    "crush_stiffness": ((0.01, 100.0), (0.2, 5.0), ""),
+    "measured_speed_kmh": ((0.0, 400.0), (0.0, 200.0), "km/h"),
+    "position": ((-1e4, 1e4), (-500.0, 500.0), "m"),
+    "heading": ((-3600.0, 3600.0), (-720.0, 720.0), "deg"),
+    "plane_angle": ((-3600.0, 3600.0), (-360.0, 360.0), "deg"),
+    "tolerance_m": ((0.001, 10.0), (0.05, 1.0), "m"),
+    "tolerance_deg": ((0.01, 90.0), (1.0, 15.0), "deg"),
+    "mark_offset": ((-15.0, 15.0), (-3.0, 3.0), "m"),
+}
+"""Every number a scenario may hold, by kind. The README's table is this one."""
+
+
 class ScenarioError(ValueError):
     """A scenario file that cannot be used; the message names the file and the field."""
 
@@ -87,6 +113,8 @@ class Scenario:
     measured_second_impact: tuple[float, float] | None = None
     source: str = "<memory>"
     """Where the scenario came from (for messages)."""
+    warnings: tuple[str, ...] = ()
+    """One line per value outside its usual range (possible, but worth a second look)."""
 
     def vehicle(self, vid: str) -> Vehicle:
         """The vehicle with id ``vid``."""
@@ -117,6 +145,7 @@ class _Reader:
 
     def __init__(self, source: str):
         self.source = source
+        self.warnings: list[str] = []
 
     def fail(self, field: str, msg: str) -> ScenarioError:
         return ScenarioError(f"{self.source}: {field}: {msg}")
@@ -139,13 +168,24 @@ class _Reader:
         return val
 
     def number(self, parent: dict, key: str, where: str, default: Any = ..., lo: float | None = None,
-               hi: float | None = None, lo_open: bool = False, hi_open: bool = False) -> Any:
+               hi: float | None = None, lo_open: bool = False, hi_open: bool = False, kind: str | None = None) -> Any:
         name = f"{where}.{key}" if where else key
         if key not in parent:
             if default is ...:
                 raise self.fail(name, "missing")
             return default
-        return self.check_number(parent[key], name, lo, hi, lo_open, hi_open)
+        kind = kind or key
+        if kind in RANGES:
+            (a_lo, a_hi), _, unit = RANGES[kind]
+            lo = a_lo if lo is None else max(lo, a_lo)
+            hi = a_hi if hi is None else min(hi, a_hi)
+        val = self.check_number(parent[key], name, lo, hi, lo_open, hi_open)
+        if kind in RANGES:
+            _, (u_lo, u_hi), unit = RANGES[kind]
+            if not u_lo <= val <= u_hi:
+                self.warnings.append(f"{self.source}: {name}: {val:g} {unit}".rstrip() +
+                                     f" is unusual (usual range {u_lo:g} to {u_hi:g}{' ' + unit if unit else ''})")
+        return val
 
     def check_number(self, val: Any, name: str, lo: float | None, hi: float | None,
                      lo_open: bool = False, hi_open: bool = False) -> float:
@@ -154,9 +194,13 @@ class _Reader:
         val = float(val)
         if not math.isfinite(val):
             raise self.fail(name, f"must be finite, got {val}")
-        if lo is not None and (val < lo or (lo_open and val == lo)):
-            raise self.fail(name, f"must be {'>' if lo_open else '>='} {lo:g}, got {val:g}")
-        if hi is not None and (val > hi or (hi_open and val == hi)):
+        bad_lo = lo is not None and (val < lo or (lo_open and val == lo))
+        bad_hi = hi is not None and (val > hi or (hi_open and val == hi))
+        if bad_lo or bad_hi:
+            if lo is not None and hi is not None:
+                raise self.fail(name, f"must lie in {'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}, got {val:g}")
+            if bad_lo:
+                raise self.fail(name, f"must be {'>' if lo_open else '>='} {lo:g}, got {val:g}")
             raise self.fail(name, f"must be {'<' if hi_open else '<='} {hi:g}, got {val:g}")
         return val
 
@@ -185,7 +229,8 @@ class _Reader:
         val = parent[key]
         if not isinstance(val, list) or len(val) != 2:
             raise self.fail(name, f"must be [x, y], got {val!r}")
-        return (self.check_number(val[0], name, None, None), self.check_number(val[1], name, None, None))
+        lo, hi = RANGES["position"][0]
+        return (self.check_number(val[0], name, lo, hi), self.check_number(val[1], name, lo, hi))
 
     def restitution(self, parent: dict, key: str, where: str, default: float, lo: float,
                     hi: float) -> Restitution:
@@ -210,7 +255,8 @@ class _Reader:
             return None
         w = f"{where}.{key}"
         self.keys(t, {"x", "y", "heading"}, w)
-        return Pose(self.number(t, "x", w), self.number(t, "y", w), self.number(t, "heading", w))
+        return Pose(self.number(t, "x", w, kind="position"), self.number(t, "y", w, kind="position"),
+                    self.number(t, "heading", w))
 
     def impact(self, parent: dict, key: str, allow_geometry: bool) -> ImpactSpec | None:
         t = self.table(parent, key, "", required=key == "impact")
@@ -269,7 +315,7 @@ class _Reader:
             side = self.string(mt, "side", mw)
             if side not in ("left", "right", "front", "rear"):
                 raise self.fail(f"{mw}.side", f"must be left, right, front or rear, got {side!r}")
-            mark = Mark(side, self.number(mt, "offset", mw))
+            mark = Mark(side, self.number(mt, "offset", mw, kind="mark_offset"))
         return Vehicle(
             id=vid, mass=mass,
             yaw_radius_of_gyration=self.number(t, "yaw_radius_of_gyration", w, **pos),
@@ -292,7 +338,7 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
     road_t = r.table(data, "road", "")
     r.keys(road_t, {"friction", "rolling_resistance"}, "road")
     road = Road(
-        friction=r.number(road_t, "friction", "road", lo=0.0, hi=1.5, lo_open=True),
+        friction=r.number(road_t, "friction", "road"),
         rolling_resistance=r.number(road_t, "rolling_resistance", "road",
                                     DEFAULT_ROLLING_RESISTANCE, lo=0.0, hi=0.2),
     )
@@ -300,9 +346,9 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
     r.keys(tol_t, {"x", "y", "heading", "heading_unwrapped"}, "tolerance")
     pos = dict(lo=0.0, lo_open=True)
     tol = Tolerance(
-        x=r.number(tol_t, "x", "tolerance", DEFAULT_TOLERANCE[0], **pos),
-        y=r.number(tol_t, "y", "tolerance", DEFAULT_TOLERANCE[1], **pos),
-        heading_deg=r.number(tol_t, "heading", "tolerance", DEFAULT_TOLERANCE[2], **pos),
+        x=r.number(tol_t, "x", "tolerance", DEFAULT_TOLERANCE[0], **pos, kind="tolerance_m"),
+        y=r.number(tol_t, "y", "tolerance", DEFAULT_TOLERANCE[1], **pos, kind="tolerance_m"),
+        heading_deg=r.number(tol_t, "heading", "tolerance", DEFAULT_TOLERANCE[2], **pos, kind="tolerance_deg"),
         heading_unwrapped=r.boolean(tol_t, "heading_unwrapped", "tolerance", False),
     )
     vlist = data.get("vehicle")
@@ -320,12 +366,28 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
     kt = r.table(meas_t, "second_impact", "measured", required=False)
     if kt is not None:
         r.keys(kt, {"x", "y"}, "measured.second_impact")
-        k = (r.number(kt, "x", "measured.second_impact"), r.number(kt, "y", "measured.second_impact"))
+        k = (r.number(kt, "x", "measured.second_impact", kind="position"),
+             r.number(kt, "y", "measured.second_impact", kind="position"))
+    impact = r.impact(data, "impact", True)
+    second = r.impact(data, "second_impact", False)
+    for c, v in enumerate(vehicles):
+        if v.second_impact_mark is not None:
+            _check_mark(r, c, v)
     return Scenario(
-        name=name, road=road, impact=r.impact(data, "impact", True), vehicles=vehicles,
-        tolerance=tol, second_impact=r.impact(data, "second_impact", False),
-        measured_second_impact=k, source=source,
+        name=name, road=road, impact=impact, vehicles=vehicles,
+        tolerance=tol, second_impact=second, measured_second_impact=k, source=source,
+        warnings=tuple(r.warnings),
     )
+
+
+def _check_mark(r: _Reader, c: int, v: Vehicle) -> None:
+    # a mark lies on the body: along a side between the bumpers, across an end within the width
+    m = v.second_impact_mark
+    name = f"vehicle[{c}] ({v.id}).second_impact_mark.offset"
+    if m.side in ("left", "right") and not v.rear_x <= m.offset <= v.front_x:
+        raise r.fail(name, f"a {m.side}-side mark must lie between the bumpers [{v.rear_x:g}, {v.front_x:g}] m, got {m.offset:g}")
+    if m.side in ("front", "rear") and abs(m.offset) > v.width / 2:
+        raise r.fail(name, f"a {m.side} mark must lie within the width [{-v.width / 2:g}, {v.width / 2:g}] m, got {m.offset:g}")
 
 
 def load_scenario(path: str | Path) -> Scenario:

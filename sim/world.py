@@ -34,6 +34,12 @@ from .vehicle import CORNERING_STIFFNESS_PER_N, Vehicle
 
 MAX_VERTS = 8
 CRUSH_MODES = ("split", "full")
+MAX_OVERLAP_SHARE = 0.5
+"""Largest overlap of the impact poses, as a share of the smaller car's area."""
+USUAL_OVERLAP_M2 = 1.5
+"""Overlaps beyond this are possible (deep crush) but unusual, and warned of."""
+POINT_ON_BODIES_M = 0.05
+"""How far a given impact centre may lie outside the overlap of the two bodies."""
 
 
 class SimulationError(ValueError):
@@ -104,6 +110,9 @@ class FirstImpact:
     """How far the overlap reaches along the impact plane on either side of the centre, m
     (negative, positive): where else along the plane the impulse could act."""
 
+    warnings: tuple[str, ...] = ()
+    """One line per unusual feature of the impact poses (a deep overlap)."""
+
     def centre_at(self, offset_m: float) -> tuple[float, float]:
         """The point ``offset_m`` along the impact plane from the centre."""
         tx, ty = self.normal[1], -self.normal[0]
@@ -127,16 +136,26 @@ def first_impact_geometry(scn: Scenario, crush: str = "split") -> tuple[FirstImp
     if crush not in CRUSH_MODES:
         raise SimulationError(f"crush {crush!r}: use {' or '.join(CRUSH_MODES)}")
     va, vb = scn.vehicles
+    warnings: list[str] = []
     wa = geo.to_world(va.outline(), va.impact.x, va.impact.y, va.impact.heading_rad)
     wb = geo.to_world(vb.outline(), vb.impact.x, vb.impact.y, vb.impact.heading_rad)
     ov = geo.intersect_convex(wa, wb)
     ov_area = geo.area(ov) if len(ov) >= 3 else 0.0
     spec = scn.impact
-    if ov_area < 1e-4 and spec.point is None:
+    if ov_area < 1e-4:
         raise SimulationError(f"{scn.source}: vehicle impact poses do not touch (overlap {ov_area:.4f} m^2); "
-                              "move the impact poses together or give impact.point")
+                              "move the impact poses together")
+    smaller = min(va.length * va.width, vb.length * vb.width)
+    if ov_area > MAX_OVERLAP_SHARE * smaller:
+        raise SimulationError(f"{scn.source}: vehicle impact poses overlap by {ov_area:.2f} m^2, "
+                              f"{100 * ov_area / smaller:.0f} % of the smaller car (at most {100 * MAX_OVERLAP_SHARE:.0f} %): "
+                              "the impact poses are where the cars first met, not where they ended up")
     if spec.point is not None:
         center, c_src = np.array(spec.point, float), "scenario"
+        if geo.distance_to_polygon(center, ov) > POINT_ON_BODIES_M:
+            raise SimulationError(f"{scn.source}: impact.point: ({center[0]:g}, {center[1]:g}) lies "
+                                  f"{geo.distance_to_polygon(center, ov):.2f} m from where the bodies overlap; "
+                                  "the impact centre must lie on both bodies")
     else:
         center, c_src = geo.centroid(ov), "overlap centroid"
     struck = None
@@ -157,8 +176,12 @@ def first_impact_geometry(scn: Scenario, crush: str = "split") -> tuple[FirstImp
               for v, parts in ((va, parts_a), (vb, parts_b))]
     tangent = np.array([n[1], -n[0]])
     along = (ov - center) @ tangent if len(ov) >= 3 else np.zeros(1)
+    if ov_area > USUAL_OVERLAP_M2:
+        warnings.append(f"{scn.source}: the impact poses overlap by {ov_area:.2f} m^2, more than the usual "
+                        f"{USUAL_OVERLAP_M2:g} m^2 of crush")
     fi = FirstImpact((float(center[0]), float(center[1])), (float(n[0]), float(n[1])), plane,
-                     ov_area, struck, c_src, p_src, lost, (float(min(along.min(), 0.0)), float(max(along.max(), 0.0))))
+                     ov_area, struck, c_src, p_src, lost, (float(min(along.min(), 0.0)), float(max(along.max(), 0.0))),
+                     tuple(warnings))
     return fi, pieces
 
 

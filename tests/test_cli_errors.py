@@ -56,9 +56,23 @@ def mutate(fn):
 CASES = {
     "missing field": (lambda d: d["vehicle"][0].pop("mass"), "vehicle[0] (A).mass: missing"),
     "wrong type": (lambda d: d["vehicle"][0].update(mass="heavy"), "vehicle[0] (A).mass: must be a number"),
-    "negative mass": (lambda d: d["vehicle"][1].update(mass=-5.0), "vehicle[1] (B).mass: must be > 0"),
-    "friction zero": (lambda d: d["road"].update(friction=0.0), "road.friction: must be > 0"),
-    "friction too high": (lambda d: d["road"].update(friction=1.7), "road.friction: must be <= 1.5"),
+    "negative mass": (lambda d: d["vehicle"][1].update(mass=-5.0), "vehicle[1] (B).mass: must lie in (100, 60000]"),
+    "tiny mass": (lambda d: d["vehicle"][1].update(mass=1e-300), "vehicle[1] (B).mass: must lie in (100, 60000]"),
+    "huge mass": (lambda d: d["vehicle"][0].update(mass=1e300), "vehicle[0] (A).mass: must lie in"),
+    "friction zero": (lambda d: d["road"].update(friction=0.0), "road.friction: must lie in [0.05, 1.5]"),
+    "friction too high": (lambda d: d["road"].update(friction=1.7), "road.friction: must lie in [0.05, 1.5]"),
+    "cg height 100 m": (lambda d: d["vehicle"][0].update(cg_height=100.0), "vehicle[0] (A).cg_height: must lie in"),
+    "heading 1e308": (lambda d: d["vehicle"][0]["impact"].update(heading=1e308), "vehicle[0] (A).impact.heading: must lie in"),
+    "mark far off the body": (lambda d: d["vehicle"][0].update(second_impact_mark={"side": "left", "offset": 1e9}),
+                              "vehicle[0] (A).second_impact_mark.offset: must lie in"),
+    "mark beyond the bumper": (lambda d: d["vehicle"][0].update(second_impact_mark={"side": "left", "offset": 2.5}),
+                               "a left-side mark must lie between the bumpers"),
+    "same impact pose": (lambda d: d["vehicle"][1].update(impact=dict(d["vehicle"][0]["impact"])),
+                         "overlap by"),
+    "deep overlap": (lambda d: d["vehicle"][1]["impact"].update(x=1.0), "overlap by"),
+    "point far away": (lambda d: (d["vehicle"][1]["impact"].update(x=100.0), d["impact"].update(point=[50.0, 0.0])),
+                       "do not touch"),
+    "point off the bodies": (lambda d: d["impact"].update(point=[30.0, 0.0]), "impact.point"),
     "short wheelbase": (lambda d: d["vehicle"][0].update(wheelbase=1.0), "vehicle[0] (A).wheelbase: must be longer"),
     "unknown key": (lambda d: d["vehicle"][0].update(colour="red"), "vehicle[0].colour: unknown key"),
     "unknown top key": (lambda d: d.update(weather="rain"), "weather: unknown key"),
@@ -100,7 +114,12 @@ def test_unknown_wheel_states_need_the_flag(tmp_path, capsys):
 @pytest.mark.parametrize("args,expected", [
     (["--speed", "A=50"], "--speed: give every car's"),
     (["--speed", "A=fast", "--speed", "B=1"], "'fast' is not a number"),
-    (["--speed", "A=-3", "--speed", "B=1"], "must be >= 0"),
+    (["--speed", "A=-3", "--speed", "B=1"], "must lie in [0, 300] km/h"),
+    (["--speed", "A=1e300", "--speed", "B=1"], "must lie in [0, 300] km/h"),
+    (["--speed", "A=50", "--speed", "B=20", "--yaw-rate", "A=1e308"], "--yaw-rate 'A=1e308': must lie in"),
+    (["--speed", "A=50", "--speed", "B=20", "--speed", "A=40"], "vehicle A given twice"),
+    (["--speed", "A=50", "--speed", "B=20", "--dt", "0"], "--dt 0: must lie in"),
+    (["--speed", "A=50", "--speed", "B=20", "--dt", "nan"], "--dt nan: must lie in"),
     (["--speed", "C=3", "--speed", "A=1", "--speed", "B=1"], "no vehicle 'C'"),
     (["--speed", "A=50", "--speed", "B=20", "--wheels", "A=sideways"], "wheel state 'sideways'"),
     (["--speed", "A=50", "--speed", "B=20", "--restitution", "2,0"], "e_n must lie in [0, 1]"),
@@ -196,3 +215,89 @@ def test_random_damage_to_a_scenario_gives_a_scenario_error_or_a_valid_scenario(
             parse_scenario(d, "fuzz.toml")
         except ScenarioError as e:
             assert str(e).startswith("fuzz.toml: ") and "\n" not in str(e)
+
+
+def _ok_scenario(tmp_path):
+    scn = tmp_path / "ok.toml"
+    scn.write_text(to_toml(scenario_dict()))
+    return scn
+
+
+@pytest.mark.parametrize("flags,expected", [
+    (lambda d: ["--json", "/proc/x.json"], "cannot write in /proc"),
+    (lambda d: ["--json", str(d / ("x" * 300 + ".json"))], "longer than 255 bytes"),
+    (lambda d: ["--json", str(d)], "is a folder"),
+    (lambda d: ["--json", str(d / "same.gif"), "--gif", str(d / "same.gif")], "one output per file"),
+    (lambda d: ["--json", str(d / "ok.toml")], "is an input of this command"),
+    (lambda d: ["--json", str(d / "ok.json"), "--gif", "/proc/x.gif"], "cannot write in /proc"),
+    (lambda d: ["--gif", str(d / "a.gif"), "--fps", "120", "--speed-factor", "50"], "lower --fps or --speed-factor"),
+])
+def test_outputs_are_checked_before_any_work(tmp_path, capsys, flags, expected):
+    scn = _ok_scenario(tmp_path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    rc = main(["simulate", str(scn), "--speed", "A=50", "--speed", "B=20", *flags(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2 and expected in err and err.count("\n") == 1 and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written, the input intact
+    assert (tmp_path / "ok.toml").read_text() == to_toml(scenario_dict())
+
+
+def test_abbreviated_flags_are_refused(tmp_path, capsys):
+    scn = _ok_scenario(tmp_path)
+    with pytest.raises(SystemExit) as e:
+        main(["reconstruct", str(scn), "--speed", "2"])
+    assert e.value.code == 2
+
+
+def test_an_output_that_fails_late_leaves_nothing(tmp_path, capsys, monkeypatch):
+    # the JSON is staged first, then the plate fails: neither may be left behind
+    import render
+
+    def broken(*a, **k):
+        raise render.RenderError("plate: disk full")
+    monkeypatch.setattr(render, "write_plate", broken)
+    scn = _ok_scenario(tmp_path)
+    rc = main(["simulate", str(scn), "--speed", "A=50", "--speed", "B=20", "--json", str(tmp_path / "r.json"),
+               "--png", str(tmp_path / "r.png")])
+    assert rc == 2 and "disk full" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.toml"]
+
+
+def test_an_interrupt_leaves_nothing_and_exits_130(tmp_path, capsys, monkeypatch):
+    import crashrecon.report as rep
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(rep, "simulation_dict", interrupted)
+    scn = _ok_scenario(tmp_path)
+    rc = main(["simulate", str(scn), "--speed", "A=50", "--speed", "B=20", "--json", str(tmp_path / "r.json")])
+    err = capsys.readouterr().err
+    assert rc == 130 and "interrupted" in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.toml"]
+
+
+def test_sigterm_exits_143_and_leaves_no_temporary_file(tmp_path):
+    import signal
+    import time
+    scn = _ok_scenario(tmp_path)
+    d = scenario_dict()
+    d["vehicle"][0]["wheels_locked"] = "unknown"
+    d["vehicle"][1]["wheels_locked"] = "unknown"
+    scn.write_text(to_toml(d))
+    proc = subprocess.Popen([sys.executable, "-m", "crashrecon.cli", "reconstruct", str(scn), "--quiet",
+                             "--json", str(tmp_path / "r.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            cwd=ROOT)
+    time.sleep(4.0)  # inside the search
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and b"Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.toml"]
+
+
+def test_a_closed_pipe_is_quiet_and_the_files_are_still_written(tmp_path):
+    scn = _ok_scenario(tmp_path)
+    cmd = (f"{sys.executable} -m crashrecon.cli simulate {scn} --speed A=50 --speed B=20 "
+           f"--json {tmp_path / 'r.json'} | head -1")
+    res = subprocess.run(["bash", "-c", cmd], capture_output=True, cwd=ROOT)
+    assert res.stdout.count(b"\n") == 1 and b"Error" not in res.stderr and b"Traceback" not in res.stderr
+    assert (tmp_path / "r.json").exists()

@@ -3,8 +3,6 @@
 import dataclasses
 import os
 
-import pytest
-
 from search.forward import SearchOptions, reconstruct_forward
 from search.locks import per_wheel_mixtures
 from search.result import WheelTrial, verdict_of
