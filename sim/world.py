@@ -423,7 +423,12 @@ class World:
                 self._pm_shapes[c][k].cache_bb()
         out = []
         for i, j in pairs:
-            cps = self._pm_shapes[0][i].shapes_collide(self._pm_shapes[1][j])
+            try:
+                cps = self._pm_shapes[0][i].shapes_collide(self._pm_shapes[1][j])
+            except AssertionError:
+                # pymunk finds no contact point where the separating-axis test sees a sliver of
+                # overlap (a grazing touch; fuzz case seed 1 / 984): no contact from this pair
+                continue
             n = (cps.normal.x, cps.normal.y)
             for p in cps.points:
                 mid = ((p.point_a.x + p.point_b.x) / 2, (p.point_a.y + p.point_b.y) / 2)

@@ -1,0 +1,132 @@
+"""Invariants checked on many generated cases (hypothesis; the "ci" profile keeps this under
+30 s, HYPOTHESIS_PROFILE=thorough runs many more)."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from sim.impact import Body2D, contact_keeping_centre, plastic_contact, solve_forward
+from sim.scenario import ScenarioError, load_scenario, parse_scenario
+from sim.world import World, initial_velocity, Motion
+
+from conftest import SCENARIOS, car, run_single, scenario_dict
+
+settings.register_profile("ci", max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.register_profile("thorough", max_examples=2000, deadline=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+
+finite = dict(allow_nan=False, allow_infinity=False)
+mass = st.floats(500.0, 4000.0)
+inertia = st.floats(300.0, 8000.0)
+coord = st.floats(-5.0, 5.0, **finite)
+speed = st.floats(-30.0, 30.0, **finite)
+yaw = st.floats(-5.0, 5.0, **finite)
+angle = st.floats(0.0, 2 * math.pi)
+
+
+def momenta(a, va, b, vb):
+    """Linear momentum and angular momentum about the origin of both cars."""
+    p = a.mass * np.array(va[:2]) + b.mass * np.array(vb[:2])
+    ang = sum(bd.mass * (bd.cg[0] * v[1] - bd.cg[1] * v[0]) + bd.inertia * v[2] for bd, v in ((a, va), (b, vb)))
+    return p, ang
+
+
+def assert_conserved(a, va, b, vb, post_a, post_b):
+    p0, l0 = momenta(a, va, b, vb)
+    p1, l1 = momenta(a, post_a, b, post_b)
+    scale = a.mass * 30 + b.mass * 30
+    assert np.allclose(p0, p1, atol=1e-9 * scale)
+    assert l1 == pytest.approx(l0, abs=1e-9 * scale * 10)
+
+
+@given(mass, inertia, mass, inertia, coord, coord, coord, coord, speed, speed, yaw, speed, speed, yaw,
+       coord, coord, angle, st.floats(0.0, 1.0), st.floats(-1.0, 1.0))
+def test_every_impulse_conserves_linear_and_angular_momentum(ma, ia, mb, ib, xa, ya, xb, yb, vax, vay, wa,
+                                                             vbx, vby, wb, kx, ky, nang, e_n, e_t):
+    a, b = Body2D(ma, ia, (xa, ya)), Body2D(mb, ib, (xb, yb))
+    va, vb = (vax, vay, wa), (vbx, vby, wb)
+    n = (math.cos(nang), math.sin(nang))
+    r = solve_forward(a, va, b, vb, (kx, ky), n, e_n, e_t)
+    assert_conserved(a, va, b, vb, r.post_a, r.post_b)
+    lever = lambda bd: (kx - bd.cg[0], ky - bd.cg[1])  # noqa: E731
+    pc = plastic_contact(a, va, b, vb, lever(a), lever(b), n)
+    if pc is not None:
+        assert_conserved(a, va, b, vb, pc.post_a, pc.post_b)
+        assert pc.energy_dissipated_j >= -1e-6
+    q = (kx + 0.5 * math.cos(nang + 1.0), ky + 0.5 * math.sin(nang + 1.0))
+    lq = ((q[0] - a.cg[0], q[1] - a.cg[1]), (q[0] - b.cg[0], q[1] - b.cg[1]))
+    ck = contact_keeping_centre(a, va, b, vb, (lever(a), lever(b)), (lever(a), lever(b)), n, 0.1, lq, n)
+    if ck is not None:
+        assert_conserved(a, va, b, vb, ck.post_a, ck.post_b)
+
+
+WORLDS = {}
+
+
+def jari_world(name):
+    if name not in WORLDS:
+        WORLDS[name] = World(load_scenario(os.path.join(SCENARIOS, f"jari_{name}.toml")))
+    return WORLDS[name]
+
+
+locks = st.tuples(st.booleans(), st.booleans(), st.booleans(), st.booleans())
+
+
+@settings(max_examples=25)
+@given(st.sampled_from(["t1", "t3", "t4", "t5"]), st.floats(5.0, 90.0), st.floats(5.0, 90.0), locks, locks,
+       st.floats(0.0, 0.3), st.floats(-1.0, 0.0), st.floats(-15.0, 15.0), st.floats(-1.0, 1.0))
+def test_the_world_never_produces_nan_or_infinity(name, sa, sb, la, lb, e_n, e_t, slip, w):
+    world = jari_world(name)
+    scn = world.scenario
+    motions = (Motion(sa, scn.vehicles[0].impact.heading_deg + slip, w), Motion(sb))
+    vel = tuple(initial_velocity(v, m) for v, m in zip(scn.vehicles, motions))
+    tr = world.run(vel, (la, lb), (e_n, e_t), (e_n, e_t))
+    assert np.all(np.isfinite(tr.states)) and np.all(np.isfinite(tr.t)) and np.all(np.isfinite(tr.wheel_forces))
+    for e in tr.impacts:
+        assert all(math.isfinite(x) for x in e.impulse) and math.isfinite(e.energy_dissipated_j)
+
+
+@settings(max_examples=30)
+@given(st.floats(0.3, 1.2), st.floats(0.5, 40.0), st.floats(-30.0, 30.0), st.floats(-3.0, 3.0),
+       st.one_of(st.none(), st.floats(0.4, 0.8)), st.floats(0.9, 1.6))
+def test_a_locked_car_on_a_grippy_road_comes_to_rest(mu, v, slip, w, h, k):
+    t, states, at_rest = run_single(car(cg_height=h, yaw_radius_of_gyration=k), v, travel_deg=slip, yaw_rate=w,
+                                    mu=mu, steps=int(30.0 / 0.004))
+    assert at_rest and t[-1] < 30.0
+    assert np.all(states[-1, 3:] == 0.0)
+
+
+def _damage(draw_path, value):
+    d = scenario_dict()
+    node = d
+    for key in draw_path[:-1]:
+        node = node[key]
+    node[draw_path[-1]] = value
+    return d
+
+
+PATHS = [("road", "friction"), ("vehicle", 0, "mass"), ("vehicle", 1, "width"), ("vehicle", 0, "impact", "x"),
+         ("vehicle", 1, "rest", "heading"), ("impact", "restitution_normal"), ("vehicle", 0, "wheels_locked"),
+         ("tolerance",), ("vehicle", 1, "front_overhang"), ("vehicle", 0, "id")]
+values = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True), st.text(max_size=5),
+                   st.lists(st.floats(-2, 2), max_size=3), st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
+
+
+@given(st.sampled_from(PATHS), values)
+def test_any_damaged_scenario_is_refused_in_one_line_or_read_whole(path, value):
+    d = _damage(path, value)
+    if value is None:  # a key removed
+        node = d
+        for key in path[:-1]:
+            node = node[key]
+        node.pop(path[-1], None)
+    try:
+        scn = parse_scenario(d, "damaged.toml")
+    except ScenarioError as e:
+        assert str(e).startswith("damaged.toml: ") and "\n" not in str(e)
+        return
+    assert len(scn.vehicles) == 2 and all(math.isfinite(v.mass) for v in scn.vehicles)
