@@ -57,6 +57,11 @@ def _number(v: Any) -> float | None:
     return float(v)
 
 
+MAX_DURATION_S = 3600.0
+"""Longest trajectory a result file may hold: a rolling car followed to rest in closed form takes
+minutes at most; hours mean a damaged or foreign file (and pictures of it would never finish)."""
+
+
 def check_trajectory(tr: Trajectory) -> str | None:
     """What makes ``tr`` unusable for drawing, or ``None`` when it is fine."""
     if len(tr.ids) != 2 or not all(isinstance(i, str) for i in tr.ids) or tr.ids[0] == tr.ids[1]:
@@ -66,6 +71,9 @@ def check_trajectory(tr: Trajectory) -> str | None:
         return "no samples"
     if not np.all(np.isfinite(tr.t)) or np.any(np.diff(tr.t) < 0):
         return "sample times must be finite and increasing"
+    if tr.t[-1] - tr.t[0] > MAX_DURATION_S:
+        return (f"it lasts {tr.t[-1] - tr.t[0]:g} s, more than the {MAX_DURATION_S:g} s a simulation can "
+                "(a car is followed to rest for at most 30 s, then in closed form)")
     if not np.all(np.isfinite(tr.states)):
         return "states must be finite"
     for name, group in (("outlines", tr.outlines), ("original_outlines", tr.original_outlines),

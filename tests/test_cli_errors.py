@@ -301,3 +301,18 @@ def test_a_closed_pipe_is_quiet_and_the_files_are_still_written(tmp_path):
     res = subprocess.run(["bash", "-c", cmd], capture_output=True, cwd=ROOT)
     assert res.stdout.count(b"\n") == 1 and b"Error" not in res.stderr and b"Traceback" not in res.stderr
     assert (tmp_path / "r.json").exists()
+
+
+def test_render_refuses_a_result_that_lasts_for_ever(tmp_path, capsys):
+    scn = _ok_scenario(tmp_path)
+    res = tmp_path / "r.json"
+    assert main(["simulate", str(scn), "--speed", "A=50", "--speed", "B=20", "--json", str(res)]) == 0
+    d = json.loads(res.read_text())
+    d["trajectory"]["t"][-1] = 1e9
+    res.write_text(json.dumps(d))
+    capsys.readouterr()
+    for flag, name in (("--png", "p.png"), ("--gif", "a.gif")):
+        rc = main(["render", str(res), flag, str(tmp_path / name)])
+        err = capsys.readouterr().err
+        assert rc == 2 and "1e+09 s" in err and err.count("\n") == 1
+        assert not (tmp_path / name).exists()
