@@ -48,6 +48,17 @@ def main() -> None:
         rates[label] = statistics.median(per)
         print(f"{label}: median {rates[label]:.0f} sims/s over {BATCHES} batches of {PER_BATCH} "
               f"(min {min(per):.0f}, max {max(per):.0f}), one core")
+    # the second engine, pymunk's own Space.step at 1 ms, on the same case (a check, not a search tool)
+    pm = World(scn, SimConfig(engine="pymunk", dt_s=0.001))
+    pm.run(vel, WHEELS)
+    per = []
+    for _ in range(BATCHES):
+        t0 = time.perf_counter()
+        for _ in range(PER_BATCH // 10):
+            pm.run(vel, WHEELS)
+        per.append((PER_BATCH // 10) / (time.perf_counter() - t0))
+    print(f"pymunk engine (dt 1 ms): median {statistics.median(per):.0f} sims/s over {BATCHES} batches of "
+          f"{PER_BATCH // 10}, one core")
     print(f"forward_sims_per_s={rates['recorded trajectory']:.0f}")
 
 

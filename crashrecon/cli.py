@@ -72,6 +72,10 @@ SPEED_KMH = (0.0, 300.0)
 YAW_RATE_RAD_S = (-10.0, 10.0)
 HEADING_DEG = (-3600.0, 3600.0)
 DT_S = (1e-4, 0.05)
+PYMUNK_DT_S = 0.001
+"""Default step of the pymunk engine (semi-implicit Euler wants a smaller one than Heun)."""
+ENGINE_HELP = ("what moves the bodies: kernel (the compiled integrator, default) or pymunk (pymunk's own "
+               "Space.step with the same tyre forces and impulses, dt 1 ms by default; a check, much slower)")
 
 
 def _pair(text: str, flag: str) -> tuple[float, float]:
@@ -150,7 +154,8 @@ def cmd_simulate(args) -> int:
     yaw = _per_car(args.yaw_rate, "--yaw-rate", scn, _number(*YAW_RATE_RAD_S, "rad/s"))
     if args.dt is not None and not (math.isfinite(args.dt) and DT_S[0] <= args.dt <= DT_S[1]):
         raise UsageError(f"--dt {args.dt:g}: must lie in [{DT_S[0]:g}, {DT_S[1]:g}] s")
-    cfg = SimConfig(dt_s=SimConfig().dt_s if args.dt is None else args.dt, crush=args.crush)
+    default_dt = SimConfig().dt_s if args.engine == "kernel" else PYMUNK_DT_S
+    cfg = SimConfig(dt_s=default_dt if args.dt is None else args.dt, crush=args.crush, engine=args.engine)
     world = World(scn, cfg)
     _warn(scn, world.first)
     locks = world.wheel_states(wheels)
@@ -200,8 +205,9 @@ def cmd_reconstruct(args) -> int:
     wheels = _per_car(args.wheels, "--wheels", scn, parse_wheels)
     if args.max_evaluations is not None and args.max_evaluations < 10:
         raise UsageError(f"--max-evaluations {args.max_evaluations}: must be at least 10")
+    engine_cfg = {} if args.engine == "kernel" else {"engine": "pymunk", "dt_s": PYMUNK_DT_S}
     opts = SearchOptions(fit_sideslip=args.fit_sideslip, fit_yaw_rate=args.fit_yaw_rate,
-                         fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush),
+                         fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush, **engine_cfg),
                          fit_impact_centre=args.fit_impact_centre, start=args.start,
                          **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))
     _warn(scn, World(scn, opts.config).first)  # the impact poses must touch before anything starts
@@ -312,6 +318,7 @@ def simulation_assumptions(scn: Scenario, world: World, locks, wheels_given, e1,
     fi = world.first
     return {
         "dt_s": world.config.dt_s, "contact_time_tol_s": world.config.contact_time_tol_s,
+        "engine": world.config.engine,
         "crush": world.config.crush,
         "friction": scn.road.friction, "rolling_resistance": scn.road.rolling_resistance,
         "cornering_stiffness_per_n_per_rad": CORNERING_STIFFNESS_PER_N,
@@ -335,7 +342,8 @@ def assumption_lines(a: dict) -> list[str]:
     fi = a["first_impact"]
     r1, r2 = fi["restitution"], a["later_impacts"]["restitution"]
     lines = [
-        f"step {a['dt_s'] * 1000:g} ms (first touch of later contacts bisected to {a['contact_time_tol_s'] * 1e6:g} us); "
+        f"engine {a['engine']}, step {a['dt_s'] * 1000:g} ms (first touch of later contacts bisected to "
+        f"{a['contact_time_tol_s'] * 1e6:g} us); "
         f"mu {a['friction']:g}, rolling resistance {a['rolling_resistance']:g}, "
         f"cornering stiffness {a['cornering_stiffness_per_n_per_rad']:g}/rad x load",
         f"first impact: centre {report.point_text(fi['center'])} m from {fi['center_source']}, "
@@ -379,7 +387,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--restitution", metavar="E_N,E_T", help="first impact's restitution (default: the scenario's, midpoint of a range)")
     p.add_argument("--second-restitution", metavar="E_N,E_T", help="restitution of later impacts")
     p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
-    p.add_argument("--dt", type=float, help=f"time step, s (default {SimConfig().dt_s})")
+    p.add_argument("--dt", type=float, help=f"time step, s (default {SimConfig().dt_s}; {PYMUNK_DT_S} with --engine pymunk)")
+    p.add_argument("--engine", choices=("kernel", "pymunk"), default="kernel", help=ENGINE_HELP)
     p.add_argument("--json", metavar="OUT", help="write the result as JSON")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     _add_media_flags(p)
@@ -394,6 +403,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="lock state of a car (overrides the scenario; unknown ones are inferred)")
     p.add_argument("--fit-sideslip", action="store_true", help="also fit each car's direction of travel")
     p.add_argument("--fit-yaw-rate", action="store_true", help="also fit each car's pre-impact yaw rate")
+    p.add_argument("--engine", choices=("kernel", "pymunk"), default="kernel", help=ENGINE_HELP)
     p.add_argument("--fit-impact-centre", action="store_true",
                    help="also fit where along the impact plane (inside the overlap) the first impulse acts")
     p.add_argument("--start", choices=("estimate", "momentum"), default="estimate",

@@ -343,6 +343,20 @@ def _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s,
     return t + last, idx
 
 
+@njit(cache=True)
+def contact_fired(d, contact):
+    """Feed the contact detector (see :func:`advance`) the penetration ``d`` after a step; True
+    when it fires."""
+    if -d > contact[4]:
+        contact[4] = -d
+    if contact[0] > 0.5:
+        return d > contact[2]
+    if d < contact[2]:
+        contact[0] = 1.0
+        return False
+    return d > contact[1] + contact[3]
+
+
 SKIP_MAX_STEPS = 50
 
 
@@ -464,14 +478,7 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
             skip -= 1
         elif detect:
             d = penetration(state, pieces, shapes.npieces, shapes.nverts, radius, wa, wb)
-            if -d > contact[4]:
-                contact[4] = -d
-            if contact[0] > 0.5:
-                if d > contact[2]:
-                    return EV_CONTACT, t, idx, step + 1
-            elif d < contact[2]:
-                contact[0] = 1.0
-            elif d > contact[1] + contact[3]:
+            if contact_fired(d, contact):
                 return EV_CONTACT, t, idx, step + 1
             if -d > contact[5]:
                 skip = _steps_apart(state, -d, dt, a_max, radius)

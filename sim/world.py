@@ -26,6 +26,7 @@ import pymunk
 from . import geometry as geo
 from .impact import (Body2D, ContactResolution, approach, contact_keeping_centre, plastic_contact,
                      solve_forward, unit_vector)
+from .pymunk_engine import PymunkEngine, check_engine
 from .kernel import EV_CONTACT, CarParams, Dynamics, Recording, Shapes, advance, first_touch, piece_depths
 from .scenario import Scenario
 from .trajectory import ContactImpulse, ImpactEvent, Trajectory
@@ -70,6 +71,9 @@ class SimConfig:
     """Duration of the crash pulse the impulse model stands for (car-to-car pulses last about
     80-150 ms): a contact inside it keeps the impact's restitution at its centre."""
     max_impacts: int = 6
+    engine: str = "kernel"
+    """What integrates the motion: "kernel" (the compiled Heun integrator) or "pymunk" (pymunk's
+    own Space.step with the same tyre forces; a check of the kernel, much slower; use dt 1 ms)."""
     crush: str = "split"
     """How the first impact's overlap becomes crush: "split" between the cars (default) or
     "full" (cut out of both; counts the crush twice, for comparison)."""
@@ -384,6 +388,8 @@ class World:
                                      scenario.road.rolling_resistance, config)
         self._shapes = kernel_shapes(pieces)
         self._rec: Recording | None = None
+        check_engine(config.engine)
+        self._engine = PymunkEngine(self._params) if config.engine == "pymunk" else None
         self._no_recording = new_recording(1)
         n_p = self._shapes.pieces.shape[1]
         self._depths = np.zeros((n_p, n_p))
@@ -517,8 +523,9 @@ class World:
         return self._integrate(state, wheels, [], None, [], record, False, t0, t_end, dt)
 
     def _advance(self, run: _Run, dt: float, steps: int, detect: bool, coast: bool) -> int:
-        ev, run.t, run.idx, _ = advance(run.dyn, run.t, dt, steps, self._params, self._shapes, detect, coast,
-                                        run.contact, run.prev, run.rec, run.idx)
+        step = advance if self._engine is None else self._engine.advance
+        ev, run.t, run.idx, _ = step(run.dyn, run.t, dt, steps, self._params, self._shapes, detect, coast,
+                                     run.contact, run.prev, run.rec, run.idx)
         return ev
 
     def _integrate(self, state, wheels, impacts, second_restitution, notes, record, detect, t0, t_end, dt,
@@ -546,8 +553,9 @@ class World:
     def _locate_touch(self, run: _Run, dt: float) -> None:
         """Go back to the state before the penetrating step and bisect that step (in the
         kernel) until the first touch is known within ``contact_time_tol_s``."""
-        run.t = first_touch(run.dyn, run.prev, run.t - dt, dt, self.config.contact_time_tol_s, self._params,
-                            self._shapes, run.contact)
+        locate = first_touch if self._engine is None else self._engine.first_touch
+        run.t = locate(run.dyn, run.prev, run.t - dt, dt, self.config.contact_time_tol_s, self._params,
+                       self._shapes, run.contact)
 
     def _resolve_contact(self, run: _Run, impacts: list[_Impact], second_restitution, notes: list[str]) -> None:
         """A renewed contact: part of the impact still going on, or a new impact."""

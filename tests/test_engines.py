@@ -1,0 +1,38 @@
+"""Two engines, one model: pymunk's own Space.step against the compiled kernel."""
+
+import math
+import os
+
+import pytest
+
+from sim.scenario import load_scenario
+from sim.world import WHEEL_PRESETS, SimConfig, simulate
+
+from conftest import SCENARIOS
+
+
+@pytest.mark.parametrize("wheels_a", ["locked", "front"])
+@pytest.mark.parametrize("name", ["t1", "t3"])
+def test_pymunk_moving_the_bodies_agrees_with_the_kernel(name, wheels_a):
+    scn = load_scenario(os.path.join(SCENARIOS, f"jari_{name}.toml"))
+    speeds = {v.id: v.measured_speed_kmh for v in scn.vehicles}
+    wheels = {"A": WHEEL_PRESETS[wheels_a], "B": WHEEL_PRESETS["locked"]}
+    runs = [simulate(scn, speeds, wheels, restitution=(0.1, 0.0), second_restitution=(0.1, 0.0), config=cfg)
+            for cfg in (SimConfig(), SimConfig(engine="pymunk", dt_s=0.001))]
+    kernel, other = runs
+    assert all(kernel.at_rest) and all(other.at_rest)
+    for c in range(2):
+        a, b = kernel.rest_pose(c), other.rest_pose(c)
+        assert math.hypot(a.x - b.x, a.y - b.y) < 0.05
+        assert abs(a.heading_deg - b.heading_deg) < 1.0
+    # the same impacts, each at the same place and with as many impulses
+    assert [e.index for e in kernel.impacts] == [e.index for e in other.impacts]
+    for e, f in zip(kernel.impacts, other.impacts):
+        assert e.contacts == f.contacts and math.dist(e.center, f.center) < 0.05
+
+
+def test_an_unknown_engine_is_refused():
+    scn = load_scenario(os.path.join(SCENARIOS, "jari_t1.toml"))
+    from sim.world import World
+    with pytest.raises(ValueError, match="engine 'bullet'"):
+        World(scn, SimConfig(engine="bullet"))
