@@ -48,6 +48,8 @@ JOINT = 3
 CHECK_MAX = 24
 """Most lock-state combinations checked forward (every balanced one, up to this many)."""
 ALL_STATES = tuple(itertools.product((True, False), repeat=4))
+SETTLED_COST = 1e-4
+"""Rest misfit (squared tolerance units) below which the joint inversion keeps its start."""
 E_N_FLOOR = 0.02
 """Smallest normal restitution the ill-conditioned fall-back divides by (e = 0 would leave the
 closing speed unbounded)."""
@@ -166,6 +168,11 @@ def invert_together(world: World, wheels, start: np.ndarray, budget: int, counte
         return sum(pose_cost(scn, tr.states[-1, c], v.rest) for c, v in enumerate(scn.vehicles))
 
     x0 = start.reshape(-1)
+    f0 = f(x0)
+    if f0 <= SETTLED_COST:
+        # the cars do not meet again on the way (or it changes nothing): the single-car answers
+        # are the joint one, and the optimiser has nothing to do
+        return start, f0, None
     simplex = [x0] + [x0 + np.eye(6)[k] * (0.3, 0.3, 0.2, 0.3, 0.3, 0.2)[k] for k in range(6)]
     r = minimize(f, x0, method="Nelder-Mead", options={"maxfev": budget, "xatol": 1e-4, "fatol": 1e-6,
                                                          "initial_simplex": np.array(simplex), "adaptive": True})
@@ -276,7 +283,8 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
         use = sol
         if i < JOINT:
             post, cost, r = invert_together(world, sol.wheels, np.array(sol.post), 400, counter)
-            runs.append(optimizer_record("run-outs together, contacts on", r, sol.wheels))
+            if r is not None:
+                runs.append(optimizer_record("run-outs together, contacts on", r, sol.wheels))
             joint = solve_momentum(scn, world, sol.wheels, post, cost)
             use = joint if joint.score <= sol.score else sol
         check_world, centre_used = _checked_world(scn, use, opts)
