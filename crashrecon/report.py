@@ -94,6 +94,10 @@ def format_impacts(scn: Scenario, traj: Trajectory) -> list[str]:
                      f"dV {a} {e.delta_v_kmh(a):.1f} km/h, {b} {e.delta_v_kmh(b):.1f} km/h  "
                      f"energy {e.energy_dissipated_j / 1000:.1f} kJ  "
                      f"(e_n {_num(e.restitution_normal)}, e_t {_num(e.restitution_tangential)}{merged}{ach}){gain}")
+        if e.pdof_deg is not None and e.ees_kmh is not None:
+            lines.append(f"    PDOF {a} {_num(e.pdof_deg[a], 0)} deg, {b} {_num(e.pdof_deg[b], 0)} deg (SAE J224, clockwise "
+                         f"from straight ahead); EES {a} {e.ees_kmh[a]:.1f} km/h, {b} {e.ees_kmh[b]:.1f} km/h "
+                         f"(energy split by {e.ees_basis})")
     return lines
 
 

@@ -75,6 +75,15 @@ class ImpactEvent:
     velocity_change: dict[str, tuple[float, float, float]] | None = None
     """Change of (vx, vy, yaw_rate) per car made by the impulses alone (no tyre forces);
     ``None``: the post minus the pre velocities (a single impulse)."""
+    pdof_deg: dict[str, float] | None = None
+    """Principal direction of force per car (SAE J224): where the impact's total impulse on that
+    car comes from, 0 = from straight ahead, clockwise positive, in (-180, 180]; from the car's
+    heading when the impact began."""
+    ees_kmh: dict[str, float] | None = None
+    """Energy-equivalent speed per car: sqrt(2 E_car / m) with the dissipated energy split between
+    the cars in proportion to the crush each took (``ees_basis``); 1/2 m EES^2 summed over both
+    cars is the energy dissipated."""
+    ees_basis: str = ""
     achieved_restitution: tuple[float, float] | None = None
     """(e_n, e_t) the impact as a whole achieved at its centre: the relative velocity of the two
     body points at the centre after all its impulses against before, in the contact frame."""
@@ -239,6 +248,22 @@ class Trajectory:
             raise ValueError(f"damaged trajectory: {type(e).__name__} {e}") from None
 
 
+def pdof_deg(impulse: tuple[float, float], heading_rad: float) -> float:
+    """SAE J224 principal direction of force of an impulse on a car with the given heading:
+    where the force comes from, 0 = from straight ahead, clockwise positive, in (-180, 180]."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    fx, fy = c * impulse[0] + s * impulse[1], -s * impulse[0] + c * impulse[1]  # body frame
+    ccw = math.degrees(math.atan2(-fy, -fx))  # the direction it comes from, CCW from the nose
+    out = -ccw
+    return 180.0 if out <= -180.0 else out
+
+
+def ees_kmh(energy_j: float, masses: tuple[float, float], shares: tuple[float, float]) -> tuple[float, float]:
+    """Energy-equivalent speeds of both cars when they take ``shares`` of the dissipated energy."""
+    e = max(energy_j, 0.0)
+    return tuple(ms_to_kmh(math.sqrt(2.0 * e * sh / m)) for m, sh in zip(masses, shares))
+
+
 def _finite_or_none(v: float) -> float | None:
     return None if v is None or not math.isfinite(v) else round(float(v), 6)
 
@@ -258,6 +283,9 @@ def impact_to_dict(e: ImpactEvent) -> dict:
         "energy_gained_j": round(e.energy_gained_j, 3),
         "achieved_restitution": None if e.achieved_restitution is None else
         {"normal": _finite_or_none(e.achieved_restitution[0]), "tangential": _finite_or_none(e.achieved_restitution[1])},
+        "pdof_deg": None if e.pdof_deg is None else {k: round(v, 2) for k, v in e.pdof_deg.items()},
+        "ees_kmh": None if e.ees_kmh is None else {k: round(v, 3) for k, v in e.ees_kmh.items()},
+        "ees_basis": e.ees_basis,
         "source": e.source, "contacts": e.contacts, "end_time_s": e.end_time_s, "duration_s": round(e.duration_s, 6),
         "velocity_change": {k: list(e._change(k)) for k in ids},
         "impulses": [{"time_s": round(c.time_s, 6), "points": [list(p) for p in c.points],
@@ -281,6 +309,7 @@ def impact_from_dict(d: dict) -> ImpactEvent:
                                       str(c["rule"]), tuple(tuple(g) for g in c.get("cgs", ((math.nan,) * 2,) * 2)))
                         for c in d.get("impulses", ())),
         velocity_change={k: tuple(v) for k, v in d["velocity_change"].items()} if d.get("velocity_change") else None,
+        pdof_deg=d.get("pdof_deg"), ees_kmh=d.get("ees_kmh"), ees_basis=d.get("ees_basis", ""),
         achieved_restitution=None if not ach else (float(ach["normal"] if ach["normal"] is not None else math.nan),
                                                    float(ach["tangential"] if ach["tangential"] is not None else math.nan)),
     )

@@ -29,7 +29,7 @@ from .impact import (Body2D, ContactResolution, approach, contact_keeping_centre
 from .pymunk_engine import PymunkEngine, check_engine
 from .kernel import EV_CONTACT, CarParams, Dynamics, Recording, Shapes, advance, first_touch, piece_depths
 from .scenario import Scenario
-from .trajectory import ContactImpulse, ImpactEvent, Trajectory
+from .trajectory import ContactImpulse, ImpactEvent, Trajectory, ees_kmh, pdof_deg
 from .units import kmh_to_ms
 from .vehicle import CORNERING_STIFFNESS_PER_N, Vehicle
 
@@ -292,20 +292,24 @@ class _Impact:
         """True when the centre still pushes the cars apart with ``extra`` added to its impulse."""
         return (self.centre_impulse[0] + extra[0]) * self.normal[0] + (self.centre_impulse[1] + extra[1]) * self.normal[1] < 0.0
 
-    def event(self, ids: tuple[str, str]) -> ImpactEvent:
-        """The finished impact."""
+    def event(self, ids: tuple[str, str], crush_shares: tuple[float, float], basis: str) -> ImpactEvent:
+        """The finished impact; ``crush_shares`` split its dissipated energy between the cars."""
         pre, ch = self.pre, self.change
         u_t, u_n = self.u_pre
         a_t, a_n = self.achieved()
         e_n = -a_n / u_n if abs(u_n) > 1e-9 else math.nan
         e_t = -a_t / u_t if abs(u_t) > 1e-6 else math.nan
         total = (sum(p[0] for c in self.parts for p in c.impulses), sum(p[1] for c in self.parts for p in c.impulses))
+        energy = float(sum(c.energy_dissipated_j for c in self.parts))
+        pdof = {ids[0]: pdof_deg(total, self.angles0[0]), ids[1]: pdof_deg((-total[0], -total[1]), self.angles0[1])}
+        ees = ees_kmh(energy, (self.bodies[0].mass, self.bodies[1].mass), crush_shares)
         return ImpactEvent(
             index=self.index, time_s=float(self.time_s), center=self.center, normal=self.normal,
             restitution_normal=self.e[0], restitution_tangential=self.e[1], impulse=total,
             pre={ids[0]: pre[0], ids[1]: pre[1]}, post={ids[0]: self.post[0], ids[1]: self.post[1]},
             energy_dissipated_j=float(sum(c.energy_dissipated_j for c in self.parts)), source=self.source,
             impulses=tuple(self.parts), velocity_change={ids[0]: tuple(ch[0]), ids[1]: tuple(ch[1])},
+            pdof_deg=pdof, ees_kmh={ids[0]: ees[0], ids[1]: ees[1]}, ees_basis=basis,
             achieved_restitution=(e_n, e_t))
 
 
@@ -633,6 +637,14 @@ class World:
         imp.add(t, state, r, centre_parts)
         return (r.post_a, r.post_b)
 
+    def _crush_shares(self, index: int) -> tuple[tuple[float, float], str]:
+        """How an impact's dissipated energy is split between the cars, and why."""
+        lost = self.first.crush_lost_m2
+        if index == 1 and sum(lost) > 0.0:
+            return (lost[0] / sum(lost), lost[1] / sum(lost)), "the first impact's crush areas of the two cars"
+        ka, kb = (v.crush_stiffness for v in self.scenario.vehicles)
+        return (kb / (ka + kb), ka / (ka + kb)), "the crush stiffnesses (no crush geometry after the first impact)"
+
     def _bodies_at(self, state) -> tuple[Body2D, Body2D]:
         return tuple(Body2D(b.mass, b.inertia, (float(state[c, 0]), float(state[c, 1])))
                      for c, b in enumerate(self.bodies))
@@ -659,7 +671,7 @@ class World:
                 notes.append(f"vehicle {scn.ids[c]} still moving at the time limit {t_end:g} s")
         return Trajectory(
             ids=scn.ids, t=out_t[:idx].copy(), states=out_s[:idx].copy(), wheel_forces=out_f[:idx].copy(),
-            sliding=out_sl[:idx].copy(), impacts=tuple(i.event(scn.ids) for i in impacts),
+            sliding=out_sl[:idx].copy(), impacts=tuple(i.event(scn.ids, *self._crush_shares(i.index)) for i in impacts),
             outlines=tuple(tuple(p) for p in self.pieces),
             original_outlines=tuple(v.outline() for v in scn.vehicles),
             wheel_positions=tuple(v.wheel_positions() for v in scn.vehicles),

@@ -137,3 +137,22 @@ def test_the_report_gives_the_achieved_restitution_and_no_negative_zero(capsys):
     line = next(ln for ln in out.splitlines() if ln.startswith("impact 1"))
     assert "achieved at its centre e_n 0.10" in line and "impulses" in line
     assert "-0.00" not in out
+
+
+def test_pdof_and_ees_of_a_rear_end_and_a_t_bone(rear_end):
+    tr = simulate(rear_end, {"A": 50.0, "B": 20.0})
+    e = tr.impact(1)
+    # the car behind is struck at its front, the one ahead from behind
+    assert e.pdof_deg["A"] == pytest.approx(0.0, abs=1e-6)
+    assert abs(e.pdof_deg["B"]) == pytest.approx(180.0, abs=1e-6)
+    m = {v.id: v.mass for v in rear_end.vehicles}
+    energy = sum(0.5 * m[k] * (e.ees_kmh[k] / 3.6) ** 2 for k in m)
+    assert energy == pytest.approx(e.energy_dissipated_j, rel=1e-9)
+    # JARI T3: A (heading +X) drives into B's left side (B heads +Y, its left is -X): A is
+    # struck from ahead, B from its left, counter-clockwise from its nose
+    scn, tr = at_test_speeds("t3", "locked")
+    e = tr.impact(1)
+    assert abs(e.pdof_deg["A"]) < 30.0 and -120.0 < e.pdof_deg["B"] < -60.0
+    # equal crush areas at equal stiffness: the energy splits in inverse proportion to mass
+    ratio = (e.ees_kmh["A"] / e.ees_kmh["B"]) ** 2
+    assert ratio == pytest.approx(scn.vehicles[1].mass / scn.vehicles[0].mass, rel=1e-6)
