@@ -101,6 +101,13 @@ def format_impacts(scn: Scenario, traj: Trajectory) -> list[str]:
     return lines
 
 
+def same_turn(heading_deg: float, measured_deg: float) -> float:
+    """A heading shown in the measured value's turn: headings compare modulo 360, so 380.2 beside
+    a measured 353 reads as 20.2."""
+    base = 360.0 * math.floor(measured_deg / 360.0)
+    return base + (heading_deg - base) % 360.0
+
+
 def format_rest_table(scn: Scenario, traj: Trajectory) -> list[str]:
     """Simulated against measured rest poses, with errors marked against the tolerance."""
     tol = scn.tolerance
@@ -109,7 +116,10 @@ def format_rest_table(scn: Scenario, traj: Trajectory) -> list[str]:
              f"(tolerance {tol.x:g} m, {tol.y:g} m, {tol.heading_deg:g} deg)"]
     for c, v in enumerate(scn.vehicles):
         p = traj.rest_pose(c)
-        sim = f"{p.x:7.2f} {p.y:7.2f} {p.heading_deg:8.1f}"
+        heading = p.heading_deg
+        if v.rest is not None and not tol.heading_unwrapped:
+            heading = same_turn(heading, v.rest.heading_deg)
+        sim = f"{p.x:7.2f} {p.y:7.2f} {heading:8.1f}"
         moving = "" if traj.at_rest[c] else "  (still moving)"
         e = errs[v.id]
         if e is None:
@@ -222,6 +232,12 @@ def format_reconstruction(r) -> list[str]:
     scn, traj = r.scenario, r.trajectory
     lines = [f"{scn.name}: reconstruction, method {r.method}, {r.evaluations} simulations, {r.wall_time_s:.1f} s, "
              f"{r.verdict.upper().replace('_', ' ')} ({VERDICT_TEXT[r.verdict]})"]
+    a = r.assumptions
+    lines.append(f"  road: mu {scn.road.friction:g}, rolling resistance {scn.road.rolling_resistance:g}; "
+                 f"step {a.get('dt_s', 0.004) * 1000:g} ms; crush {a.get('crush', 'split')}")
+    lines.append(f"  objective {r.fit.objective:.2f}: the sum of the squared rest misfits in tolerance units (1 per "
+                 "coordinate at the tolerance), plus the marks' distance from the second-impact centre in units of "
+                 "0.5 m, squared, where there are marks")
     lines.append(f"  unknowns: {', '.join(r.unknowns) or '-'}")
     lines.append(f"  restitution: first impact e_n {_num(r.restitution[0], 3)}, e_t {_num(r.restitution[1], 3)}; "
                  f"later impacts e_n {_num(r.second_restitution[0], 3)}, e_t {_num(r.second_restitution[1], 3)}")
@@ -246,10 +262,14 @@ def format_reconstruction(r) -> list[str]:
                          f"= {math.hypot(post[0], post[1]) * 3.6:.1f} km/h, yaw rate {post[2]:+.2f} rad/s")
     k = traj.impact(2)
     if k is not None:
-        mk = "" if r.fit.mark_distance_m is None else f", marks {r.fit.mark_distance_m:.2f} m from it"
-        meas = "" if scn.measured_second_impact is None else \
-            f"; measured {point_text(scn.measured_second_impact)}"
-        lines.append(f"second impact at t = {k.time_s:.3f} s, centre {point_text(k.center)} m{mk}{meas}")
+        said = []
+        if r.fit.mark_distance_m is not None:
+            said.append(f"{r.fit.mark_distance_m:.2f} m from the marks")
+        if scn.measured_second_impact is not None:
+            said.append(f"{math.dist(k.center, scn.measured_second_impact):.2f} m from the measured centre "
+                        f"{point_text(scn.measured_second_impact)}")
+        where = f"; simulated second-impact centre {'; '.join(said)}" if said else ""
+        lines.append(f"second impact at t = {k.time_s:.3f} s, centre {point_text(k.center)} m{where}")
     else:
         lines.append("no second impact in the reconstructed motion")
     lines += format_rest_table(scn, traj)
