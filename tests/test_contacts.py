@@ -2,6 +2,7 @@
 reports what its impulses did."""
 
 import math
+import re
 import os
 
 import numpy as np
@@ -136,7 +137,7 @@ def test_the_report_gives_the_achieved_restitution_and_no_negative_zero(capsys):
     out = capsys.readouterr().out
     line = next(ln for ln in out.splitlines() if ln.startswith("impact 1"))
     assert "achieved at its centre e_n 0.10" in line and "impulses" in line
-    assert "-0.00" not in out
+    assert not re.search(r"-0\.0+(?![0-9])", out)  # no negative zero
 
 
 def test_pdof_and_ees_of_a_rear_end_and_a_t_bone(rear_end):

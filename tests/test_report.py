@@ -1,6 +1,7 @@
 """The terminal report says what a reconstructionist needs in words, without -0.00."""
 
 import os
+import re
 
 import pytest
 
@@ -24,7 +25,7 @@ def test_a_reconstruction_report_names_its_assumptions_objective_and_second_impa
     text = "\n".join(report.format_reconstruction(r))
     assert "road: mu 0.65" in text and "step 4 ms" in text
     assert "sum of the squared rest misfits in tolerance units" in text
-    assert "-0.00" not in text
+    assert not re.search(r"-0\.0+(?![0-9])", text)  # no negative zero
     if r.trajectory.impact(2) is not None:
         assert "simulated second-impact centre" in text and "m from the marks" in text
         assert "m from the measured centre (2.27, 1.95)" in text
