@@ -107,7 +107,10 @@ def _check_outputs(args, inputs: tuple[str, ...] = (), max_duration_s: float | N
         if frames > MAX_FRAMES:
             raise UsageError(f"--fps {args.fps} --speed-factor {sf:g}: up to {frames:.0f} frames for "
                              f"{max_duration_s:g} s of motion, more than {MAX_FRAMES}; lower --fps or --speed-factor")
-    flags = {f"--{f}": getattr(args, f, None) for f in ("json", "gif", "mp4", "png", "markdown")}
+    report_path = getattr(args, "report", None)
+    if report_path is not None and Path(report_path).suffix.lower() not in (".html", ".htm"):
+        raise UsageError(f"--report {report_path}: the file name must end in .html")
+    flags = {f"--{f}": getattr(args, f, None) for f in ("json", "gif", "mp4", "png", "markdown", "report")}
     try:
         check_paths(flags, inputs)
     except OutputError as e:
@@ -119,6 +122,10 @@ def _warn(*sources) -> None:
     for src in sources:
         for w in getattr(src, "warnings", ()):
             print(f"warning: {w}", file=sys.stderr)
+
+
+def _measured(scn: Scenario) -> dict:
+    return {v.id: v.rest for v in scn.vehicles if v.rest is not None}
 
 
 def _write_media(args, out: Outputs, traj, scn: Scenario, speeds: dict[str, float], label: str) -> list[str]:
@@ -139,6 +146,27 @@ def _write_media(args, out: Outputs, traj, scn: Scenario, speeds: dict[str, floa
         write_plate(traj, out.stage(args.png), measured_rest=measured, title=label, speeds_kmh=speeds)
         said.append(f"wrote {args.png}")
     return said
+
+
+def _write_report(args, out: Outputs, doc: dict, traj, measured, title: str, speeds) -> list[str]:
+    """The self-contained HTML page, with the plate and the animation embedded (the ones asked
+    for, or made for the page)."""
+    if not getattr(args, "report", None):
+        return []
+    import tempfile  # noqa: PLC0415
+
+    from render import write_animation, write_plate  # noqa: PLC0415
+
+    from . import html_report  # noqa: PLC0415
+
+    with tempfile.TemporaryDirectory() as tmp:
+        plate, gif = Path(tmp) / "plate.png", Path(tmp) / "anim.gif"
+        write_plate(traj, plate, measured_rest=measured, title=title, speeds_kmh=speeds)
+        write_animation(traj, gif, fps=args.fps, speed_factor=args.speed_factor, measured_rest=measured,
+                        title=title, progress=False)
+        page = html_report.build(report.finite(doc), plate.read_bytes(), gif.read_bytes())
+    report.write_text(out.stage(args.report), page)
+    return [f"wrote {args.report}"]
 
 
 def cmd_simulate(args) -> int:
@@ -176,9 +204,11 @@ def cmd_simulate(args) -> int:
         print(f"note: {n}")
     with Outputs() as out:
         said = [f"wrote {args.json}"] if args.json else []
+        doc = report.simulation_dict(scn, traj, speeds, assumptions) if (args.json or args.report) else None
         if args.json:
-            report.write_json(out.stage(args.json), report.simulation_dict(scn, traj, speeds, assumptions))
+            report.write_json(out.stage(args.json), doc)
         said += _write_media(args, out, traj, scn, speeds, f"{scn.name} (simulation)")
+        said += _write_report(args, out, doc, traj, _measured(scn), f"{scn.name} (simulation)", speeds)
     for line in said:
         print(line)
     return 0
@@ -217,9 +247,12 @@ def cmd_reconstruct(args) -> int:
         print(line)
     with Outputs() as out:
         said = [f"wrote {args.json}"] if args.json else []
+        doc = report.reconstruction_dict(r) if (args.json or args.report) else None
         if args.json:
-            report.write_json(out.stage(args.json), report.reconstruction_dict(r))
-        said += _write_media(args, out, r.trajectory, scn, r.speeds_kmh, f"{scn.name} ({r.method} reconstruction)")
+            report.write_json(out.stage(args.json), doc)
+        label = f"{scn.name} ({r.method} reconstruction)"
+        said += _write_media(args, out, r.trajectory, scn, r.speeds_kmh, label)
+        said += _write_report(args, out, doc, r.trajectory, _measured(scn), label, r.speeds_kmh)
     for line in said:
         print(line)
     return 0
@@ -269,8 +302,8 @@ def cmd_render(args) -> int:
     """Draw a saved result again."""
     from render import load_result  # noqa: PLC0415
 
-    if not (args.gif or args.mp4 or args.png):
-        raise UsageError("give at least one of --gif, --mp4, --png")
+    if not (args.gif or args.mp4 or args.png or args.report):
+        raise UsageError("give at least one of --gif, --mp4, --png, --report")
     _check_outputs(args, (args.result,))
     data = load_result(args.result)
     _check_outputs(args, (args.result,), data.trajectory.duration_s)
@@ -287,6 +320,10 @@ def cmd_render(args) -> int:
             write_plate(data.trajectory, out.stage(args.png), measured_rest=measured, title=data.title,
                         speeds_kmh=data.speeds_kmh)
             said.append(f"wrote {args.png}")
+        if args.report:
+            import json  # noqa: PLC0415
+            doc = json.loads(Path(args.result).read_text(encoding="utf-8"))
+            said += _write_report(args, out, doc, data.trajectory, measured, data.title, data.speeds_kmh)
     for line in said:
         print(line)
     return 0
@@ -363,6 +400,8 @@ CRUSH_HELP = ("how the first impact's overlap becomes crush: split (default: tak
 
 
 def _add_media_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--report", metavar="OUT.html",
+                   help="write one self-contained HTML page (plate and animation embedded) to hand over")
     p.add_argument("--gif", metavar="PATH", help="write an animation (GIF)")
     p.add_argument("--mp4", metavar="PATH", help="write an animation (MP4, needs imageio-ffmpeg)")
     p.add_argument("--png", metavar="PATH", help="write a trajectory plate (PNG)")

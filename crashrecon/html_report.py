@@ -1,0 +1,150 @@
+"""One self-contained HTML page to hand over: the scenario and its assumptions, the trajectory
+plate and the animation (embedded), the speeds with their intervals and verdict, the impacts,
+the rest poses against the measured ones, and the notes. No external links: it reads offline and
+prints. Built from the result document (the ``--json`` contract), so page and JSON agree.
+
+Every number a reader (or a test) may want to check carries ``data-key`` naming where it comes
+from in the JSON, e.g. ``vehicles.A.pre_impact_speed_kmh``.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import math
+
+STYLE = """
+body { font-family: sans-serif; margin: 2em; color: #222; max-width: 60em; }
+h1 { font-size: 1.4em; } h2 { font-size: 1.1em; margin-top: 1.6em; border-bottom: 1px solid #ccc; }
+table { border-collapse: collapse; margin: 0.6em 0; } td, th { border: 1px solid #bbb; padding: 0.2em 0.6em; }
+th { background: #eee; text-align: left; } td.num { text-align: right; font-variant-numeric: tabular-nums; }
+.verdict { font-weight: bold; } .out { color: #b00; font-weight: bold; } img { max-width: 100%; }
+@media print { body { margin: 0.5em; } img { page-break-inside: avoid; } }
+"""
+
+
+def _e(v) -> str:
+    return html.escape(str(v))
+
+
+def _fmt(v, digits: int) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    text = f"{v:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
+
+
+def _num(v, digits: int = 1, key: str | None = None) -> str:
+    text = _fmt(v, digits)
+    attr = f' data-key="{_e(key)}"' if key else ""
+    return f'<td class="num"{attr}>{text}</td>'
+
+
+def _image(data: bytes | None, mime: str, alt: str) -> str:
+    if not data:
+        return ""
+    return f'<p><img alt="{_e(alt)}" src="data:{mime};base64,{base64.b64encode(data).decode()}"></p>'
+
+
+def _row(cells: list[str]) -> str:
+    return "<tr>" + "".join(cells) + "</tr>"
+
+
+def build(doc: dict, plate_png: bytes | None = None, animation_gif: bytes | None = None) -> str:
+    """The page for a result document (simulation or reconstruction)."""
+    name = doc.get("scenario", "")
+    method = doc.get("method")
+    title = f"{name}: {method} reconstruction" if method else f"{name}: forward simulation"
+    out = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{_e(title)}</title>",
+           f"<style>{STYLE}</style></head><body>", f"<h1>{_e(title)}</h1>",
+           f"<p>Scenario file: {_e(doc.get('scenario_file', '-'))}</p>"]
+    if method:
+        out.append(f'<p class="verdict" data-key="verdict">{_e(doc.get("verdict", "-"))}</p>')
+    out += _speeds(doc), _impacts(doc), _rest(doc)
+    out.append("<h2>Pictures</h2>")
+    out.append(_image(plate_png, "image/png", "trajectory plate"))
+    out.append(_image(animation_gif, "image/gif", "animation"))
+    out.append(_assumptions(doc))
+    notes = doc.get("notes") or []
+    if notes:
+        out.append("<h2>Notes</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
+    out.append("</body></html>")
+    return "\n".join(x for x in out if x)
+
+
+def _speeds(doc: dict) -> str:
+    rows = ["<h2>Speeds</h2><table><tr><th>car</th><th>pre-impact speed km/h</th><th>interval inside the "
+            "tolerance km/h</th><th>measured km/h (scoring only)</th><th>wheels LF RF LR RR</th></tr>"]
+    for vid, v in doc.get("vehicles", {}).items():
+        iv = v.get("speed_interval_kmh")
+        ivs = "-" if not iv else f"{iv[0]:.1f} - {iv[1]:.1f}"
+        bits = "".join("1" if b else "0" for b in v.get("wheels_locked", []))
+        src = " (inferred)" if v.get("wheels_inferred") else ""
+        rows.append(_row([f"<td>{_e(vid)}</td>", _num(v.get("pre_impact_speed_kmh"), 1, f"vehicles.{vid}.pre_impact_speed_kmh"),
+                          f'<td data-key="vehicles.{_e(vid)}.speed_interval_kmh">{_e(ivs)}</td>',
+                          _num(v.get("measured_speed_kmh"), 1, f"vehicles.{vid}.measured_speed_kmh"),
+                          f"<td>{bits}{src}</td>"]))
+    return "\n".join(rows) + "</table>"
+
+
+def _impacts(doc: dict) -> str:
+    impacts = doc.get("impacts", [])
+    if not impacts:
+        return "<h2>Impacts</h2><p>No impact resolved.</p>"
+    ids = list(doc.get("vehicles", {}))
+    head = "".join(f"<th>dV {i} km/h</th><th>PDOF {i} deg</th><th>EES {i} km/h</th>" for i in ids)
+    rows = ["<h2>Impacts</h2><table><tr><th>impact</th><th>time s</th><th>centre x, y m</th>" + head +
+            "<th>energy dissipated kJ</th><th>achieved e_n</th></tr>"]
+    for k, e in enumerate(impacts):
+        cells = [f"<td>{e['index']}</td>", _num(e.get("time_s"), 3, f"impacts.{k}.time_s"),
+                 f'<td data-key="impacts.{k}.center">{_fmt(e["center"][0], 2)}, {_fmt(e["center"][1], 2)}</td>']
+        for i in ids:
+            cells += [_num(e["delta_v_kmh"].get(i), 1, f"impacts.{k}.delta_v_kmh.{i}"),
+                      _num((e.get("pdof_deg") or {}).get(i), 0, f"impacts.{k}.pdof_deg.{i}"),
+                      _num((e.get("ees_kmh") or {}).get(i), 1, f"impacts.{k}.ees_kmh.{i}")]
+        ach = (e.get("achieved_restitution") or {}).get("normal")
+        cells += [_num(e["energy_dissipated_j"] / 1000.0, 1, f"impacts.{k}.energy_dissipated_kj"),
+                  _num(ach, 2, f"impacts.{k}.achieved_restitution.normal")]
+        rows.append(_row(cells))
+    basis = impacts[0].get("ees_basis")
+    note = f"<p>EES: the dissipated energy split by {_e(basis)}.</p>" if basis else ""
+    return "\n".join(rows) + "</table>" + note
+
+
+def _rest(doc: dict) -> str:
+    rows = ["<h2>Rest poses</h2><table><tr><th>car</th><th>simulated x, y m, heading deg</th>"
+            "<th>measured</th><th>error x m</th><th>error y m</th><th>error heading deg</th></tr>"]
+    for vid, v in doc.get("vehicles", {}).items():
+        s, m, err = v.get("rest"), v.get("measured_rest"), v.get("rest_error")
+        sim = "-" if not s else f"{_fmt(s['x'], 2)}, {_fmt(s['y'], 2)}, {_fmt(s['heading_deg'], 1)}"
+        meas = "-" if not m else f"{_fmt(m['x'], 2)}, {_fmt(m['y'], 2)}, {_fmt(m['heading_deg'], 1)}"
+        cells = [f"<td>{_e(vid)}</td>", f"<td>{sim}</td>", f"<td>{meas}</td>"]
+        for k, d in (("x", 2), ("y", 2), ("heading_deg", 1)):
+            val = None if not err else err[k]
+            cell = _num(val, d, f"vehicles.{vid}.rest_error.{k}")
+            if err and not err["inside_tolerance"][k]:
+                cell = cell.replace('class="num"', 'class="num out"')
+            cells.append(cell)
+        rows.append(_row(cells))
+    return "\n".join(rows) + "</table>"
+
+
+def _assumptions(doc: dict) -> str:
+    a = doc.get("assumptions") or {}
+    items = []
+    for key in ("dt_s", "crush", "engine", "friction", "rolling_resistance"):
+        if key in a:
+            items.append(f"<li>{_e(key)}: {_e(a[key])}</li>")
+    fi = a.get("first_impact")
+    if isinstance(fi, dict):
+        items.append(f"<li>first impact: centre {_e(fi.get('center'))} from {_e(fi.get('center_source'))}, plane "
+                     f"{_e(fi.get('plane_angle_deg'))} deg from {_e(fi.get('plane_source'))}, overlap "
+                     f"{_e(fi.get('overlap_area_m2'))} m^2</li>")
+    r = a.get("restitution")
+    if r:
+        items.append(f"<li>restitution: {_e(r)}</li>")
+    for key in ("unknowns", "bounds", "fixed_restitution", "wheel_candidates", "start", "fit_impact_centre",
+                "pre_impact_velocity", "lock_states"):
+        if key in a:
+            items.append(f"<li>{_e(key)}: {_e(a[key])}</li>")
+    return "<h2>Assumptions</h2><ul>" + "".join(items) + "</ul>" if items else ""
