@@ -143,9 +143,16 @@ def _write_media(args, out: Outputs, traj, scn: Scenario, speeds: dict[str, floa
             n = write_animation_safe(traj, out.stage(path), args, measured, title, progress)
             said.append(f"wrote {path} ({n} frames, {args.fps} fps, speed factor {args.speed_factor:g})")
     if args.png:
-        write_plate(traj, out.stage(args.png), measured_rest=measured, title=label, speeds_kmh=speeds)
+        write_plate(traj, out.stage(args.png), measured_rest=measured, title=label, speeds_kmh=speeds,
+                    **_evidence(scn))
         said.append(f"wrote {args.png}")
     return said
+
+
+def _evidence(scn: Scenario) -> dict:
+    """What the pictures show of the second impact's evidence."""
+    marks = {v.id: tuple(v.mark_point()) for v in scn.vehicles if v.mark_point() is not None}
+    return {"marks": marks, "measured_second_impact": scn.measured_second_impact}
 
 
 def _write_report(args, out: Outputs, doc: dict, traj, measured, title: str, speeds) -> list[str]:
@@ -318,7 +325,8 @@ def cmd_render(args) -> int:
         if args.png:
             from render import write_plate  # noqa: PLC0415
             write_plate(data.trajectory, out.stage(args.png), measured_rest=measured, title=data.title,
-                        speeds_kmh=data.speeds_kmh)
+                        speeds_kmh=data.speeds_kmh, marks=data.marks,
+                        measured_second_impact=data.measured_second_impact)
             said.append(f"wrote {args.png}")
         if args.report:
             import json  # noqa: PLC0415

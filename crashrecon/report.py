@@ -52,9 +52,12 @@ def simulation_dict(scn: Scenario, traj: Trajectory, speeds_kmh: dict[str, float
         }
         if v.measured_speed_kmh is not None:
             vehicles[v.id]["measured_speed_kmh"] = v.measured_speed_kmh
+        mark = v.mark_point()
+        vehicles[v.id]["second_impact_mark_body"] = None if mark is None else [float(mark[0]), float(mark[1])]
     return {
         "format": RESULT_FORMAT, "version": RESULT_VERSION, "scenario": scn.name,
         "scenario_file": scn.source, "impacts": [impact_to_dict(e) for e in traj.impacts],
+        "measured_second_impact": None if scn.measured_second_impact is None else list(scn.measured_second_impact),
         "vehicles": vehicles, "assumptions": assumptions, "notes": list(traj.notes),
         "trajectory": traj.to_dict(every=trajectory_every),
     }

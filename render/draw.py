@@ -37,12 +37,14 @@ def font(size_px: int, bold: bool = False) -> pygame.font.Font:
 
 def text(surface: pygame.Surface, s: str, pos: Point, size_px: int = 20,
          colour: Colour = TEXT_COLOUR, anchor: str = "topleft", bold: bool = False,
-         background: Colour | None = None) -> pygame.Rect:
+         background: Colour | None = None, antialias: bool = True) -> pygame.Rect:
     """Draw ``s`` with its ``anchor`` (a pygame.Rect attribute name) at ``pos``; return its box.
 
     ``background`` fills a slightly padded box behind the text, so that it reads over lines.
+    ``antialias=False`` keeps to the text colour exactly (over a car's colour, blended edge
+    pixels would be taken for the car's own by a fixed palette).
     """
-    img = font(size_px, bold).render(s, True, colour)
+    img = font(size_px, bold).render(s, antialias, colour)
     rect = img.get_rect(**{anchor: (round(pos[0]), round(pos[1]))})
     if background is not None:
         pygame.draw.rect(surface, background, rect.inflate(4, 2))

@@ -123,6 +123,8 @@ class FrameRenderer:
         draw.north_arrow(surf, (w - 24, 34))
         if self.title:
             draw.text(surf, self.title, (w / 2, 8), 24, anchor="midtop", bold=True)
+        if min(w, h) >= 300:
+            self._legend(surf)
         return surf
 
     # ------------------------------------------------------------ trails
@@ -188,11 +190,29 @@ class FrameRenderer:
         draw.text(surf, f"t = {time_s:.{self.clock_decimals}f} s", (12, 8), 26, bold=True)
         if not self.show_speeds:
             return
+        speeds, before = hud_speeds_kmh(self.traj, time_s, state)
         x = 12.0
         for c, vid in enumerate(self.traj.ids):
-            kmh = ms_to_kmh(math.hypot(state[c, VX], state[c, VY]))
-            r = draw.text(surf, f"{vid}  {kmh:5.1f} km/h", (x, 34), 20, CAR_EDGE_COLOURS[c], bold=True)
+            r = draw.text(surf, f"{vid}  {speeds[c]:5.1f} km/h", (x, 34), 20, CAR_EDGE_COLOURS[c], bold=True)
             x = r.right + 18
+        if before:
+            draw.text(surf, "before the impact", (x, 34), 18, TEXT_COLOUR)
+
+    def _legend(self, surf: pygame.Surface) -> None:
+        # what the wheels and the cut-away outline mean, in a corner
+        w, h = self.view.size
+        x, y = w - 215, h - 62
+        for k, (locked, label) in enumerate(((True, "locked wheel"), (False, "rolling wheel"))):
+            cy = y + 18 * k
+            tyre = np.array([[x, cy - 4], [x + 14, cy - 4], [x + 14, cy + 4], [x, cy + 4]], float)
+            draw.wheels(surf, tyre[None], [locked])
+            draw.text(surf, label, (x + 20, cy), 15, TEXT_COLOUR, "midleft")
+        cy = y + 36
+        # an outline with a notch, in the text colour (the cars' own colours stay theirs alone)
+        notch = [(x, cy - 5), (x + 14, cy - 5), (x + 14, cy - 1), (x + 10, cy - 1), (x + 10, cy + 2),
+                 (x + 14, cy + 2), (x + 14, cy + 5), (x, cy + 5)]
+        pygame.draw.polygon(surf, TEXT_COLOUR, notch, 1)
+        draw.text(surf, "outline with the crush cut away", (x + 20, cy), 15, TEXT_COLOUR, "midleft")
 
     def surface(self, time_s: float) -> pygame.Surface:
         """A new surface with the scene at ``time_s`` (clamped to the trajectory)."""
@@ -204,6 +224,8 @@ class FrameRenderer:
         self._paths(surf, k, state)
         for c in range(2):
             self._car(surf, c, state[c])
+            p = self.view.to_px(state[c, X], state[c, Y])
+            draw.text(surf, self.traj.ids[c], p, 18, CAR_EDGE_COLOURS[c], "center", True, antialias=False)
         for colour, dashes in self._rest_dashes:
             for a, b in dashes:
                 pygame.draw.line(surf, colour, a, b, 2)
@@ -219,6 +241,15 @@ class FrameRenderer:
     def array(self, time_s: float) -> np.ndarray:
         """The frame at ``time_s`` as an (H, W, 3) uint8 array."""
         return surface_to_array(self.surface(time_s))
+
+
+def hud_speeds_kmh(traj: Trajectory, time_s: float, state: np.ndarray) -> tuple[list[float], bool]:
+    """Each car's speed to show at ``time_s``, and whether it is the pre-impact one: until the
+    first impulse (the first frame, t = 0) the cars still move as they came in."""
+    first = traj.impact(1)
+    if first is not None and time_s <= first.time_s + 1e-9:
+        return [ms_to_kmh(math.hypot(*first.pre[vid][:2])) for vid in traj.ids], True
+    return [ms_to_kmh(math.hypot(state[c, VX], state[c, VY])) for c in range(2)], False
 
 
 def draw_frame(traj: Trajectory, time_s: float, view: View, *,

@@ -61,8 +61,9 @@ class _Labels:
         self.taken = list(blocked)
         self.bounds = surface.get_rect().inflate(-8, -8)
 
-    def place(self, s: str, box: pygame.Rect, colour: tuple[int, int, int]) -> None:
-        """Write ``s`` next to ``box`` (above, below, right or left, whichever is free)."""
+    def place(self, s: str, box: pygame.Rect, colour: tuple[int, int, int], avoid: Sequence[pygame.Rect] = ()) -> None:
+        """Write ``s`` next to ``box`` (above, below, right or left, whichever is free of what is
+        placed and of ``avoid``)."""
         img = draw.font(20, True).render(s, True, colour)
         r = img.get_rect()
         gap = 4
@@ -74,7 +75,8 @@ class _Labels:
             r.move(box.right + gap, box.top - gap - r.h),
             r.move(box.left - gap - r.w, box.bottom + gap),
         ]
-        free = [c for c in candidates if self.bounds.contains(c) and c.collidelist(self.taken) < 0]
+        blocked = self.taken + list(avoid)
+        free = [c for c in candidates if self.bounds.contains(c) and c.collidelist(blocked) < 0]
         inside = [c for c in candidates if self.bounds.contains(c)]
         chosen = (free or inside or candidates)[0]
         pygame.draw.rect(self.surface, PAPER, chosen.inflate(4, 0))
@@ -93,13 +95,38 @@ def _draw_edges(surf: pygame.Surface, edges_px: np.ndarray, colour, width: int) 
         pygame.draw.line(surf, colour, a, b, width)
 
 
-def _legend(surf: pygame.Surface, every_ms: float, bottom_right: tuple[int, int]) -> None:
+LEGEND_W, LEGEND_ROW_H = 230, 22
+
+
+def legend_rows(every_ms: float, evidence: bool) -> list[tuple[str, str]]:
+    """The legend's entries, ``(kind, label)``."""
     rows = [("thin", f"every {every_ms:g} ms"), ("bold", "impact and rest"),
-            ("dash", "measured rest"), ("mark", "tyre marks"), ("star", "impact centre")]
-    x1, y1 = bottom_right
-    line_h = 22
-    x0 = x1 - 190
-    y = y1 - line_h * len(rows)
+            ("dash", "measured rest"), ("mark", "tyre marks"), ("star", "impact centre"),
+            ("locked", "locked wheel"), ("rolling", "rolling wheel")]
+    if evidence:
+        rows += [("dot", "second-impact mark"), ("cross", "measured 2nd impact")]
+    return rows
+
+
+def legend_rect(surf_size: tuple[int, int], n_rows: int, cars: list[pygame.Rect]) -> pygame.Rect:
+    """Where the legend goes: the first corner (bottom right, bottom left, top right, top left)
+    where it covers no car; the emptiest one otherwise."""
+    w, h = surf_size
+    lw, lh = LEGEND_W, LEGEND_ROW_H * n_rows + 8
+    corners = [pygame.Rect(w - 14 - lw, h - 12 - lh, lw, lh), pygame.Rect(14, h - 40 - lh, lw, lh),
+               pygame.Rect(w - 14 - lw, HEADER_PX + 30, lw, lh), pygame.Rect(14, HEADER_PX, lw, lh)]
+
+    def covered(r):
+        return sum(r.clip(c).w * r.clip(c).h for c in cars)
+    free = [r for r in corners if covered(r) == 0]
+    return free[0] if free else min(corners, key=covered)
+
+
+def _legend(surf: pygame.Surface, rows: list[tuple[str, str]], rect: pygame.Rect) -> None:
+    line_h = LEGEND_ROW_H
+    pygame.draw.rect(surf, PAPER, rect)
+    x0 = rect.left + 6
+    y = rect.top + 4
     for kind, label in rows:
         cy = y + line_h // 2
         a, b = (x0, cy), (x0 + 36, cy)
@@ -112,15 +139,30 @@ def _legend(surf: pygame.Surface, every_ms: float, bottom_right: tuple[int, int]
                                  dash_px=8, gap_px=5)
         elif kind == "mark":
             pygame.draw.line(surf, TYRE_MARK_COLOUR, a, b, 4)
+        elif kind in ("locked", "rolling"):
+            tyre = np.array([[x0 + 10, cy - 5], [x0 + 26, cy - 5], [x0 + 26, cy + 5], [x0 + 10, cy + 5]], float)
+            draw.wheels(surf, tyre[None], [kind == "locked"])
+        elif kind == "dot":
+            pygame.draw.circle(surf, CAR_EDGE_COLOURS[0], (x0 + 18, cy), 5)
+        elif kind == "cross":
+            _cross(surf, (x0 + 18, cy), 7)
         else:
             draw.star(surf, (x0 + 18, cy), 8)
         draw.text(surf, label, (x0 + 46, cy), 18, TEXT_COLOUR, "midleft")
         y += line_h
 
 
+def _cross(surf: pygame.Surface, p, r: int) -> None:
+    x, y = int(p[0]), int(p[1])
+    pygame.draw.line(surf, TEXT_COLOUR, (x - r, y - r), (x + r, y + r), 3)
+    pygame.draw.line(surf, TEXT_COLOUR, (x - r, y + r), (x + r, y - r), 3)
+
+
 def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, int] = (1200, 900),
                  measured_rest: Mapping[str, Pose | None] | None = None, title: str = "",
-                 speeds_kmh: Mapping[str, float] | None = None) -> pygame.Surface:
+                 speeds_kmh: Mapping[str, float] | None = None,
+                 marks: Mapping[str, tuple[float, float] | None] | None = None,
+                 measured_second_impact: tuple[float, float] | None = None) -> pygame.Surface:
     """The plate as a pygame surface (see :func:`write_plate` for the arguments)."""
     if isinstance(every_ms, bool) or not isinstance(every_ms, (int, float)) \
             or not math.isfinite(every_ms) or every_ms <= 0:
@@ -200,10 +242,15 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
                       background=PAPER)
         stars.extend([pygame.Rect(int(p[0]) - 11, int(p[1]) - 11, 22, 22), r])
 
-    # Labels avoid each other and the stars; a label may cross an outline but not hide a star.
+    evidence = _evidence(surf, view, traj, marks or {}, measured_second_impact)
+    stars += evidence
+
+    # Labels avoid each other, the stars and the evidence, and the other car's outlines: a label
+    # stands next to its own car
+    placed_boxes = [b for _, _, b in boxes]
     labels = _Labels(surf, stars)
     for c, what, box in boxes:
-        labels.place(f"{traj.ids[c]} {what}", box, CAR_EDGE_COLOURS[c])
+        labels.place(f"{traj.ids[c]} {what}", box, CAR_EDGE_COLOURS[c], avoid=[b for k, _, b in boxes if k != c])
 
     heading = plate_title(title, traj.ids, speeds_kmh if speeds_kmh is not None
                           else impact_speeds_kmh(traj))
@@ -211,21 +258,71 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
         draw.text(surf, heading, (w / 2, 14), 30, TEXT_COLOUR, "midtop", True)
     draw.scale_bar(surf, view, (20, h - 18), target_px=160)
     draw.north_arrow(surf, (w - 30, 40))
-    _legend(surf, every_ms, (w - 14, h - 12))
+    rows = legend_rows(every_ms, bool(evidence))
+    _legend(surf, rows, legend_rect((w, h), len(rows), placed_boxes + _thin_boxes(view, traj, edges, step)))
     return surf
+
+
+def _thin_boxes(view: View, traj: Trajectory, edges, step: float) -> list[pygame.Rect]:
+    out = []
+    t = 0.0
+    while t <= traj.duration_s + 1e-9:
+        state = traj.state_at(t)
+        for c in range(2):
+            flat = _outline_px(view, edges[c], state[c]).reshape(-1, 2)
+            lo, hi = flat.min(axis=0), flat.max(axis=0)
+            out.append(pygame.Rect(int(lo[0]), int(lo[1]), int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1))
+        t += max(step, traj.duration_s / 200.0)
+    return out
+
+
+def _evidence(surf: pygame.Surface, view: View, traj: Trajectory, marks, measured) -> list[pygame.Rect]:
+    """The second-impact marks on each body where the simulation has the second impact, the
+    measured second-impact centre, and the distance between it and the simulated one."""
+    taken = []
+    k = traj.impact(2)
+    if k is not None:
+        state = traj.state_at(k.time_s)
+        for c, vid in enumerate(traj.ids):
+            m = marks.get(vid)
+            if m is None:
+                continue
+            wpt = body_to_world(np.array([m]), float(state[c, X]), float(state[c, Y]), float(state[c, TH]))[0]
+            p = view.to_px(*wpt)
+            pygame.draw.circle(surf, CAR_EDGE_COLOURS[c], (int(p[0]), int(p[1])), 6)
+            taken.append(draw.text(surf, f"{vid} mark", (p[0] + 8, p[1] + 4), 16, CAR_EDGE_COLOURS[c], "topleft",
+                                   True, background=PAPER))
+            taken.append(pygame.Rect(int(p[0]) - 6, int(p[1]) - 6, 12, 12))
+    if measured is not None:
+        p = view.to_px(*measured)
+        _cross(surf, p, 8)
+        taken.append(pygame.Rect(int(p[0]) - 8, int(p[1]) - 8, 16, 16))
+        label = "measured 2nd impact"
+        if k is not None:
+            q = view.to_px(*k.center)
+            draw.dashed_polyline(surf, TEXT_COLOUR, np.array([p, q]), closed=False, dash_px=6, gap_px=4)
+            label += f", {math.dist(k.center, measured):.2f} m from the simulated one"
+        taken.append(draw.text(surf, label, (p[0] + 10, p[1] + 10), 16, TEXT_COLOUR, "topleft", True,
+                               background=PAPER))
+    return taken
 
 
 def write_plate(traj: Trajectory, path: str | os.PathLike, *, every_ms: float = 100,
                 size: tuple[int, int] = (1200, 900),
                 measured_rest: Mapping[str, Pose | None] | None = None, title: str = "",
-                speeds_kmh: Mapping[str, float] | None = None) -> None:
+                speeds_kmh: Mapping[str, float] | None = None,
+                marks: Mapping[str, tuple[float, float] | None] | None = None,
+                measured_second_impact: tuple[float, float] | None = None) -> None:
     """Write the trajectory plate of ``traj`` to ``path`` (.png).
 
     ``every_ms``: interval of the thin outlines, ms of scene time. ``measured_rest``: vehicle id
     -> measured rest pose (or ``None``), drawn dashed. ``title``: usually the scenario name.
     ``speeds_kmh``: vehicle id -> speed put in the title; ``None`` takes the CG speeds just
-    before the first impact from the trajectory. Raises :class:`RenderError` on a bad argument
-    or a failed write; nothing is left at ``path`` then.
+    before the first impact from the trajectory. ``marks``: vehicle id -> the second-impact
+    mark on its body (body frame), drawn where the simulated second impact puts it;
+    ``measured_second_impact``: the test's centre, drawn with its distance from the simulated
+    one. Raises :class:`RenderError` on a bad argument or a failed write; nothing is left at
+    ``path`` then.
     """
     path = Path(path)
     if path.suffix.lower() != ".png":
@@ -234,7 +331,8 @@ def write_plate(traj: Trajectory, path: str | os.PathLike, *, every_ms: float = 
         raise RenderError(f"{path}: size must be (width, height) of at least 200 px, got {size!r}")
     try:
         surf = render_plate(traj, every_ms=every_ms, size=(int(size[0]), int(size[1])),
-                            measured_rest=measured_rest, title=title, speeds_kmh=speeds_kmh)
+                            measured_rest=measured_rest, title=title, speeds_kmh=speeds_kmh, marks=marks,
+                            measured_second_impact=measured_second_impact)
     except RenderError as e:
         raise RenderError(f"{path}: {e}") from None
     try:

@@ -45,6 +45,9 @@ class RenderInput:
     measured_rest: dict[str, Pose | None] = field(default_factory=dict)
     title: str = ""
     speeds_kmh: dict[str, float] = field(default_factory=dict)
+    marks: dict[str, tuple[float, float] | None] = field(default_factory=dict)
+    """Second-impact mark on each body (body frame), where the file has one."""
+    measured_second_impact: tuple[float, float] | None = None
 
 
 def _one_line(s: object) -> str:
@@ -158,7 +161,19 @@ def parse_result(data: Any, source: str = "<memory>") -> RenderInput:
             if num is None or num < 0:
                 raise fail(f"damaged: vehicles.{vid}.pre_impact_speed_kmh must be a number >= 0, got {sp!r}")
             speeds[vid] = num
-    return RenderInput(trajectory=traj, measured_rest=measured, title=title, speeds_kmh=speeds)
+    marks = {}
+    for vid in traj.ids:
+        m = (vehicles.get(vid) or {}).get("second_impact_mark_body")
+        if isinstance(m, list) and len(m) == 2 and all(_number(x) is not None for x in m):
+            marks[vid] = (float(m[0]), float(m[1]))
+    k = data.get("measured_second_impact")
+    measured_k = (float(k[0]), float(k[1])) if isinstance(k, list) and len(k) == 2 and \
+        all(_number(x) is not None for x in k) else None
+    method = data.get("method")
+    if isinstance(method, str) and method:
+        title = f"{title} ({method} reconstruction)"
+    return RenderInput(trajectory=traj, measured_rest=measured, title=title, speeds_kmh=speeds, marks=marks,
+                       measured_second_impact=measured_k)
 
 
 def load_result(path: str | os.PathLike) -> RenderInput:
