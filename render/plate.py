@@ -98,13 +98,15 @@ def _draw_edges(surf: pygame.Surface, edges_px: np.ndarray, colour, width: int) 
 LEGEND_W, LEGEND_ROW_H = 230, 22
 
 
-def legend_rows(every_ms: float, evidence: bool) -> list[tuple[str, str]]:
-    """The legend's entries, ``(kind, label)``."""
+def legend_rows(every_ms: float, marks: bool = False, measured: bool = False) -> list[tuple[str, str]]:
+    """The legend's entries, ``(kind, label)``; the evidence only where it is drawn."""
     rows = [("thin", f"every {every_ms:g} ms"), ("bold", "impact and rest"),
             ("dash", "measured rest"), ("mark", "tyre marks"), ("star", "impact centre"),
             ("locked", "locked wheel"), ("rolling", "rolling wheel")]
-    if evidence:
-        rows += [("dot", "second-impact mark"), ("cross", "measured 2nd impact")]
+    if marks:
+        rows.append(("dot", "second-impact mark"))
+    if measured:
+        rows.append(("cross", "measured 2nd impact"))
     return rows
 
 
@@ -258,7 +260,8 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
         draw.text(surf, heading, (w / 2, 14), 30, TEXT_COLOUR, "midtop", True)
     draw.scale_bar(surf, view, (20, h - 18), target_px=160)
     draw.north_arrow(surf, (w - 30, 40))
-    rows = legend_rows(every_ms, bool(evidence))
+    drawn_marks = traj.impact(2) is not None and any(v is not None for v in (marks or {}).values())
+    rows = legend_rows(every_ms, drawn_marks, measured_second_impact is not None)
     _legend(surf, rows, legend_rect((w, h), len(rows), placed_boxes + _thin_boxes(view, traj, edges, step)))
     return surf
 
