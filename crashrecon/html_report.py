@@ -126,7 +126,10 @@ def _rest(doc: dict) -> str:
                 cell = cell.replace('class="num"', 'class="num out"')
             cells.append(cell)
         rows.append(_row(cells))
-    return "\n".join(rows) + "</table>"
+    tol = doc.get("tolerance")
+    cap = "" if not tol else (f'<p data-key="tolerance">Tolerance: {tol["x"]:g} m, {tol["y"]:g} m, '
+                              f'{tol["heading_deg"]:g} deg; errors outside it are marked in red.</p>')
+    return "\n".join(rows) + "</table>" + cap
 
 
 def _assumptions(doc: dict) -> str:

@@ -58,6 +58,8 @@ def simulation_dict(scn: Scenario, traj: Trajectory, speeds_kmh: dict[str, float
         "format": RESULT_FORMAT, "version": RESULT_VERSION, "scenario": scn.name,
         "scenario_file": scn.source, "impacts": [impact_to_dict(e) for e in traj.impacts],
         "measured_second_impact": None if scn.measured_second_impact is None else list(scn.measured_second_impact),
+        "tolerance": {"x": scn.tolerance.x, "y": scn.tolerance.y, "heading_deg": scn.tolerance.heading_deg,
+                      "heading_unwrapped": scn.tolerance.heading_unwrapped},
         "vehicles": vehicles, "assumptions": assumptions, "notes": list(traj.notes),
         "trajectory": traj.to_dict(every=trajectory_every),
     }

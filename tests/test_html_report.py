@@ -50,6 +50,10 @@ def check_page(page_path, json_path):
     for key, text in page.values.items():
         if key.endswith(("speed_interval_kmh", ".center")) or key == "verdict":
             continue
+        if key == "tolerance":
+            t = doc["tolerance"]
+            assert text.startswith(f"Tolerance: {t['x']:g} m, {t['y']:g} m, {t['heading_deg']:g} deg")
+            continue
         if key.endswith("energy_dissipated_kj"):
             want = lookup(doc, key.replace("_kj", "_j")) / 1000.0
         else:
