@@ -45,6 +45,8 @@ PARALLEL_SIN = math.sin(math.radians(10.0))
 """Headings closer than this to parallel (or opposite) leave momentum one equation."""
 JOINT = 3
 """Best-ranked lock-state combinations whose run-outs are inverted again together, contacts on."""
+JOINT_EVALUATIONS = 150
+"""Budget of the joint inversion (it starts from the single-car answers, already close)."""
 CHECK_MAX = 24
 """Most lock-state combinations checked forward (every balanced one, up to this many)."""
 ALL_STATES = tuple(itertools.product((True, False), repeat=4))
@@ -255,7 +257,7 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
     counter = [0]
     runs: list[dict] = []
     if progress is not None:
-        progress.total = sum(len(c) for c in per_car) * 350 + JOINT * 400 + CHECK_MAX * 42
+        progress.total = sum(len(c) for c in per_car) * 350 + JOINT * JOINT_EVALUATIONS + CHECK_MAX * 42
     # 1. single-car run-out inversions, one per car and lock state
     alone: dict = {}
     for c in range(2):
@@ -282,7 +284,7 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
         before = counter[0]
         use = sol
         if i < JOINT:
-            post, cost, r = invert_together(world, sol.wheels, np.array(sol.post), 400, counter)
+            post, cost, r = invert_together(world, sol.wheels, np.array(sol.post), JOINT_EVALUATIONS, counter)
             if r is not None:
                 runs.append(optimizer_record("run-outs together, contacts on", r, sol.wheels))
             joint = solve_momentum(scn, world, sol.wheels, post, cost)
