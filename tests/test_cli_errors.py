@@ -1,6 +1,7 @@
 """Bad input: one line naming the file and the field, exit status 2, nothing written."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -277,21 +278,20 @@ def test_an_interrupt_leaves_nothing_and_exits_130(tmp_path, capsys, monkeypatch
 
 
 def test_sigterm_exits_143_and_leaves_no_temporary_file(tmp_path):
+    import shutil
     import signal
     import time
-    scn = _ok_scenario(tmp_path)
-    d = scenario_dict()
-    d["vehicle"][0]["wheels_locked"] = "unknown"
-    d["vehicle"][1]["wheels_locked"] = "unknown"
-    scn.write_text(to_toml(d))
+    # JARI T1 with its lock states inferred takes tens of seconds: the signal lands in the search
+    scn = tmp_path / "t1.toml"
+    shutil.copy(os.path.join(ROOT, "scenarios", "jari_t1.toml"), scn)
     proc = subprocess.Popen([sys.executable, "-m", "crashrecon.cli", "reconstruct", str(scn), "--quiet",
-                             "--json", str(tmp_path / "r.json")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            cwd=ROOT)
-    time.sleep(4.0)  # inside the search
+                             "--json", str(tmp_path / "r.json"), "--png", str(tmp_path / "r.png")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    time.sleep(3.0)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143 and b"Traceback" not in err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.toml"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t1.toml"]
 
 
 def test_a_closed_pipe_is_quiet_and_the_files_are_still_written(tmp_path):
