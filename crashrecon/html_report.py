@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import base64
 import html
-import math
+
+from .report import num_text
 
 STYLE = """
 body { font-family: sans-serif; margin: 2em; color: #222; max-width: 60em; }
@@ -27,15 +28,8 @@ def _e(v) -> str:
     return html.escape(str(v))
 
 
-def _fmt(v, digits: int) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "-"
-    text = f"{v:.{digits}f}"
-    return text[1:] if text.startswith("-") and float(text) == 0.0 else text
-
-
 def _num(v, digits: int = 1, key: str | None = None) -> str:
-    text = _fmt(v, digits)
+    text = num_text(v, digits)
     attr = f' data-key="{_e(key)}"' if key else ""
     return f'<td class="num"{attr}>{text}</td>'
 
@@ -97,7 +91,7 @@ def _impacts(doc: dict) -> str:
             "<th>energy dissipated kJ</th><th>achieved e_n</th></tr>"]
     for k, e in enumerate(impacts):
         cells = [f"<td>{e['index']}</td>", _num(e.get("time_s"), 3, f"impacts.{k}.time_s"),
-                 f'<td data-key="impacts.{k}.center">{_fmt(e["center"][0], 2)}, {_fmt(e["center"][1], 2)}</td>']
+                 f'<td data-key="impacts.{k}.center">{num_text(e["center"][0], 2)}, {num_text(e["center"][1], 2)}</td>']
         for i in ids:
             cells += [_num(e["delta_v_kmh"].get(i), 1, f"impacts.{k}.delta_v_kmh.{i}"),
                       _num((e.get("pdof_deg") or {}).get(i), 0, f"impacts.{k}.pdof_deg.{i}"),
@@ -116,8 +110,8 @@ def _rest(doc: dict) -> str:
             "<th>measured</th><th>error x m</th><th>error y m</th><th>error heading deg</th></tr>"]
     for vid, v in doc.get("vehicles", {}).items():
         s, m, err = v.get("rest"), v.get("measured_rest"), v.get("rest_error")
-        sim = "-" if not s else f"{_fmt(s['x'], 2)}, {_fmt(s['y'], 2)}, {_fmt(s['heading_deg'], 1)}"
-        meas = "-" if not m else f"{_fmt(m['x'], 2)}, {_fmt(m['y'], 2)}, {_fmt(m['heading_deg'], 1)}"
+        sim = "-" if not s else f"{num_text(s['x'], 2)}, {num_text(s['y'], 2)}, {num_text(s['heading_deg'], 1)}"
+        meas = "-" if not m else f"{num_text(m['x'], 2)}, {num_text(m['y'], 2)}, {num_text(m['heading_deg'], 1)}"
         cells = [f"<td>{_e(vid)}</td>", f"<td>{sim}</td>", f"<td>{meas}</td>"]
         for k, d in (("x", 2), ("y", 2), ("heading_deg", 1)):
             val = None if not err else err[k]

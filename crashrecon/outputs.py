@@ -62,7 +62,6 @@ class Outputs:
 
     def __init__(self) -> None:
         self._staged: list[tuple[Path, Path]] = []
-        self.written: list[str] = []
 
     def stage(self, path: str) -> Path:
         """The temporary path (same extension) to write ``path`` to."""
@@ -78,7 +77,6 @@ class Outputs:
         if exc_type is None:
             for tmp, final in self._staged:
                 os.replace(tmp, final)
-                self.written.append(str(final))
         else:
             self.discard()
         return False

@@ -65,8 +65,10 @@ def simulation_dict(scn: Scenario, traj: Trajectory, speeds_kmh: dict[str, float
     }
 
 
-def _num(v: float, digits: int = 2) -> str:
-    """A number to ``digits`` decimals, never as -0.00."""
+def num_text(v: float | None, digits: int = 2) -> str:
+    """A number to ``digits`` decimals, never as -0.00; "-" for a missing or non-finite one."""
+    if v is None or not math.isfinite(v):
+        return "-"
     text = f"{v:.{digits}f}"
     return text[1:] if text.startswith("-") and float(text) == 0.0 else text
 
@@ -79,7 +81,7 @@ def _signed(v: float, digits: int) -> str:
 
 def point_text(p) -> str:
     """A point as (x, y) to the centimetre."""
-    return f"({_num(p[0])}, {_num(p[1])})"
+    return f"({num_text(p[0])}, {num_text(p[1])})"
 
 
 def format_impacts(scn: Scenario, traj: Trajectory) -> list[str]:
@@ -94,13 +96,13 @@ def format_impacts(scn: Scenario, traj: Trajectory) -> list[str]:
         gain = f"  ENERGY GAIN {e.energy_gained_j:.0f} J: restitution pair unphysical here" if e.energy_gain else ""
         ach = ""
         if e.achieved_restitution is not None and math.isfinite(e.achieved_restitution[0]):
-            ach = f"; achieved at its centre e_n {_num(e.achieved_restitution[0])}"
+            ach = f"; achieved at its centre e_n {num_text(e.achieved_restitution[0])}"
         lines.append(f"impact {e.index}  t={e.time_s:.3f}{span} s  centre {point_text(e.center)} m  "
                      f"dV {a} {e.delta_v_kmh(a):.1f} km/h, {b} {e.delta_v_kmh(b):.1f} km/h  "
                      f"energy {e.energy_dissipated_j / 1000:.1f} kJ  "
-                     f"(e_n {_num(e.restitution_normal)}, e_t {_num(e.restitution_tangential)}{merged}{ach}){gain}")
+                     f"(e_n {num_text(e.restitution_normal)}, e_t {num_text(e.restitution_tangential)}{merged}{ach}){gain}")
         if e.pdof_deg is not None and e.ees_kmh is not None:
-            lines.append(f"    PDOF {a} {_num(e.pdof_deg[a], 0)} deg, {b} {_num(e.pdof_deg[b], 0)} deg (SAE J224, clockwise "
+            lines.append(f"    PDOF {a} {num_text(e.pdof_deg[a], 0)} deg, {b} {num_text(e.pdof_deg[b], 0)} deg (SAE J224, clockwise "
                          f"from straight ahead); EES {a} {e.ees_kmh[a]:.1f} km/h, {b} {e.ees_kmh[b]:.1f} km/h "
                          f"(energy split by {e.ees_basis})")
     return lines
@@ -244,8 +246,8 @@ def format_reconstruction(r) -> list[str]:
                  "coordinate at the tolerance), plus the marks' distance from the second-impact centre in units of "
                  "0.5 m, squared, where there are marks")
     lines.append(f"  unknowns: {', '.join(r.unknowns) or '-'}")
-    lines.append(f"  restitution: first impact e_n {_num(r.restitution[0], 3)}, e_t {_num(r.restitution[1], 3)}; "
-                 f"later impacts e_n {_num(r.second_restitution[0], 3)}, e_t {_num(r.second_restitution[1], 3)}")
+    lines.append(f"  restitution: first impact e_n {num_text(r.restitution[0], 3)}, e_t {num_text(r.restitution[1], 3)}; "
+                 f"later impacts e_n {num_text(r.second_restitution[0], 3)}, e_t {num_text(r.second_restitution[1], 3)}")
     lines.append(f"{'car':<4}{'speed km/h':>11}  {'interval inside tolerance':<27}{'travel deg':>11}{'yaw rad/s':>10}  "
                  f"{'measured':>9}  wheels LF RF LR RR")
     for c, v in enumerate(scn.vehicles):

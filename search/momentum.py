@@ -22,7 +22,6 @@ Neither restitution nor an impact centre is needed as an input.
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import math
 import time
@@ -190,22 +189,15 @@ def _combos(scn: Scenario, given) -> tuple[list, tuple[bool, bool]]:
     return per_car, tuple(inferred)
 
 
-def _checked_world(scn: Scenario, sol: MomentumSolution, opts: SearchOptions) -> tuple[World, str]:
-    """A world whose first impact acts at the momentum centre, where it lies inside the overlap."""
-    base = World(scn, opts.config)
-    va, vb = scn.vehicles
-    wa = geo.to_world(va.outline(), va.impact.x, va.impact.y, va.impact.heading_rad)
-    wb = geo.to_world(vb.outline(), vb.impact.x, vb.impact.y, vb.impact.heading_rad)
-    ov = geo.intersect_convex(wa, wb)
-    inside = len(ov) >= 3 and len(geo.intersect_convex(ov, _tiny_square(sol.centre))) >= 3
-    if scn.impact.point is not None or not inside:
-        return base, "overlap centroid" if scn.impact.point is None else "scenario"
-    moved = dataclasses.replace(scn, impact=dataclasses.replace(scn.impact, point=sol.centre))
-    return World(moved, opts.config), "momentum"
-
-
-def _tiny_square(p, h: float = 1e-3) -> np.ndarray:
-    return np.array([[p[0] + h, p[1] + h], [p[0] - h, p[1] + h], [p[0] - h, p[1] - h], [p[0] + h, p[1] - h]])
+def _checked_centre(world: World, sol: MomentumSolution) -> tuple[tuple[float, float] | None, str]:
+    """Where the forward check puts the first impulse: the momentum centre when it lies inside
+    the overlap (the crush does not move with it), else the world's own centre."""
+    if world.scenario.impact.point is not None:
+        return None, "scenario"
+    ov = np.array(world.first.overlap)
+    if len(ov) >= 3 and geo.distance_to_polygon(sol.centre, ov) <= 1e-3:
+        return sol.centre, "momentum"
+    return None, "overlap centroid"
 
 
 POLISH_EVALUATIONS = 40
@@ -213,7 +205,7 @@ POLISH_EVALUATIONS = 40
 again inside the crash pulse, which the run-out inversion does not know)."""
 
 
-def _check(scn: Scenario, world: World, vel, sol: MomentumSolution, opts: SearchOptions, counter: list):
+def _check(scn: Scenario, world: World, vel, sol: MomentumSolution, centre, opts: SearchOptions, counter: list):
     """The forward check: a simulation from the recovered pre-impact motion, with the achieved
     restitution (inside the scenario's bounds), polished inside those bounds when the scenario
     gives ranges. Returns the restitution used, the fit, the trajectory and the polish's result."""
@@ -222,7 +214,7 @@ def _check(scn: Scenario, world: World, vel, sol: MomentumSolution, opts: Search
 
     def sim(e):
         counter[0] += 1
-        tr = world.run(vel, sol.wheels, (float(e[0]), float(e[1])))
+        tr = world.run(vel, sol.wheels, (float(e[0]), float(e[1])), first_centre=centre)
         return evaluate(scn, tr, opts.mark_sigma_m), tr
 
     fit, traj = sim(e0)
@@ -289,10 +281,10 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
                 runs.append(optimizer_record("run-outs together, contacts on", r, sol.wheels))
             joint = solve_momentum(scn, world, sol.wheels, post, cost)
             use = joint if joint.score <= sol.score else sol
-        check_world, centre_used = _checked_world(scn, use, opts)
+        centre, centre_used = _checked_centre(world, use)
         motions = {v.id: Motion(use.speeds_kmh[c]) for c, v in enumerate(scn.vehicles)}
         vel = tuple(initial_velocity(v, motions[v.id]) for v in scn.vehicles)
-        e1, fit, traj, r = _check(scn, check_world, vel, use, opts, counter)
+        e1, fit, traj, r = _check(scn, world, vel, use, centre, opts, counter)
         if r is not None:
             runs.append(optimizer_record("forward check: restitution polished", r, use.wheels))
         plausible = not motion_warnings(scn, motions, "momentum")

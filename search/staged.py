@@ -35,21 +35,10 @@ VEL_SCALE = np.array([0.5, 0.5, 0.2])
 """Velocity misfit (m/s, m/s, rad/s) that costs as much as one pose tolerance in stage (e)."""
 
 
-def _nm(f, x0, steps, budget, runs: list):
+def _nm(f, x0, steps, budget):
     simplex = [x0] + [x0 + np.eye(3)[i] * steps[i] for i in range(3)]
-    r = minimize(f, x0, method="Nelder-Mead",
-                 options={"maxfev": budget, "xatol": 1e-4, "fatol": 1e-6, "initial_simplex": np.array(simplex)})
-    runs.append(r)
-    return r.x, float(r.fun)
-
-
-class _Runs(list):
-    """Optimiser results of the staged fits, each with the stage it belongs to."""
-
-    stage = ""
-
-    def append(self, r) -> None:
-        super().append((self.stage, r))
+    return minimize(f, x0, method="Nelder-Mead",
+                    options={"maxfev": budget, "xatol": 1e-4, "fatol": 1e-6, "initial_simplex": np.array(simplex)})
 
 
 class _Stages:
@@ -57,7 +46,15 @@ class _Stages:
         self.scn, self.world, self.wheels, self.opts, self.tick = scn, world, wheels, opts, tick
         self.evaluations = 0
         self.tol = scn.tolerance
-        self.runs = _Runs()
+        self.stage = ""
+        """The fit under way (its label goes with each optimiser run)."""
+        self.runs: list[tuple[str, object]] = []
+
+    def minimize(self, f, x0, steps, budget) -> tuple[np.ndarray, float]:
+        """Nelder-Mead on one car's three velocities; the run is kept with the fit's label."""
+        r = _nm(f, x0, steps, budget)
+        self.runs.append((self.stage, r))
+        return r.x, float(r.fun)
 
     def run_out(self, poses, vel, t0=0.0, until=None, record=False):
         self.evaluations += 1
@@ -82,7 +79,7 @@ class _Stages:
             for i, s in enumerate(starts):
                 if i == 2 and best_cost <= 1.0:
                     break
-                x, cost = _nm(f, np.array(s, float), np.array([0.5, 0.5, 0.3]), 250, self.runs)
+                x, cost = self.minimize(f, np.array(s, float), np.array([0.5, 0.5, 0.3]), 250)
                 if cost < best_cost - 1e-9:
                     best_x, best_cost = x, cost
             vel[c] = best_x
@@ -105,7 +102,7 @@ class _Stages:
                 eh = math.degrees(math.remainder(s[2] - tv[2], 2 * math.pi)) / self.tol.heading_deg
                 ev = (s[3:] - tv[3:]) / VEL_SCALE
                 return ex * ex + ey * ey + eh * eh + float(ev @ ev)
-            x, cost = _nm(f, np.array(guess[c], float), np.array([0.5, 0.5, 0.3]), 300, self.runs)
+            x, cost = self.minimize(f, np.array(guess[c], float), np.array([0.5, 0.5, 0.3]), 300)
             vel[c] = x
             costs.append(cost)
         return vel, costs
@@ -177,7 +174,7 @@ def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick)
     e2 = (e2[0] or 0.05, e2[1] or -0.05)
     poses0 = np.array([[v.impact.x, v.impact.y, v.impact.heading_rad] for v in scn.vehicles])
     # (a) post-first-impact velocities to the rest poses, second impact ignored
-    st.runs.stage = "a: post-first-impact velocities to rest"
+    st.stage = "a: post-first-impact velocities to rest"
     guess = np.array([guesses(scn, c, poses0[c], wheels[c])[0] for c in range(2)])
     post1_a, cost_a = st.fit_to_rest(poses0, 0.0, guess)
     # (b) second-impact centre and poses
@@ -193,7 +190,7 @@ def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick)
                                      "mark_distance_m": k.mark_distance_m, "axis_angle_rad": k.axis_angle_rad}
         poses_k = k.states[:, :3].copy()
         # (c) post-second-impact velocities from the second-impact poses to rest
-        st.runs.stage = "c: post-second-impact velocities to rest"
+        st.stage = "c: post-second-impact velocities to rest"
         post2, cost_c = st.fit_to_rest(poses_k, k.time_s, k.states[:, 3:].copy())
         stages["c_post_second_impact"] = post2.tolist()
         stages["c_cost"] = cost_c
@@ -206,7 +203,7 @@ def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick)
         stages["d_pre_second_impact"] = pre2.tolist()
         stages["d_energy_dissipated_j"] = back.energy_dissipated_j
         # (e) post-first-impact velocities that arrive at the second impact with those velocities
-        st.runs.stage = "e: post-first-impact velocities to the second impact"
+        st.stage = "e: post-first-impact velocities to the second impact"
         target = np.column_stack((poses_k, pre2))
         post1, cost_e = st.fit_to_state(poses0, k.time_s, target, post1_a)
         stages["e_post_first_impact"] = post1.tolist()

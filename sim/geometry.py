@@ -148,20 +148,20 @@ def split_line_offset(poly: np.ndarray, point: np.ndarray, normal: np.ndarray, s
 
 
 def crushed_outlines(wa: np.ndarray, wb: np.ndarray, center: np.ndarray, normal: np.ndarray,
-                     mode: str = "split", share_a: float = 0.5) -> tuple[list[np.ndarray], list[np.ndarray], float]:
+                     mode: str = "split", share_a: float = 0.5) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Both cars' ground-frame outlines with the first impact's crush taken out, as convex pieces.
 
     ``normal`` points from car A to car B. ``"split"``: the overlap is cut once, along a line
     parallel to the impact plane, so that A loses ``share_a`` of its area and B the rest; the
     crushed surfaces meet on that line. ``"full"``: each car loses the whole overlap (the crush
     counted twice, a gap as deep as the overlap between them; kept for comparison). Returns the
-    two lists of pieces and the line's offset from ``center`` along the normal (0 for "full").
+    two lists of pieces.
     """
     ov = intersect_convex(wa, wb)
     if len(ov) < 3 or area(ov) < AREA_EPS:
-        return [wa], [wb], 0.0
+        return [wa], [wb]
     if mode == "full":
-        return subtract_convex(wa, wb), subtract_convex(wb, wa), 0.0
+        return subtract_convex(wa, wb), subtract_convex(wb, wa)
     if mode != "split":
         raise ValueError(f"crush mode {mode!r}: use split or full")
     n = np.asarray(normal, float) / math.hypot(*normal)
@@ -175,7 +175,7 @@ def crushed_outlines(wa: np.ndarray, wb: np.ndarray, center: np.ndarray, normal:
     for mine, lost in ((wa, lost_a), (wb, lost_b)):
         ok = len(lost) >= 3 and area(lost) > AREA_EPS
         out.append(subtract_convex(mine, _dedupe(lost)) if ok else [mine])
-    return out[0], out[1], float(s)
+    return out[0], out[1]
 
 
 def distance_to_polygon(p: np.ndarray, poly: np.ndarray) -> float:

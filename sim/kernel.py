@@ -427,7 +427,7 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
     out_t, out_s, out_f, out_sl = rec.t, rec.s, rec.f, rec.sl
     pieces, radius = shapes.pieces, shapes.radius
     skip = 0
-    a_max = _relative_acceleration_bound(p, radius)
+    a_max = _relative_acceleration_bound(p, radius) if detect else 0.0
     wa = np.zeros((pieces.shape[1], pieces.shape[2], 2))
     wb = np.zeros((pieces.shape[1], pieces.shape[2], 2))
     t = t0

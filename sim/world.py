@@ -116,6 +116,8 @@ class FirstImpact:
 
     warnings: tuple[str, ...] = ()
     """One line per unusual feature of the impact poses (a deep overlap)."""
+    overlap: tuple[tuple[float, float], ...] = ()
+    """The overlap polygon of the two bodies at the impact poses (ground frame)."""
 
     def centre_at(self, offset_m: float) -> tuple[float, float]:
         """The point ``offset_m`` along the impact plane from the centre."""
@@ -174,7 +176,7 @@ def first_impact_geometry(scn: Scenario, crush: str = "split") -> tuple[FirstImp
         p_src = f"edge of {struck} entered by the other car"
     plane = math.degrees(math.atan2(n[0], -n[1]))
     share_a = vb.crush_stiffness / (va.crush_stiffness + vb.crush_stiffness)
-    parts_a, parts_b, _ = geo.crushed_outlines(wa, wb, center, n, crush, share_a)
+    parts_a, parts_b = geo.crushed_outlines(wa, wb, center, n, crush, share_a)
     lost = tuple(float(geo.area(w) - sum(geo.area(p) for p in parts)) for w, parts in ((wa, parts_a), (wb, parts_b)))
     pieces = [[geo.to_body(p, v.impact.x, v.impact.y, v.impact.heading_rad) for p in parts]
               for v, parts in ((va, parts_a), (vb, parts_b))]
@@ -185,7 +187,7 @@ def first_impact_geometry(scn: Scenario, crush: str = "split") -> tuple[FirstImp
                         f"{USUAL_OVERLAP_M2:g} m^2 of crush")
     fi = FirstImpact((float(center[0]), float(center[1])), (float(n[0]), float(n[1])), plane,
                      ov_area, struck, c_src, p_src, lost, (float(min(along.min(), 0.0)), float(max(along.max(), 0.0))),
-                     tuple(warnings))
+                     tuple(warnings), tuple((float(x), float(y)) for x, y in ov))
     return fi, pieces
 
 
