@@ -85,6 +85,8 @@ def test_a_second_impact_on_the_way_is_inverted_with_the_run_outs():
     for vid, s in speeds.items():
         assert r.speeds_kmh[vid] == pytest.approx(s, rel=0.02)
     assert r.trajectory.impact(2) is not None
+    centre = np.array(r.stages["momentum"]["centre"])
+    assert np.linalg.norm(centre - effective_centre(scn, tr)) < 0.1
 
 
 def test_a_near_collinear_impact_is_reported_as_ill_conditioned(rear_end):
