@@ -1,4 +1,4 @@
-"""The ``crashrecon`` command line: simulate, reconstruct, validate, render.
+"""The ``crashrecon`` command line: simulate, reconstruct, uncertainty, validate, render.
 
 Bad input of any kind ends with one line on stderr naming the file or flag and the field, exit
 status 2, and nothing written.
@@ -221,17 +221,17 @@ def cmd_simulate(args) -> int:
     return 0
 
 
-def _progress(args, desc: str):
+def _progress(args, desc: str, unit: str = "sim"):
     from tqdm import tqdm  # noqa: PLC0415
 
     # tqdm's disable=None switches the bar off by itself when stderr is not a terminal
-    return tqdm(total=0, desc=desc, unit="sim", file=sys.stderr, disable=True if args.quiet else None,
+    return tqdm(total=0, desc=desc, unit=unit, file=sys.stderr, disable=True if args.quiet else None,
                 leave=False, dynamic_ncols=True)
 
 
-def cmd_reconstruct(args) -> int:
-    """Find the pre-impact speeds from the evidence."""
-    from search import SearchError, SearchOptions, check_can_start, reconstruct  # noqa: PLC0415
+def _scenario_for_search(args) -> Scenario:
+    """The scenario of a command that searches, its outputs checked and its evidence enough to start."""
+    from search import SearchError, check_can_start  # noqa: PLC0415
 
     scn = load_scenario(args.scenario)
     _check_outputs(args, (args.scenario,), SimConfig().max_time_s)
@@ -239,6 +239,14 @@ def cmd_reconstruct(args) -> int:
         check_can_start(scn)
     except SearchError as e:
         raise UsageError(str(e)) from None
+    return scn
+
+
+def cmd_reconstruct(args) -> int:
+    """Find the pre-impact speeds from the evidence."""
+    from search import SearchOptions, reconstruct  # noqa: PLC0415
+
+    scn = _scenario_for_search(args)
     wheels = _per_car(args.wheels, "--wheels", scn, parse_wheels)
     if args.max_evaluations is not None and args.max_evaluations < 10:
         raise UsageError(f"--max-evaluations {args.max_evaluations}: must be at least 10")
@@ -263,6 +271,105 @@ def cmd_reconstruct(args) -> int:
     for line in said:
         print(line)
     return 0
+
+
+MAX_SAMPLES = 100_000
+
+
+def _engine(args):
+    """The engine the flags ask for (not started yet)."""
+    from .engine import Engine, EngineError  # noqa: PLC0415
+
+    if getattr(args, "workers", None) is not None and not 1 <= args.workers <= 256:
+        raise UsageError(f"--workers {args.workers}: must lie between 1 and 256")
+    scheduler = getattr(args, "scheduler", None)
+    if scheduler is not None and "://" not in scheduler:
+        raise UsageError(f"--scheduler {scheduler}: expected an address such as tcp://host:8786")
+    try:
+        return Engine(workers=getattr(args, "workers", None), scheduler=scheduler)
+    except EngineError as e:
+        raise UsageError(str(e)) from None
+
+
+def cmd_uncertainty(args) -> int:
+    """Monte Carlo over the inputs that vary: speed ranges and what drives them."""
+    from search import SearchOptions  # noqa: PLC0415
+    from sim.inputs import varied_inputs  # noqa: PLC0415
+
+    from . import study  # noqa: PLC0415
+    from .engine import EngineError  # noqa: PLC0415
+
+    scn = _scenario_for_search(args)
+    if not 1 <= args.samples <= MAX_SAMPLES:
+        raise UsageError(f"--samples {args.samples}: must lie between 1 and {MAX_SAMPLES}")
+    if args.seed < 0:
+        raise UsageError(f"--seed {args.seed}: must be 0 or more")
+    wheels = _per_car(args.wheels, "--wheels", scn, parse_wheels)
+    inputs = varied_inputs(scn)
+    if not inputs:
+        raise UsageError(f"{args.scenario}: nothing varies: the file gives no distribution and its [uncertainty] "
+                         "table sets every default to 0")
+    opts = SearchOptions(config=SimConfig(crush=args.crush))
+    _warn(scn, World(scn, opts.config).first)
+    engine = _engine(args)
+    print(f"{scn.name}: uncertainty, {scn.source}; {args.samples} samples, seed {args.seed}")
+    for line in study.input_lines(scn, inputs):
+        print(f"  {line}")
+    try:
+        with engine:
+            print(f"  engine: Dask, {engine.info.workers} workers ({engine.info.kind}: {engine.info.scheduler})", flush=True)
+            with _progress(args, f"{scn.name} nominal") as bar, _progress(args, f"{scn.name} samples", "sample") as sbar:
+                result = study.run_study(scn, engine, args.samples, args.seed, wheels, opts,
+                                         nominal_progress=bar, sample_progress=sbar)
+    except EngineError as e:
+        raise UsageError(str(e)) from None
+    doc = study.study_dict(result)
+    for line in study.format_study(doc):
+        print(line)
+    for n in doc["notes"]:
+        print(f"note: {n}")
+    with Outputs() as out:
+        said = []
+        if args.json:
+            report.write_json(out.stage(args.json), doc)
+            said.append(f"wrote {args.json}")
+        if args.png or args.report:
+            from render.uncertainty_chart import write_uncertainty_chart  # noqa: PLC0415
+        if args.png:
+            write_uncertainty_chart(doc, out.stage(args.png))
+            said.append(f"wrote {args.png}")
+        if args.report:
+            said += _write_study_report(args, out, doc, result)
+    for line in said:
+        print(line)
+    return 0
+
+
+def _write_study_report(args, out: Outputs, doc: dict, result) -> list[str]:
+    """The study's page: ranges, inputs, sensitivities and chart, then the nominal reconstruction
+    with its plate and animation."""
+    import tempfile  # noqa: PLC0415
+
+    from render import write_animation, write_plate  # noqa: PLC0415
+    from render.uncertainty_chart import write_uncertainty_chart  # noqa: PLC0415
+
+    from . import html_report  # noqa: PLC0415
+
+    r = result.nominal
+    nominal_doc = report.finite(report.reconstruction_dict(r))
+    title = f"{r.scenario.name} (nominal forward reconstruction)"
+    measured = _measured(r.scenario)
+    with tempfile.TemporaryDirectory() as tmp:
+        chart, plate, gif = Path(tmp) / "chart.png", Path(tmp) / "plate.png", Path(tmp) / "anim.gif"
+        write_uncertainty_chart(doc, chart)
+        write_plate(r.trajectory, plate, measured_rest=measured, title=title, speeds_kmh=r.speeds_kmh,
+                    **_evidence(r.scenario))
+        write_animation(r.trajectory, gif, fps=args.fps, speed_factor=args.speed_factor, measured_rest=measured,
+                        title=title, progress=False)
+        page = html_report.build_uncertainty(report.finite(doc), chart.read_bytes(), nominal_doc,
+                                             plate.read_bytes(), gif.read_bytes())
+    report.write_text(out.stage(args.report), page)
+    return [f"wrote {args.report}"]
 
 
 def cmd_validate(args) -> int:
@@ -465,6 +572,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_media_flags(p)
     p.set_defaults(func=cmd_reconstruct)
+
+    p = sub.add_parser("uncertainty", allow_abbrev=False,
+                       help="Monte Carlo over the uncertain inputs: speed ranges and what drives them (Dask)")
+    p.add_argument("scenario", help="scenario file (TOML, format v1.1: inputs may be distributions)")
+    p.add_argument("--samples", type=int, default=200, help="number of samples (default 200)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the draws; each sample has its own (default 1)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, metavar="K",
+                   help="worker processes of the local Dask cluster (default: one per core)")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on an existing Dask cluster, e.g. tcp://host:8786 (dask scheduler / dask worker)")
+    p.add_argument("--wheels", action="append", metavar="ID=STATE",
+                   help="lock state of a car (overrides the scenario; unknown ones are inferred by the nominal run)")
+    p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
+    p.add_argument("--json", metavar="OUT", help="write the study as JSON (format crashrecon-uncertainty)")
+    p.add_argument("--png", metavar="OUT.png", help="write the speed histograms and the tornado charts")
+    p.add_argument("--report", metavar="OUT.html",
+                   help="write one self-contained HTML page: ranges, sensitivities, the nominal reconstruction")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=cmd_uncertainty, fps=25, speed_factor=1.0)
 
     p = sub.add_parser("validate", allow_abbrev=False, help="reconstruct staged tests and compare with the measured speeds")
     p.add_argument("scenarios", nargs="+", help="scenario files with measured speeds")

@@ -44,24 +44,78 @@ def _row(cells: list[str]) -> str:
     return "<tr>" + "".join(cells) + "</tr>"
 
 
+def _head(title: str) -> list[str]:
+    return [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{_e(title)}</title>",
+            f"<style>{STYLE}</style></head><body>", f"<h1>{_e(title)}</h1>"]
+
+
+def _result_body(doc: dict, plate_png: bytes | None, animation_gif: bytes | None) -> list[str]:
+    out = [_speeds(doc), _impacts(doc), _rest(doc), "<h2>Pictures</h2>",
+           _image(plate_png, "image/png", "trajectory plate"), _image(animation_gif, "image/gif", "animation"),
+           _assumptions(doc)]
+    notes = doc.get("notes") or []
+    if notes:
+        out.append("<h2>Notes</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
+    return out
+
+
 def build(doc: dict, plate_png: bytes | None = None, animation_gif: bytes | None = None) -> str:
     """The page for a result document (simulation or reconstruction)."""
     name = doc.get("scenario", "")
     method = doc.get("method")
     title = f"{name}: {method} reconstruction" if method else f"{name}: forward simulation"
-    out = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{_e(title)}</title>",
-           f"<style>{STYLE}</style></head><body>", f"<h1>{_e(title)}</h1>",
-           f"<p>Scenario file: {_e(doc.get('scenario_file', '-'))}</p>"]
+    out = _head(title) + [f"<p>Scenario file: {_e(doc.get('scenario_file', '-'))}</p>"]
     if method:
         out.append(f'<p class="verdict" data-key="verdict">{_e(doc.get("verdict", "-"))}</p>')
-    out += _speeds(doc), _impacts(doc), _rest(doc)
-    out.append("<h2>Pictures</h2>")
-    out.append(_image(plate_png, "image/png", "trajectory plate"))
-    out.append(_image(animation_gif, "image/gif", "animation"))
-    out.append(_assumptions(doc))
+    out += _result_body(doc, plate_png, animation_gif)
+    out.append("</body></html>")
+    return "\n".join(x for x in out if x)
+
+
+def build_uncertainty(doc: dict, chart_png: bytes | None, nominal_doc: dict, plate_png: bytes | None = None,
+                      animation_gif: bytes | None = None) -> str:
+    """The page for an uncertainty study: its ranges, inputs and sensitivities, the chart, then the
+    nominal reconstruction it started from (``nominal_doc``, a reconstruction document)."""
+    eng = doc["engine"]
+    out = _head(f"{doc['scenario']}: uncertainty") + [
+        f"<p>Scenario file: {_e(doc.get('scenario_file', '-'))}</p>",
+        f'<p><span data-key="samples">{doc["samples"]}</span> samples, seed <span data-key="seed">{doc["seed"]}</span>, '
+        f'<span data-key="converged_samples">{doc["converged_samples"]}</span> fit inside the tolerance; '
+        f"{eng['workers']} workers ({_e(eng['kind'])}: {_e(eng['scheduler'])}), {doc['wall_time_s']:.1f} s.</p>",
+        "<h2>Speed ranges</h2><table><tr><th>car</th><th>median km/h</th><th>5 % km/h</th><th>95 % km/h</th>"
+        "<th>mean km/h</th><th>sd km/h</th><th>share of samples that fit</th><th>nominal km/h</th>"
+        "<th>measured km/h (scoring only)</th></tr>"]
+    for vid, v in doc["vehicles"].items():
+        sp = v["speed_kmh"]
+        cells = [f"<td>{_e(vid)}</td>"] + [_num(sp[k], 1, f"vehicles.{vid}.speed_kmh.{k}")
+                                           for k in ("median", "p05", "p95", "mean", "sd")]
+        cells += [_num(v["fit_share"], 2, f"vehicles.{vid}.fit_share"),
+                  _num(v["nominal_speed_kmh"], 1, f"vehicles.{vid}.nominal_speed_kmh"),
+                  _num(v.get("measured_speed_kmh"), 1, f"vehicles.{vid}.measured_speed_kmh")]
+        out.append(_row(cells))
+    out.append("</table>")
+    out.append("<h2>Inputs that vary</h2><table><tr><th>input</th><th>distribution</th><th>from</th></tr>")
+    for d in doc["inputs"]:
+        dist = (f"uniform [{d['lo']:.6g}, {d['hi']:.6g}]" if d["kind"] == "uniform"
+                else f"normal mean {d['mean']:.6g}, sd {d['sd']:.4g}")
+        out.append(_row([f"<td>{_e(d['name'])}</td>", f"<td>{_e(dist)}</td>", f"<td>{_e(d['origin'])}</td>"]))
+    out.append("</table>")
+    out.append("<h2>What drives each speed</h2><p>Spearman rank correlation of each input with the car's speed, "
+               "over the samples that fit, strongest first.</p>")
+    for vid, rows in doc["sensitivity"].items():
+        out.append(f"<table><tr><th>input</th><th>rank correlation with {_e(vid)}</th></tr>")
+        for k, r in enumerate(rows):
+            out.append(_row([f"<td>{_e(r['input'])}</td>", _num(r["rank_correlation"], 2, f"sensitivity.{vid}.{k}.rank_correlation")]))
+        out.append("</table>")
+    out.append(_image(chart_png, "image/png", "speed histograms and sensitivities"))
+    if doc.get("modes"):
+        out.append("<p>Lock states of the samples that fit: " + ", ".join(
+            f"{_e(m['wheels'])} in {m['samples']}" for m in doc["modes"]) + ".</p>")
     notes = doc.get("notes") or []
     if notes:
-        out.append("<h2>Notes</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
+        out.append("<h2>What the ranges mean</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
+    out.append(f"<h2>Nominal reconstruction ({_e(nominal_doc.get('verdict', '-'))})</h2>")
+    out += _result_body(nominal_doc, plate_png, animation_gif)
     out.append("</body></html>")
     return "\n".join(x for x in out if x)
 

@@ -1,6 +1,7 @@
-"""Scenario files, format v1: TOML in SI units, headings in degrees CCW from +X.
+"""Scenario files, format v1.1: TOML in SI units, headings in degrees CCW from +X.
 
-Every key is checked: a missing field, a wrong type, an impossible value or an unknown key raises
+Format v1.1 lets some numbers be distributions for an uncertainty study (see :mod:`sim.inputs`);
+every v1 file is valid v1.1 and means the same. Every key is checked: a missing field, a wrong type, an impossible value or an unknown key raises
 :class:`ScenarioError` with a one-line message that names the file and the field.
 """
 
@@ -12,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .inputs import Distribution, UncertaintyDefaults, physical_range
 from .vehicle import Mark, Pose, Vehicle
 
 DEFAULT_RESTITUTION_NORMAL = 0.1
@@ -115,6 +117,10 @@ class Scenario:
     """Where the scenario came from (for messages)."""
     warnings: tuple[str, ...] = ()
     """One line per value outside its usual range (possible, but worth a second look)."""
+    distributions: tuple[Distribution, ...] = ()
+    """The inputs the file gives as distributions (v1.1); their nominal values are used above."""
+    uncertainty: UncertaintyDefaults = UncertaintyDefaults()
+    """How an uncertainty study varies what the file leaves exact."""
 
     def vehicle(self, vid: str) -> Vehicle:
         """The vehicle with id ``vid``."""
@@ -146,6 +152,7 @@ class _Reader:
     def __init__(self, source: str):
         self.source = source
         self.warnings: list[str] = []
+        self.distributions: list[Distribution] = []
 
     def fail(self, field: str, msg: str) -> ScenarioError:
         return ScenarioError(f"{self.source}: {field}: {msg}")
@@ -167,6 +174,15 @@ class _Reader:
             raise self.fail(name, f"must be a table, got {type(val).__name__}")
         return val
 
+    def limits(self, key: str, kind: str | None, lo: float | None, hi: float | None) -> tuple:
+        """The accepted range of a field: its own bounds narrowed by its kind's."""
+        kind = kind or key
+        if kind in RANGES:
+            (a_lo, a_hi), _, _ = RANGES[kind]
+            lo = a_lo if lo is None else max(lo, a_lo)
+            hi = a_hi if hi is None else min(hi, a_hi)
+        return kind, lo, hi
+
     def number(self, parent: dict, key: str, where: str, default: Any = ..., lo: float | None = None,
                hi: float | None = None, lo_open: bool = False, hi_open: bool = False, kind: str | None = None) -> Any:
         name = f"{where}.{key}" if where else key
@@ -174,11 +190,7 @@ class _Reader:
             if default is ...:
                 raise self.fail(name, "missing")
             return default
-        kind = kind or key
-        if kind in RANGES:
-            (a_lo, a_hi), _, unit = RANGES[kind]
-            lo = a_lo if lo is None else max(lo, a_lo)
-            hi = a_hi if hi is None else min(hi, a_hi)
+        kind, lo, hi = self.limits(key, kind, lo, hi)
         val = self.check_number(parent[key], name, lo, hi, lo_open, hi_open)
         if kind in RANGES:
             _, (u_lo, u_hi), unit = RANGES[kind]
@@ -186,6 +198,53 @@ class _Reader:
                 self.warnings.append(f"{self.source}: {name}: {val:g} {unit}".rstrip() +
                                      f" is unusual (usual range {u_lo:g} to {u_hi:g}{' ' + unit if unit else ''})")
         return val
+
+    def varying(self, parent: dict, key: str, where: str, input_name: str, physical: str,
+                **kw: Any) -> Any:
+        """A number that may instead be a distribution (v1.1): returns the nominal value and
+        records the distribution under ``input_name``."""
+        if not isinstance(parent.get(key), (list, dict)):
+            return self.number(parent, key, where, **kw)
+        name = f"{where}.{key}" if where else key
+        _, lo, hi = self.limits(key, kw.get("kind"), kw.get("lo"), kw.get("hi"))
+        dist = self.distribution(parent[key], name, input_name, physical, lo, hi,
+                                 kw.get("lo_open", False), kw.get("hi_open", False), allow_list=True)
+        self.distributions.append(dist)
+        return self.number({key: dist.nominal}, key, where, **kw)
+
+    def distribution(self, val: Any, name: str, input_name: str, physical: str, lo: float | None,
+                     hi: float | None, lo_open: bool, hi_open: bool, allow_list: bool) -> Distribution:
+        forms = ("[lo, hi], " if allow_list else "") + "{ lo = .., hi = .. } or { mean = .., sd = .. }"
+        if isinstance(val, list):
+            if not allow_list or len(val) != 2:
+                raise self.fail(name, f"a distribution must be {forms}, got {val!r}")
+            val = {"lo": val[0], "hi": val[1]}
+        if set(val) == {"lo", "hi"}:
+            a = self.check_number(val["lo"], f"{name}.lo", lo, hi, lo_open, hi_open)
+            b = self.check_number(val["hi"], f"{name}.hi", lo, hi, lo_open, hi_open)
+            if b <= a:
+                raise self.fail(name, f"a uniform distribution needs lo < hi, got [{a:g}, {b:g}]")
+            return Distribution(input_name, "uniform", a, b)
+        if set(val) == {"mean", "sd"}:
+            mean = self.check_number(val["mean"], f"{name}.mean", lo, hi, lo_open, hi_open)
+            sd = self.check_number(val["sd"], f"{name}.sd", 0.0, None, lo_open=True)
+            p_lo, p_hi = physical_range(physical)
+            cut_lo = p_lo if lo is None else max(lo, p_lo)
+            cut_hi = p_hi if hi is None else min(hi, p_hi)
+            return Distribution(input_name, "normal", mean, sd, cut_lo, cut_hi)
+        raise self.fail(name, f"a distribution must be {forms}, got keys {', '.join(sorted(val)) or 'none'}")
+
+    def uncertainty(self, data: dict) -> UncertaintyDefaults:
+        t = self.table(data, "uncertainty", "", required=False)
+        if t is None:
+            return UncertaintyDefaults()
+        caps = {"friction": 0.5, "mass_percent": 50.0, "rest_sd_tolerance": 5.0, "impact_position_sd_m": 5.0,
+                "impact_heading_sd_deg": 45.0, "yaw_radius_of_gyration_percent": 50.0,
+                "cg_to_front_axle_percent": 50.0}
+        self.keys(t, set(caps), "uncertainty")
+        base = UncertaintyDefaults()
+        return UncertaintyDefaults(**{k: self.check_number(t[k], f"uncertainty.{k}", 0.0, cap) if k in t
+                                      else getattr(base, k) for k, cap in caps.items()})
 
     def check_number(self, val: Any, name: str, lo: float | None, hi: float | None,
                      lo_open: bool = False, hi_open: bool = False) -> float:
@@ -246,17 +305,23 @@ class _Reader:
             if b < a:
                 raise self.fail(name, f"range [lo, hi] has lo > hi: {val!r}")
             return Restitution(a, b)
+        if isinstance(val, dict):
+            # drawn in an uncertainty study; fixed at its nominal value in a reconstruction
+            dist = self.distribution(val, name, name, key, lo, hi, False, False, allow_list=False)
+            self.distributions.append(dist)
+            return Restitution(dist.nominal, dist.nominal)
         v = self.check_number(val, name, lo, hi)
         return Restitution(v, v)
 
-    def pose(self, parent: dict, key: str, where: str, required: bool) -> Pose | None:
+    def pose(self, parent: dict, key: str, where: str, required: bool, vid: str) -> Pose | None:
         t = self.table(parent, key, where, required)
         if t is None:
             return None
         w = f"{where}.{key}"
         self.keys(t, {"x", "y", "heading"}, w)
-        return Pose(self.number(t, "x", w, kind="position"), self.number(t, "y", w, kind="position"),
-                    self.number(t, "heading", w))
+        return Pose(self.varying(t, "x", w, f"{vid}.{key}.x", "position", kind="position"),
+                    self.varying(t, "y", w, f"{vid}.{key}.y", "position", kind="position"),
+                    self.varying(t, "heading", w, f"{vid}.{key}.heading", "position"))
 
     def impact(self, parent: dict, key: str, allow_geometry: bool) -> ImpactSpec | None:
         t = self.table(parent, key, "", required=key == "impact")
@@ -285,8 +350,8 @@ class _Reader:
         vid = self.string(t, "id", w)
         w = f"vehicle[{i}] ({vid})"
         pos = dict(lo=0.0, lo_open=True)
-        mass = self.number(t, "mass", w, **pos)
-        lf = self.number(t, "cg_to_front_axle", w, **pos)
+        mass = self.varying(t, "mass", w, f"{vid}.mass", "mass", **pos)
+        lf = self.varying(t, "cg_to_front_axle", w, f"{vid}.cg_to_front_axle", "length", **pos)
         wb = self.number(t, "wheelbase", w, **pos)
         if wb <= lf:
             raise self.fail(f"{w}.wheelbase", f"must be longer than cg_to_front_axle ({lf:g}), got {wb:g}")
@@ -318,12 +383,13 @@ class _Reader:
             mark = Mark(side, self.number(mt, "offset", mw, kind="mark_offset"))
         return Vehicle(
             id=vid, mass=mass,
-            yaw_radius_of_gyration=self.number(t, "yaw_radius_of_gyration", w, **pos),
+            yaw_radius_of_gyration=self.varying(t, "yaw_radius_of_gyration", w, f"{vid}.yaw_radius_of_gyration",
+                                                "length", **pos),
             cg_to_front_axle=lf, wheelbase=wb, track=track, length=length, width=width,
             front_overhang=fo, wheels_locked=locks,
             cg_height=self.number(t, "cg_height", w, None, **pos),
-            impact=self.pose(t, "impact", w, required=True),
-            rest=self.pose(t, "rest", w, required=False),
+            impact=self.pose(t, "impact", w, required=True, vid=vid),
+            rest=self.pose(t, "rest", w, required=False, vid=vid),
             second_impact_mark=mark,
             measured_speed_kmh=self.number(t, "measured_speed_kmh", w, None, lo=0.0),
             crush_stiffness=self.number(t, "crush_stiffness", w, 1.0, lo=0.01, hi=100.0),
@@ -333,12 +399,12 @@ class _Reader:
 def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
     """Build a :class:`Scenario` from a parsed TOML document, checking every field."""
     r = _Reader(source)
-    r.keys(data, {"name", "road", "impact", "second_impact", "tolerance", "vehicle", "measured"}, "")
+    r.keys(data, {"name", "road", "impact", "second_impact", "tolerance", "vehicle", "measured", "uncertainty"}, "")
     name = r.string(data, "name", "")
     road_t = r.table(data, "road", "")
     r.keys(road_t, {"friction", "rolling_resistance"}, "road")
     road = Road(
-        friction=r.number(road_t, "friction", "road"),
+        friction=r.varying(road_t, "friction", "road", "road.friction", "friction"),
         rolling_resistance=r.number(road_t, "rolling_resistance", "road",
                                     DEFAULT_ROLLING_RESISTANCE, lo=0.0, hi=0.2),
     )
@@ -376,7 +442,7 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
     return Scenario(
         name=name, road=road, impact=impact, vehicles=vehicles,
         tolerance=tol, second_impact=second, measured_second_impact=k, source=source,
-        warnings=tuple(r.warnings),
+        warnings=tuple(r.warnings), distributions=tuple(r.distributions), uncertainty=r.uncertainty(data),
     )
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 import math
 import os
 
@@ -73,3 +74,32 @@ def scenario_dict(**overrides) -> dict:
 def rear_end():
     """A collinear centred rear-end scenario: A (behind) runs into B."""
     return parse_scenario(scenario_dict(), "rear_end")
+
+
+def toml_value(v):
+    """One value in TOML syntax."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
+    return repr(v)
+
+
+def to_toml(d: dict) -> str:
+    """A scenario document as TOML text."""
+    lines = []
+    for k, v in d.items():
+        if not isinstance(v, (dict, list)) or (isinstance(v, list) and not isinstance(v[0], dict)):
+            lines.append(f"{k} = {toml_value(v)}")
+    for k, v in d.items():
+        if isinstance(v, dict):
+            lines.append(f"[{k}]")
+            lines += [f"{kk} = {toml_value(vv)}" for kk, vv in v.items()]
+    for v in d.get("vehicle", []):
+        lines.append("[[vehicle]]")
+        lines += [f"{kk} = {toml_value(vv)}" for kk, vv in v.items()]
+    return "\n".join(lines) + "\n"

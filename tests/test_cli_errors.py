@@ -9,34 +9,7 @@ import pytest
 
 from crashrecon.cli import main
 
-from conftest import ROOT, scenario_dict
-
-
-def toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
-    return repr(v)
-
-
-def to_toml(d: dict) -> str:
-    lines = []
-    for k, v in d.items():
-        if not isinstance(v, (dict, list)) or (isinstance(v, list) and not isinstance(v[0], dict)):
-            lines.append(f"{k} = {toml_value(v)}")
-    for k, v in d.items():
-        if isinstance(v, dict):
-            lines.append(f"[{k}]")
-            lines += [f"{kk} = {toml_value(vv)}" for kk, vv in v.items()]
-    for v in d.get("vehicle", []):
-        lines.append("[[vehicle]]")
-        lines += [f"{kk} = {toml_value(vv)}" for kk, vv in v.items()]
-    return "\n".join(lines) + "\n"
+from conftest import ROOT, scenario_dict, to_toml
 
 
 def run(tmp_path, capsys, text, *extra):

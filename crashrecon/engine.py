@@ -1,0 +1,110 @@
+"""Where the samples of a study run: Dask distributed, on a local cluster by default.
+
+``Engine(workers=K)`` starts a ``LocalCluster`` of K single-threaded worker processes and closes
+it afterwards; ``Engine(scheduler="tcp://host:8786")`` sends the work to a cluster started with
+Dask's own ``dask scheduler`` and ``dask worker`` commands. The work is a function of the plan
+and a sample index only, so where a sample runs does not change its result.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass
+
+
+class EngineError(RuntimeError):
+    """The cluster cannot be started or reached; the message says which and why."""
+
+
+@dataclass(frozen=True)
+class EngineInfo:
+    """What ran the samples, as reported with a study."""
+
+    kind: str
+    """``"local"`` (a LocalCluster started for the command) or ``"scheduler"`` (an existing one)."""
+    workers: int
+    scheduler: str
+    """The scheduler's address, or ``"local"``."""
+
+    def as_json(self) -> dict:
+        """The engine as written to a result file."""
+        return {"kind": self.kind, "workers": self.workers, "scheduler": self.scheduler}
+
+
+CONNECT_TIMEOUT_S = 10
+
+
+class Engine:
+    """A Dask client and, by default, the local cluster behind it (a context manager)."""
+
+    def __init__(self, workers: int | None = None, scheduler: str | None = None):
+        if workers is not None and scheduler is not None:
+            raise EngineError("give either a number of local workers or a scheduler address, not both")
+        if workers is not None and workers < 1:
+            raise EngineError(f"workers {workers}: must be at least 1")
+        self.workers = workers or (None if scheduler else (os.cpu_count() or 1))
+        self.address = scheduler
+        self._cluster = None
+        self._client = None
+        self.info: EngineInfo | None = None
+
+    def __enter__(self) -> "Engine":
+        from distributed import Client, LocalCluster  # noqa: PLC0415 - Dask only when a study runs
+
+        try:
+            if self.address is None:
+                # one thread per process: the simulation holds the GIL
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                             dashboard_address=None, silence_logs=logging.ERROR)
+                self._client = Client(self._cluster)
+                self.info = EngineInfo("local", self.workers, "local")
+            else:
+                self._client = Client(self.address, timeout=CONNECT_TIMEOUT_S)
+                n = len(self._client.scheduler_info().get("workers", {}))
+                if n == 0:
+                    self._client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+                    n = len(self._client.scheduler_info().get("workers", {}))
+                self.info = EngineInfo("scheduler", n, self.address)
+        except (OSError, TimeoutError, ValueError) as e:
+            self.close()
+            where = self.address or f"a local cluster of {self.workers} workers"
+            raise EngineError(f"cannot start or reach {where}: {e}") from None
+        return self
+
+    def map(self, fn, shared, items, on_result=None) -> list:
+        """``[fn(shared, item) for item in items]`` on the cluster, in the order of ``items``;
+        ``on_result(result)`` is called as each one completes."""
+        from distributed import as_completed  # noqa: PLC0415
+
+        import uuid  # noqa: PLC0415
+
+        [plan] = self._client.scatter([shared], broadcast=True)
+        run = uuid.uuid4().hex[:8]  # keys unique to this call: a later study must not reuse a result
+        futures = [self._client.submit(fn, plan, item, key=f"sample-{run}-{item}", pure=False) for item in items]
+        order = {f.key: i for i, f in enumerate(futures)}
+        out = [None] * len(futures)
+        try:
+            for fut in as_completed(futures):
+                res = fut.result()
+                out[order[fut.key]] = res
+                if on_result is not None:
+                    on_result(res)
+        finally:
+            for f in futures:
+                f.cancel()
+        return out
+
+    def close(self) -> None:
+        """Close the client and, if this engine started it, the cluster."""
+        for thing in (self._client, self._cluster):
+            if thing is not None:
+                try:
+                    thing.close()
+                except Exception:  # noqa: BLE001 - closing must not hide the real error
+                    pass
+        self._client = self._cluster = None
+
+    def __exit__(self, *exc) -> bool:
+        self.close()
+        return False

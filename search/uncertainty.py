@@ -1,0 +1,269 @@
+"""Monte Carlo uncertainty of a forward reconstruction over the inputs that vary.
+
+The study is plain functions on picklable values, so that any executor can run the samples:
+:func:`plan_study` turns a nominal reconstruction into a :class:`StudyPlan`, :func:`run_sample`
+reconstructs one sample from the plan and its index alone (the sample's inputs are drawn from
+its own seed), and :func:`summarize` turns the samples into percentiles and sensitivities.
+
+Each sample starts where the nominal answer is, for every lock-state combination that fitted
+there (an ambiguous case keeps all its modes). The first steps are Gauss-Newton steps on the
+rest and mark residuals with the Jacobian taken once at the nominal answer; when those do not
+bring the rest poses inside the tolerance, a short Nelder-Mead goes on from the best point.
+The measured speeds are never read here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares, minimize
+from scipy.stats import spearmanr
+
+from sim.inputs import Distribution, draw, varied_inputs, with_values
+from sim.scenario import Scenario
+from sim.world import SimulationError, World
+
+from .common import SearchOptions
+from .forward import Problem
+from .result import Reconstruction, fitting_trials
+
+FORMAT = "crashrecon-uncertainty"
+VERSION = 1
+JACOBIAN_STEPS = {"speed_kmh": 0.5, "sideslip_deg": 0.5, "yaw_rate_rad_s": 0.02, "centre_m": 0.02}
+"""Central-difference steps of the nominal Jacobian by kind of unknown (restitution: 0.02)."""
+
+
+@dataclass(frozen=True)
+class SampleOptions:
+    """How hard each sample searches; every value is reported with the study."""
+
+    gauss_newton_evaluations: int = 10
+    """Simulations of the Gauss-Newton steps from the nominal answer."""
+    polish_evaluations: int = 30
+    """Simulations of the Nelder-Mead that follows when those steps leave the fit outside."""
+    max_starts: int = 4
+    """Lock-state combinations (modes) a sample starts from, best first."""
+
+
+@dataclass(frozen=True)
+class Start:
+    """One mode of the nominal answer: lock states, the unknowns' values and their Jacobian."""
+
+    wheels: tuple[tuple[bool, ...], tuple[bool, ...]]
+    names: tuple[str, ...]
+    x: tuple[float, ...]
+    jacobian: tuple[tuple[float, ...], ...]
+
+
+@dataclass(frozen=True)
+class StudyPlan:
+    """Everything a sample needs: small, picklable, the same on every worker."""
+
+    scenario: Scenario
+    inputs: tuple[Distribution, ...]
+    starts: tuple[Start, ...]
+    seed: int
+    options: SearchOptions = field(default_factory=SearchOptions)
+    sample: SampleOptions = SampleOptions()
+
+
+@dataclass(frozen=True)
+class SampleResult:
+    """One sample: the inputs it drew and the best fit its search found."""
+
+    index: int
+    values: dict[str, float]
+    speeds_kmh: tuple[float, float]
+    objective: float
+    inside: bool
+    """The rest poses fit inside the tolerance (and the cars collide)."""
+    wheels: str
+    """Lock states of the best mode, as bits per car (``"0001 1111"``)."""
+    evaluations: int
+    error: str | None = None
+    """Why the sample could not be simulated (e.g. its impact poses no longer touch)."""
+
+
+def wheel_bits(wheels) -> str:
+    """Lock states as bits per car, LF RF LR RR."""
+    return " ".join("".join("1" if b else "0" for b in w) for w in wheels)
+
+
+def residual_vector(fit, opts: SearchOptions) -> np.ndarray:
+    """The residuals behind the objective: rest errors in tolerance units, then the marks'
+    distance from the second impact in units of ``mark_sigma_m``."""
+    r = list(fit.residuals)
+    if fit.mark_distance_m is not None:
+        r.append(fit.mark_distance_m / opts.mark_sigma_m)
+    return np.array(r)
+
+
+def nominal_x(r: Reconstruction, names: tuple[str, ...], speeds: tuple[float, float] | None = None) -> np.ndarray:
+    """The unknowns' values of a reconstruction (with other ``speeds`` when given)."""
+    ids = r.scenario.ids
+    out = []
+    for n in names:
+        kind, key = n.split(".", 1)
+        if kind == "speed_kmh":
+            out.append(speeds[ids.index(key)] if speeds is not None else r.motions[key].speed_kmh)
+        elif kind == "sideslip_deg":
+            v = r.scenario.vehicle(key)
+            out.append(r.motions[key].travel_deg(v) - v.impact.heading_deg)
+        elif kind == "yaw_rate_rad_s":
+            out.append(r.motions[key].yaw_rate_rad_s)
+        elif kind in ("e_n", "e_t"):
+            pair = r.restitution if key == "first" else r.second_restitution
+            out.append(pair[0] if kind == "e_n" else pair[1])
+        else:
+            raise ValueError(f"an uncertainty study cannot start from a fitted {n}")
+    return np.array(out, dtype=float)
+
+
+def jacobian(problem: Problem, x: np.ndarray) -> np.ndarray:
+    """Central differences of the residual vector at ``x`` (2 simulations per unknown)."""
+    lo = np.array([b[0] for b in problem.bounds])
+    hi = np.array([b[1] for b in problem.bounds])
+    cols = []
+    for k, name in enumerate(problem.names):
+        h = JACOBIAN_STEPS.get(name.split(".", 1)[0], 0.02)
+        up, down = x.copy(), x.copy()
+        up[k], down[k] = min(x[k] + h, hi[k]), max(x[k] - h, lo[k])
+        ru = residual_vector(problem.fit(up)[0], problem.opts)
+        rd = residual_vector(problem.fit(down)[0], problem.opts)
+        if len(ru) != len(rd):
+            cols.append(np.zeros(max(len(ru), len(rd))))
+            continue
+        cols.append((ru - rd) / max(up[k] - down[k], 1e-12))
+    n = max(len(c) for c in cols)
+    return np.array([np.pad(c, (0, n - len(c))) for c in cols]).T
+
+
+def plan_study(nominal: Reconstruction, seed: int, options: SearchOptions,
+               sample: SampleOptions = SampleOptions()) -> StudyPlan:
+    """The plan of a study around a forward reconstruction: the inputs that vary and one start
+    per lock-state combination that fitted (the answer's own when none did)."""
+    scn = nominal.scenario
+    world = World(scn, options.config)
+    modes = [nominal.wheels]
+    for t in sorted(fitting_trials(nominal.wheel_trials), key=lambda t: t.objective):
+        if t.plausible and t.wheels not in modes:
+            modes.append(t.wheels)
+    trial_speeds = {t.wheels: t.speeds_kmh for t in nominal.wheel_trials if t.stage == "full"}
+    trial_speeds.update({t.wheels: t.speeds_kmh for t in fitting_trials(nominal.wheel_trials)})
+    starts = []
+    for combo in modes[:sample.max_starts]:
+        p = Problem(world, combo, options)
+        x = p.clip(nominal_x(nominal, p.names, None if combo == nominal.wheels else trial_speeds.get(combo)))
+        starts.append(Start(combo, p.names, tuple(map(float, x)), tuple(map(tuple, jacobian(p, x)))))
+    return StudyPlan(scn, varied_inputs(scn), tuple(starts), seed, options, sample)
+
+
+def _search(problem: Problem, start: Start, opts: SampleOptions) -> tuple[float, np.ndarray, object]:
+    """The best (objective, x, fit) from one start."""
+    seen: list[tuple[float, np.ndarray, object]] = []
+    lo = np.array([b[0] for b in problem.bounds])
+    hi = np.array([b[1] for b in problem.bounds])
+
+    def fit_at(x):
+        x = problem.clip(x)
+        fit = problem.fit(x)[0]
+        seen.append((fit.objective, x, fit))
+        return fit
+
+    x0 = np.array(start.x)
+    jac = np.array(start.jacobian)
+    n_res = jac.shape[0]
+
+    def residuals(x):
+        r = residual_vector(fit_at(x), problem.opts)
+        # a second impact that comes or goes changes the vector's length: keep the rest part
+        return np.pad(r, (0, max(0, n_res - len(r))))[:n_res]
+
+    if opts.gauss_newton_evaluations > 0 and jac.size and np.any(jac):
+        inner = np.clip(x0, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+        scale = np.array([JACOBIAN_STEPS.get(n.split(".", 1)[0], 0.02) for n in problem.names])
+        least_squares(residuals, inner, jac=lambda x: jac, bounds=(lo, hi), x_scale=scale,
+                      max_nfev=opts.gauss_newton_evaluations, method="trf")
+    else:
+        fit_at(x0)
+    best = min(seen, key=lambda s: s[0])
+    if not best[2].inside and opts.polish_evaluations > 0:
+        x = best[1]
+        steps = problem.steps(x) * 0.2
+        simplex = [x] + [problem.clip(x + np.eye(len(x))[k] * steps[k]) for k in range(len(x))]
+        minimize(lambda y: fit_at(y).objective, x, method="Nelder-Mead", bounds=problem.bounds,
+                 options={"maxfev": opts.polish_evaluations, "initial_simplex": np.array(simplex),
+                          "xatol": 0.05, "fatol": 1e-3, "adaptive": len(x) > 3})
+        best = min(seen, key=lambda s: s[0])
+    return best
+
+
+def run_sample(plan: StudyPlan, index: int) -> SampleResult:
+    """Draw sample ``index``'s inputs from its own seed and reconstruct it from every start."""
+    values = draw(plan.inputs, plan.seed, index)
+    scn = with_values(plan.scenario, values)
+    try:
+        world = World(scn, plan.options.config)
+    except SimulationError as e:
+        return SampleResult(index, values, (math.nan, math.nan), math.inf, False, "", 0, str(e))
+    best, evaluations = None, 0
+    for start in plan.starts:
+        p = Problem(world, start.wheels, plan.options)
+        if p.names != start.names:
+            raise ValueError(f"sample {index}: unknowns {p.names} differ from the plan's {start.names}")
+        obj, x, fit = _search(p, start, plan.sample)
+        evaluations += p.evaluations
+        # inside beats outside; then the smaller objective
+        key = (not fit.inside, obj)
+        if best is None or key < best[0]:
+            best = (key, start, x, fit)
+    _, start, x, fit = best
+    return SampleResult(index, values, (float(x[0]), float(x[1])), float(fit.objective), bool(fit.inside),
+                        wheel_bits(start.wheels), evaluations)
+
+
+def percentiles(speeds: np.ndarray) -> dict[str, float | None]:
+    """median, p05, p95, mean and sd of one car's speeds (``None`` without samples)."""
+    if len(speeds) == 0:
+        return {k: None for k in ("median", "p05", "p95", "mean", "sd")}
+    return {"median": float(np.median(speeds)), "p05": float(np.percentile(speeds, 5)),
+            "p95": float(np.percentile(speeds, 95)), "mean": float(np.mean(speeds)),
+            "sd": float(np.std(speeds, ddof=1)) if len(speeds) > 1 else 0.0}
+
+
+MIN_SAMPLES_FOR_SENSITIVITY = 5
+
+
+def summarize(plan: StudyPlan, samples: list[SampleResult]) -> dict:
+    """Per car the speed percentiles over the samples that fit, and per input its rank
+    correlation with each car's speed, strongest first. Samples that do not fit are counted
+    and kept apart."""
+    samples = sorted(samples, key=lambda s: s.index)
+    fitting = [s for s in samples if s.inside]
+    ids = plan.scenario.ids
+    vehicles, sensitivity = {}, {}
+    for c, vid in enumerate(ids):
+        speeds = np.array([s.speeds_kmh[c] for s in fitting])
+        vehicles[vid] = {"speed_kmh": percentiles(speeds), "fit_share": len(fitting) / len(samples) if samples else 0.0}
+        rows = []
+        if len(fitting) >= MIN_SAMPLES_FOR_SENSITIVITY:
+            for d in plan.inputs:
+                vals = np.array([s.values[d.name] for s in fitting])
+                if np.ptp(vals) == 0.0 or np.ptp(speeds) == 0.0:
+                    continue
+                rho = float(spearmanr(vals, speeds).statistic)
+                if math.isfinite(rho):
+                    rows.append({"input": d.name, "rank_correlation": rho})
+        rows.sort(key=lambda r: (-abs(r["rank_correlation"]), r["input"]))
+        sensitivity[vid] = rows
+    modes: dict[str, int] = {}
+    for s in fitting:
+        modes[s.wheels] = modes.get(s.wheels, 0) + 1
+    return {
+        "samples": len(samples), "converged_samples": len(fitting),
+        "failed_samples": sum(1 for s in samples if s.error), "vehicles": vehicles, "sensitivity": sensitivity,
+        "modes": [{"wheels": k, "samples": n} for k, n in sorted(modes.items(), key=lambda kv: -kv[1])],
+        "evaluations_per_sample": float(np.mean([s.evaluations for s in samples])) if samples else 0.0,
+    }
