@@ -71,6 +71,7 @@ def _number(lo: float, hi: float, unit: str = ""):
 SPEED_KMH = (0.0, 300.0)
 YAW_RATE_RAD_S = (-10.0, 10.0)
 HEADING_DEG = (-3600.0, 3600.0)
+SIDESLIP_DEG = (-90.0, 90.0)
 DT_S = (1e-4, 0.05)
 PYMUNK_DT_S = 0.001
 """Default step of the pymunk engine (semi-implicit Euler wants a smaller one than Heun)."""
@@ -251,7 +252,12 @@ def cmd_reconstruct(args) -> int:
     if args.max_evaluations is not None and args.max_evaluations < 10:
         raise UsageError(f"--max-evaluations {args.max_evaluations}: must be at least 10")
     engine_cfg = {} if args.engine == "kernel" else {"engine": "pymunk", "dt_s": PYMUNK_DT_S}
+    sideslip = _per_car(args.sideslip, "--sideslip", scn, _number(*SIDESLIP_DEG, "deg"))
+    if sideslip and args.method != "momentum":
+        raise UsageError("--sideslip gives the momentum method its pre-impact directions of travel; use it with "
+                         "--method momentum (the forward search fits them with --fit-sideslip)")
     opts = SearchOptions(fit_sideslip=args.fit_sideslip, fit_yaw_rate=args.fit_yaw_rate,
+                         sideslip_deg=tuple(sideslip.items()),
                          fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush, **engine_cfg),
                          fit_impact_centre=args.fit_impact_centre, start=args.start,
                          **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))
@@ -373,9 +379,14 @@ def _write_study_report(args, out: Outputs, doc: dict, result) -> list[str]:
 
 
 def cmd_validate(args) -> int:
-    """Reconstruct every scenario with measured speeds and tabulate the errors."""
+    """Reconstruct every scenario with measured speeds and tabulate the errors; with
+    ``--uncertainty N``, also whether each study's 5-95 % range holds the test speed."""
+    import contextlib  # noqa: PLC0415
+
     from search import METHODS, SearchError, SearchOptions, check_can_start, reconstruct  # noqa: PLC0415
-    from . import validate  # noqa: PLC0415
+
+    from . import study, validate  # noqa: PLC0415
+    from .engine import EngineError  # noqa: PLC0415
 
     scenarios = [load_scenario(p) for p in args.scenarios]
     for scn in scenarios:
@@ -385,26 +396,60 @@ def cmd_validate(args) -> int:
             raise UsageError(str(e)) from None
         _warn(scn, World(scn).first)
     _check_outputs(args, tuple(args.scenarios))
+    if args.uncertainty < 0 or args.uncertainty > MAX_SAMPLES:
+        raise UsageError(f"--uncertainty {args.uncertainty}: must lie between 0 (off) and {MAX_SAMPLES} samples")
     usable = [s for s in scenarios if validate.has_measurements(s)]
     skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]
-    rows = []
     opts = SearchOptions(config=SimConfig(crush=args.crush))
-    for method in methods:
-        for scn in usable:
-            with _progress(args, f"{scn.name} {method}") as bar:
-                r = reconstruct(scn, method, opts, progress=bar)
-            rows += validate.rows_for(r)
-            print(f"{scn.name} [{method}]: " + ", ".join(f"{k} {v:.1f} km/h" for k, v in r.speeds_kmh.items())
-                  + f", {r.verdict}, {r.wall_time_s:.1f} s", flush=True)
+    engine = _engine(args) if (args.workers or args.scheduler or args.uncertainty) else None
+    results: dict = {}
+
+    def said(r) -> None:
+        print(f"{r.scenario.name} [{r.method}]: " + ", ".join(f"{k} {v:.1f} km/h" for k, v in r.speeds_kmh.items())
+              + f", {r.verdict}, {r.wall_time_s:.1f} s", flush=True)
+
+    coverage = []
+    try:
+        with engine or contextlib.nullcontext():
+            if engine is not None:
+                print(f"engine: Dask, {engine.info.workers} workers ({engine.info.kind}: {engine.info.scheduler})", flush=True)
+                jobs = [(scn, m) for m in methods for scn in usable]
+                with _progress(args, "reconstructions", "run") as bar:
+                    bar.total = len(jobs)
+                    done = engine.map(validate.reconstruct_task, opts, jobs, on_result=lambda r: (bar.update(1), said(r)))
+                results = {(r.scenario.source, r.method): r for r in done}
+            else:
+                for method in methods:
+                    for scn in usable:
+                        with _progress(args, f"{scn.name} {method}") as bar:
+                            results[(scn.source, method)] = r = reconstruct(scn, method, opts, progress=bar)
+                        said(r)
+            for scn in usable if args.uncertainty else []:
+                nominal = results.get((scn.source, "forward"))
+                with _progress(args, f"{scn.name} nominal") as bar, _progress(args, f"{scn.name} samples", "sample") as sbar:
+                    st = study.run_study(scn, engine, args.uncertainty, args.seed, options=opts, nominal=nominal,
+                                         nominal_progress=bar, sample_progress=sbar)
+                doc = study.study_dict(st)
+                coverage += validate.coverage_rows(doc)
+                print(f"{scn.name} [uncertainty]: " + ", ".join(
+                    f"{vid} {study.span_text(v['speed_kmh'])}" for vid, v in doc["vehicles"].items()) +
+                    f", {doc['converged_samples']} of {doc['samples']} samples fit, {st.wall_time_s:.1f} s", flush=True)
+    except EngineError as e:
+        raise UsageError(str(e)) from None
+    rows = [row for method in methods for scn in usable for row in validate.rows_for(results[(scn.source, method)])]
     summaries = {m: validate.summary([r for r in rows if r["method"] == m]) for m in methods}
     md = validate.markdown(rows, summaries)
+    doc = {"rows": rows, "summary": summaries[methods[0]], "summary_by_method": summaries,
+           "skipped": skipped}
+    if args.uncertainty:
+        cov_summary = validate.coverage_summary(coverage)
+        md += "\n" + validate.coverage_markdown(coverage, cov_summary)
+        doc["uncertainty"] = {"samples": args.uncertainty, "seed": args.seed, "rows": coverage, "summary": cov_summary}
     print()
     print(md)
     for s in skipped:
         print(f"skipped {s}: no measured speeds")
-    doc = {"rows": rows, "summary": summaries[methods[0]], "summary_by_method": summaries,
-           "skipped": skipped}
     with Outputs() as out:
         report.write_json(out.stage(args.json), doc)
         report.write_text(out.stage(args.markdown), md + "\n")
@@ -557,6 +602,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="lock state of a car (overrides the scenario; unknown ones are inferred)")
     p.add_argument("--fit-sideslip", action="store_true", help="also fit each car's direction of travel")
     p.add_argument("--fit-yaw-rate", action="store_true", help="also fit each car's pre-impact yaw rate")
+    p.add_argument("--sideslip", action="append", metavar="ID=DEG",
+                   help="momentum method: a car's pre-impact direction of travel off its heading, deg CCW "
+                        "(e.g. from pre-impact tyre marks; default 0)")
     p.add_argument("--engine", choices=("kernel", "pymunk"), default="kernel", help=ENGINE_HELP)
     p.add_argument("--fit-impact-centre", action="store_true",
                    help="also fit where along the impact plane (inside the overlap) the first impulse acts")
@@ -600,6 +648,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
     p.add_argument("--json", metavar="OUT", default="validation.json", help="JSON table (default validation.json)")
     p.add_argument("--markdown", metavar="OUT", default="validation.md", help="markdown table (default validation.md)")
+    p.add_argument("--uncertainty", type=int, default=0, metavar="N",
+                   help="also run an uncertainty study of N samples per scenario (forward method) and say whether "
+                        "its 5-95 %% range holds each test speed (default 0: off)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the uncertainty studies (default 1)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, metavar="K",
+                   help="run the reconstructions and studies on a local Dask cluster of K workers")
+    g.add_argument("--scheduler", metavar="ADDRESS", help="run them on an existing Dask cluster (tcp://host:8786)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_validate)
 

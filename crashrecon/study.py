@@ -107,6 +107,13 @@ def study_notes(study: Study) -> list[str]:
     return out
 
 
+def span_text(sp: dict) -> str:
+    """``median (p05 - p95) km/h``, or a dash when no sample fits."""
+    if sp["median"] is None:
+        return "- (no sample fits)"
+    return f"{num_text(sp['median'], 1)} ({num_text(sp['p05'], 1)} - {num_text(sp['p95'], 1)}) km/h"
+
+
 def format_study(doc: dict) -> list[str]:
     """The terminal report of a study document."""
     lines = [f"{doc['scenario']}: uncertainty over {len(doc['inputs'])} inputs, {doc['samples']} samples, seed "

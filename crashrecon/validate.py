@@ -26,6 +26,14 @@ def paper_entry(name: str):
     return None
 
 
+def reconstruct_task(options, job):
+    """One validation reconstruction, as an engine runs it: ``job`` is (scenario, method)."""
+    from search import reconstruct  # noqa: PLC0415
+
+    scn, method = job
+    return reconstruct(scn, method, options)
+
+
 def has_measurements(scn: Scenario) -> bool:
     """True when at least one car has a measured speed."""
     return any(v.measured_speed_kmh is not None for v in scn.vehicles)
@@ -104,4 +112,49 @@ def markdown(rows: list[dict], summaries: dict[str, dict]) -> str:
                    f"{s['within_10_pct']} of {s['count']} within 10 %, "
                    f"{s.get('converged_scenarios', 0)} of {s.get('scenarios', 0)} scenarios converged; "
                    f"second-impact centre error {'-' if not k else f'{k[0]:.2f}-{k[1]:.2f} m'}\n")
+    return "\n".join(out)
+
+
+def coverage_rows(doc: dict) -> list[dict]:
+    """Per car with a measured speed, whether an uncertainty study's 5-95 % range holds it."""
+    rows = []
+    for vid, v in doc["vehicles"].items():
+        meas = v.get("measured_speed_kmh")
+        if meas is None:
+            continue
+        sp = v["speed_kmh"]
+        have = sp["p05"] is not None
+        rows.append({
+            "scenario": doc["scenario"], "vehicle": vid, "measured_speed_kmh": meas,
+            "nominal_speed_kmh": round(v["nominal_speed_kmh"], 2), "nominal_verdict": doc["nominal"]["verdict"],
+            "median_kmh": round(sp["median"], 2) if have else None,
+            "p05_kmh": round(sp["p05"], 2) if have else None, "p95_kmh": round(sp["p95"], 2) if have else None,
+            "width_kmh": round(sp["p95"] - sp["p05"], 2) if have else None,
+            "covered": bool(have and sp["p05"] <= meas <= sp["p95"]),
+            "samples": doc["samples"], "converged_samples": doc["converged_samples"],
+        })
+    return rows
+
+
+def coverage_summary(rows: list[dict]) -> dict:
+    """How many cars the ranges hold, and how wide the ranges are."""
+    widths = [r["width_kmh"] for r in rows if r["width_kmh"] is not None]
+    return {"cars": len(rows), "covered": sum(r["covered"] for r in rows),
+            "with_range": len(widths), "width_kmh": [min(widths), statistics.median(widths), max(widths)] if widths else None}
+
+
+def coverage_markdown(rows: list[dict], s: dict) -> str:
+    """The coverage table as markdown."""
+    out = ["### Uncertainty: does the 5-95 % range hold the test speed?\n",
+           "| scenario | car | test km/h | nominal km/h (verdict) | median km/h | 5-95 % km/h | width km/h | samples that fit | holds the test speed |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        span = "-" if r["p05_kmh"] is None else f"{r['p05_kmh']:.1f} - {r['p95_kmh']:.1f}"
+        out.append(f"| {r['scenario']} | {r['vehicle']} | {_f(r['measured_speed_kmh'])} | "
+                   f"{_f(r['nominal_speed_kmh'])} ({r['nominal_verdict']}) | {_f(r['median_kmh'])} | {span} | "
+                   f"{_f(r['width_kmh'])} | {r['converged_samples']} of {r['samples']} | {'yes' if r['covered'] else 'no'} |")
+    w = s["width_kmh"]
+    out.append(f"\n{s['covered']} of {s['cars']} cars inside their 5-95 % range; {s['with_range']} of {s['cars']} "
+               "have a range (some sample fits)" + ("" if not w else
+               f"; widths {w[0]:.1f} to {w[2]:.1f} km/h, median {w[1]:.1f}") + "\n")
     return "\n".join(out)

@@ -37,6 +37,9 @@ class SearchOptions:
     """Where the forward search starts: "estimate" (momentum through the impact with run-out
     distances, then a grid and a screening of lock states) or "momentum" (the momentum method's
     answer: its speeds, lock states and impact centre)."""
+    sideslip_deg: tuple[tuple[str, float], ...] = ()
+    """Given pre-impact direction of travel off the heading per car id, deg, CCW positive (the
+    momentum method; e.g. from pre-impact tyre marks). Cars not named travel along the heading."""
     config: SimConfig = field(default_factory=SimConfig)
 
 

@@ -5,7 +5,8 @@ conservation of linear momentum, the impact centre from angular momentum.
    carries the car to its rest pose (3 unknowns, 3 coordinates), with the same tyre model; then
    both cars together with contacts on, so that a second impact on the way is simulated too (6
    unknowns, 6 coordinates), started from the single-car answers.
-2. Linear momentum: with the pre-impact velocities along the headings, the two speeds and the
+2. Linear momentum: with the pre-impact velocities along the headings (or off them by a given
+   sideslip, from pre-impact tyre marks say), the two speeds and the
    impulse follow from the post-impact momenta (two equations, two unknowns). Near-parallel
    headings (rear-end, head-on) leave one equation: the second is then restitution along the
    impact normal, and the speeds are given over the restitution's range.
@@ -83,16 +84,22 @@ class MomentumSolution:
         return self.runout_cost + (self.line_gap_m / 0.25) ** 2 + (0.0 if self.closing else 1e6)
 
 
-def _directions(scn: Scenario) -> list[np.ndarray]:
-    return [np.array([math.cos(v.impact.heading_rad), math.sin(v.impact.heading_rad)]) for v in scn.vehicles]
+def _directions(scn: Scenario, sideslip_deg: tuple[float, float] = (0.0, 0.0)) -> list[np.ndarray]:
+    """Unit directions of travel before the impact: each heading turned by its sideslip."""
+    out = []
+    for v, slip in zip(scn.vehicles, sideslip_deg):
+        a = math.radians(v.impact.heading_deg + slip)
+        out.append(np.array([math.cos(a), math.sin(a)]))
+    return out
 
 
-def _speeds(scn: Scenario, world: World, post: np.ndarray, e_n: float | None = None) -> tuple[np.ndarray, bool]:
-    """Pre-impact speeds (m/s) along the headings from the post-impact momenta; with
-    near-parallel headings, or when ``e_n`` is given, restitution along the normal is the second
-    equation."""
+def _speeds(scn: Scenario, world: World, post: np.ndarray, e_n: float | None = None,
+            sideslip_deg: tuple[float, float] = (0.0, 0.0)) -> tuple[np.ndarray, bool]:
+    """Pre-impact speeds (m/s) along the directions of travel from the post-impact momenta; with
+    near-parallel directions, or when ``e_n`` is given, restitution along the normal is the
+    second equation."""
     m = np.array([v.mass for v in scn.vehicles])
-    d = _directions(scn)
+    d = _directions(scn, sideslip_deg)
     p = m[0] * post[0, :2] + m[1] * post[1, :2]
     sin_ab = abs(d[0][0] * d[1][1] - d[0][1] * d[1][0])
     if sin_ab >= PARALLEL_SIN and e_n is None:
@@ -105,11 +112,13 @@ def _speeds(scn: Scenario, world: World, post: np.ndarray, e_n: float | None = N
     return np.linalg.solve(lhs, rhs), sin_ab >= PARALLEL_SIN
 
 
-def solve_momentum(scn: Scenario, world: World, wheels, post: np.ndarray, runout_cost: float) -> MomentumSolution:
-    """The first impact from the post-impact velocities ``post[c] = (vx, vy, yaw_rate)``."""
+def solve_momentum(scn: Scenario, world: World, wheels, post: np.ndarray, runout_cost: float,
+                   sideslip_deg: tuple[float, float] = (0.0, 0.0)) -> MomentumSolution:
+    """The first impact from the post-impact velocities ``post[c] = (vx, vy, yaw_rate)``, with
+    each car travelling ``sideslip_deg`` off its heading before the impact (CCW positive)."""
     va, vb = scn.vehicles
-    s, ok = _speeds(scn, world, post)
-    d = _directions(scn)
+    s, ok = _speeds(scn, world, post, sideslip_deg=sideslip_deg)
+    d = _directions(scn, sideslip_deg)
     m = (va.mass, vb.mass)
     p_a = m[0] * (post[0, :2] - s[0] * d[0])
     p_b = m[1] * (post[1, :2] - s[1] * d[1])
@@ -148,7 +157,7 @@ def solve_momentum(scn: Scenario, world: World, wheels, post: np.ndarray, runout
     rng = None
     if not ok:
         spec = scn.impact.restitution_normal
-        lo, hi = (_speeds(scn, world, post, e)[0] for e in (spec.lo, spec.hi))
+        lo, hi = (_speeds(scn, world, post, e, sideslip_deg)[0] for e in (spec.lo, spec.hi))
         rng = tuple((ms_to_kmh(min(lo[c], hi[c])), ms_to_kmh(max(lo[c], hi[c]))) for c in range(2))
     return MomentumSolution(
         wheels=wheels, post=tuple(tuple(float(x) for x in row) for row in post),
@@ -246,6 +255,7 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
     t0 = time.perf_counter()
     world = World(scn, opts.config)
     per_car, inferred = _combos(scn, wheels)
+    slip = tuple(float(dict(opts.sideslip_deg).get(v.id, 0.0)) for v in scn.vehicles)
     counter = [0]
     runs: list[dict] = []
     if progress is not None:
@@ -266,7 +276,7 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
     for wa, wb in itertools.product(*per_car):
         post = np.array([alone[(0, wa)].velocity, alone[(1, wb)].velocity])
         cost = alone[(0, wa)].cost + alone[(1, wb)].cost
-        ranked.append(solve_momentum(scn, world, (wa, wb), post, cost))
+        ranked.append(solve_momentum(scn, world, (wa, wb), post, cost, slip))
     ranked.sort(key=lambda s: s.score)
     # 1b and 5. joint inversion of the best few, forward check of every balanced one
     balanced = [sol for sol in ranked if sol.score <= 1.0]
@@ -279,15 +289,17 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
             post, cost, r = invert_together(world, sol.wheels, np.array(sol.post), JOINT_EVALUATIONS, counter)
             if r is not None:
                 runs.append(optimizer_record("run-outs together, contacts on", r, sol.wheels))
-            joint = solve_momentum(scn, world, sol.wheels, post, cost)
+            joint = solve_momentum(scn, world, sol.wheels, post, cost, slip)
             use = joint if joint.score <= sol.score else sol
         centre, centre_used = _checked_centre(world, use)
-        motions = {v.id: Motion(use.speeds_kmh[c]) for c, v in enumerate(scn.vehicles)}
+        motions = {v.id: Motion(use.speeds_kmh[c], v.impact.heading_deg + slip[c] if slip[c] else None)
+                   for c, v in enumerate(scn.vehicles)}
         vel = tuple(initial_velocity(v, motions[v.id]) for v in scn.vehicles)
         e1, fit, traj, r = _check(scn, world, vel, use, centre, opts, counter)
         if r is not None:
             runs.append(optimizer_record("forward check: restitution polished", r, use.wheels))
-        plausible = not motion_warnings(scn, motions, "momentum")
+        # a given sideslip is evidence, not a fitted motion: it makes nothing implausible
+        plausible = any(slip) or not motion_warnings(scn, motions, "momentum")
         trials.append(WheelTrial(use.wheels, fit.objective, fit.inside, "full", use.speeds_kmh, plausible))
         checked.append((use, fit, traj, motions, e1, centre_used))
         if progress is not None:
@@ -297,7 +309,11 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
     order = sorted(range(len(checked)), key=lambda i: (not (trials[i].inside and trials[i].plausible),
                                                        checked[i][1].objective))
     use, fit, traj, motions, e1, centre_used = checked[order[0]]
-    notes = list(traj.notes) + motion_warnings(scn, motions, "momentum") + _solution_notes(scn, use, e1, centre_used)
+    notes = list(traj.notes) + ([] if any(slip) else motion_warnings(scn, motions, "momentum"))
+    if any(slip):
+        notes.append("pre-impact directions of travel given: " + ", ".join(
+            f"{v.id} {slip[c]:+g} deg off the heading" for c, v in enumerate(scn.vehicles)) + " (an input, not fitted)")
+    notes += _solution_notes(scn, use, e1, centre_used)
     if any(inferred):
         notes.append(f"{len(balanced)} of {len(ranked)} lock-state combinations fit the run-outs and balance angular "
                      f"momentum (lines of action within 0.25 m); {len(to_check)} checked forward")
@@ -325,7 +341,10 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
         trajectory=traj, fit=fit, verdict=verdict, evaluations=counter[0], wall_time_s=time.perf_counter() - t0,
         speed_intervals_kmh=intervals, wheel_trials=tuple(trials),
         unknowns=("post-impact velocities (run-out inversion)",),
-        assumptions={"pre_impact_velocity": "along each car's heading, no yaw",
+        assumptions={"pre_impact_velocity": "along each car's heading, no yaw" if not any(slip) else
+                     "off each car's heading by the given sideslip (" + ", ".join(
+                         f"{v.id} {slip[c]:+g} deg" for c, v in enumerate(scn.vehicles)) + "), no yaw",
+                     "sideslip_deg": {v.id: slip[c] for c, v in enumerate(scn.vehicles)},
                      "restitution": "an output (the achieved values, inside the scenario's bounds, drive the check)",
                      "lock_states": "every per-wheel combination ranked" if any(inferred) else "given",
                      "dt_s": opts.config.dt_s, "crush": opts.config.crush},

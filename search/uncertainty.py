@@ -41,7 +41,7 @@ class SampleOptions:
 
     gauss_newton_evaluations: int = 10
     """Simulations of the Gauss-Newton steps from the nominal answer."""
-    polish_evaluations: int = 30
+    polish_evaluations: int = 12
     """Simulations of the Nelder-Mead that follows when those steps leave the fit outside."""
     max_starts: int = 4
     """Lock-state combinations (modes) a sample starts from, best first."""

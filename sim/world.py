@@ -132,6 +132,12 @@ WHEEL_PRESETS = {
 """Named lock states: all locked, all rolling, front axle locked, rear axle locked."""
 
 
+_GEOMETRY_CACHE: dict = {}
+GEOMETRY_CACHE_SIZE = 64
+"""First-impact geometries kept per process: an uncertainty study builds a world per sample, and
+when the impact poses do not vary the geometry is the same every time."""
+
+
 def first_impact_geometry(scn: Scenario, crush: str = "split") -> tuple[FirstImpact, list[list[np.ndarray]]]:
     """Impact centre and plane, and each car's outline with the crush taken out (body frame).
 
@@ -139,6 +145,19 @@ def first_impact_geometry(scn: Scenario, crush: str = "split") -> tuple[FirstImp
     line parallel to the impact plane, in inverse proportion to their ``crush_stiffness``, so
     that the crushed bodies meet on that line; ``"full"`` cuts all of it out of both.
     """
+    # everything the geometry depends on (masses, friction and rest poses do not enter)
+    key = (scn.source, scn.impact.point, scn.impact.plane_angle_deg, crush,
+           tuple((v.id, v.length, v.width, v.front_overhang, v.cg_to_front_axle, v.impact, v.crush_stiffness)
+                 for v in scn.vehicles))
+    if key not in _GEOMETRY_CACHE:
+        if len(_GEOMETRY_CACHE) >= GEOMETRY_CACHE_SIZE:
+            _GEOMETRY_CACHE.pop(next(iter(_GEOMETRY_CACHE)))
+        _GEOMETRY_CACHE[key] = _first_impact_geometry(scn, crush)
+    fi, pieces = _GEOMETRY_CACHE[key]
+    return fi, [[p.copy() for p in parts] for parts in pieces]
+
+
+def _first_impact_geometry(scn: Scenario, crush: str) -> tuple[FirstImpact, list[list[np.ndarray]]]:
     if crush not in CRUSH_MODES:
         raise SimulationError(f"crush {crush!r}: use {' or '.join(CRUSH_MODES)}")
     va, vb = scn.vehicles

@@ -121,3 +121,33 @@ def test_momentum_balances_by_construction():
     # the impulses after the first act where the cars have moved to within the pulse (a few mm)
     assert sol.line_gap_m == pytest.approx(0.0, abs=1e-3)
     assert sol.closing
+
+
+def test_a_given_sideslip_is_the_direction_momentum_uses():
+    # B travels 12 deg off its heading before the impact: momentum along the headings misreads
+    # the crash; with that sideslip given, the speeds come back within 2 %
+    from search import SearchOptions
+
+    speeds = {"A": 45.0, "B": 35.0}
+    scn = parse_scenario(oblique(90.0), "oblique_slip.toml")
+    tr = simulate(scn, speeds, headings_of_travel_deg={"B": 102.0})
+    vehicles = tuple(dataclasses.replace(v, rest=Pose(*tr.rest_pose(c).__dict__.values()))
+                     for c, v in enumerate(scn.vehicles))
+    scn = dataclasses.replace(scn, vehicles=vehicles)
+    wheels = {"A": LOCKED, "B": LOCKED}
+    given = reconstruct(scn, "momentum", SearchOptions(sideslip_deg=(("B", 12.0),)), wheels)
+    along = reconstruct(scn, "momentum", SearchOptions(), wheels)
+    for vid, s in speeds.items():
+        assert given.speeds_kmh[vid] == pytest.approx(s, rel=0.02)
+    assert given.motions["B"].travel_deg(scn.vehicles[1]) == pytest.approx(102.0)
+    worst = max(abs(along.speeds_kmh[v] - s) / s for v, s in speeds.items())
+    assert worst > 0.02
+    assert given.assumptions["sideslip_deg"] == {"A": 0.0, "B": 12.0}
+
+
+def test_sideslip_is_refused_outside_the_momentum_method(tmp_path, capsys):
+    from crashrecon.cli import main
+
+    rc = main(["reconstruct", os.path.join(SCENARIOS, "jari_t3.toml"), "--sideslip", "A=5", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--sideslip gives the momentum method" in err and len(err.strip().splitlines()) == 1

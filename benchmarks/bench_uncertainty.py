@@ -1,0 +1,50 @@
+"""Wall time of an uncertainty study: 1,000 samples of JARI T1, lock states given.
+
+The lock states are the ones a forward reconstruction infers (that run is not timed). The timed
+part is what ``crashrecon uncertainty --wheels ...`` does: start a local Dask cluster on every
+core, the nominal reconstruction, the plan, the samples, the summary. Each of REPEATS runs is
+printed; the last line is ``uncertainty_1000_s=<median seconds>``.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from crashrecon.engine import Engine  # noqa: E402
+from crashrecon.study import run_study  # noqa: E402
+from search import SearchOptions, reconstruct  # noqa: E402
+from sim.scenario import load_scenario  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SAMPLES = 1000
+REPEATS = 3
+
+
+def main() -> None:
+    scn = load_scenario(os.path.join(HERE, "..", "scenarios", "jari_t1.toml"))
+    inferred = reconstruct(scn, "forward", SearchOptions())
+    wheels = {v.id: inferred.wheels[c] for c, v in enumerate(scn.vehicles)}
+    bits = " ".join("".join("1" if b else "0" for b in w) for w in inferred.wheels)
+    times = []
+    for k in range(REPEATS):
+        t0 = time.perf_counter()
+        with Engine() as eng:
+            up = time.perf_counter() - t0
+            study = run_study(scn, eng, SAMPLES, seed=1, wheels=wheels)
+        times.append(time.perf_counter() - t0)
+        s = study.summary
+        a, b = (s["vehicles"][v]["speed_kmh"] for v in scn.ids)
+        print(f"run {k + 1}: {times[-1]:.1f} s ({eng.info.workers} workers, cluster up in {up:.1f} s), "
+              f"lock states {bits}, {s['converged_samples']} of {SAMPLES} samples fit, "
+              f"{s['evaluations_per_sample']:.1f} simulations per sample; "
+              f"A median {a['median']}, B median {b['median']}", flush=True)
+    print(f"uncertainty_1000_s={statistics.median(times):.1f}")
+
+
+if __name__ == "__main__":
+    main()
