@@ -109,8 +109,8 @@ def build_uncertainty(doc: dict, chart_png: bytes | None, nominal_doc: dict, pla
         out.append("</table>")
     out.append(_image(chart_png, "image/png", "speed histograms and sensitivities"))
     if doc.get("modes"):
-        out.append("<p>Lock states of the samples that fit: " + ", ".join(
-            f"{_e(m['wheels'])} in {m['samples']}" for m in doc["modes"]) + ".</p>")
+        out.append("<p>Lock states that fit, per start: " + ", ".join(
+            f"{_e(m['wheels'])} in {m['samples']} samples" for m in doc["modes"]) + ".</p>")
     notes = doc.get("notes") or []
     if notes:
         out.append("<h2>What the ranges mean</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")

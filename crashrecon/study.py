@@ -67,6 +67,7 @@ def study_dict(study: Study) -> dict:
     return {
         "format": FORMAT, "version": VERSION, "scenario": scn.name, "scenario_file": scn.source,
         "samples": s["samples"], "seed": study.plan.seed, "converged_samples": s["converged_samples"],
+        "fits": s["fits"],
         "failed_samples": s["failed_samples"], "vehicles": vehicles,
         "inputs": [d.as_json() for d in study.plan.inputs],
         "defaults": {k: getattr(scn.uncertainty, k) for k in scn.uncertainty.__dataclass_fields__},
@@ -83,15 +84,17 @@ def study_dict(study: Study) -> dict:
         "notes": study_notes(study),
         "sample_results": [{"index": r.index, "speeds_kmh": list(r.speeds_kmh), "inside": r.inside,
                             "objective": r.objective, "wheels": r.wheels, "evaluations": r.evaluations,
-                            "error": r.error, "values": r.values} for r in study.samples],
+                            "error": r.error, "values": r.values,
+                            "modes": [{"wheels": m.wheels, "speeds_kmh": list(m.speeds_kmh), "objective": m.objective,
+                                       "inside": m.inside} for m in r.modes]} for r in study.samples],
     }
 
 
 def study_notes(study: Study) -> list[str]:
     """What the numbers mean, in words."""
     s, nom = study.summary, study.nominal
-    out = ["speeds are taken over the samples whose rest poses fit inside the tolerance; the others are counted, "
-           "not mixed in", "restitution given as a range is fitted in every sample; only restitution given as a "
+    out = ["speeds are taken over the samples whose rest poses fit inside the tolerance (once for each lock-state "
+           "combination that fits in the sample); the others are counted, not mixed in", "restitution given as a range is fitted in every sample; only restitution given as a "
            "distribution is drawn"]
     if nom.verdict != "converged":
         out.append(f"the nominal reconstruction is {nom.verdict}; the samples start from its answer")
@@ -99,9 +102,11 @@ def study_notes(study: Study) -> list[str]:
         out.append("no sample fits: the study gives no speed range")
     elif s["converged_samples"] < 0.5 * s["samples"]:
         out.append(f"only {s['converged_samples']} of {s['samples']} samples fit: the range describes those alone")
-    if len(s["modes"]) > 1:
-        out.append("several lock-state combinations fit in the samples: " +
-                   ", ".join(f"{m['wheels']} in {m['samples']}" for m in s["modes"]))
+    fitting_modes = [m for m in s["modes"] if m["samples"]]
+    if len(fitting_modes) > 1:
+        out.append("several lock-state combinations fit in the samples, and the ranges cover them all: " +
+                   "; ".join(f"{m['wheels']} in {m['samples']} samples (" + ", ".join(
+                       f"{vid} {span_text(sp)}" for vid, sp in m["speed_kmh"].items()) + ")" for m in fitting_modes))
     if s["failed_samples"]:
         out.append(f"{s['failed_samples']} samples could not be simulated (their drawn impact poses do not touch)")
     return out
@@ -121,6 +126,10 @@ def format_study(doc: dict) -> list[str]:
              f"{doc['wall_time_s']:.1f} s",
              f"  nominal forward reconstruction: {doc['nominal']['verdict']}, wheels {doc['nominal']['wheels']}, " +
              ", ".join(f"{k} {num_text(v, 1)} km/h" for k, v in doc["nominal"]["speeds_kmh"].items()),
+             f"  each sample: up to {doc['search']['gauss_newton_evaluations']} Gauss-Newton and "
+             f"{doc['search']['polish_evaluations']} Nelder-Mead simulations from each start (lock states "
+             f"{', '.join(doc['search']['starts'])}); {doc['search']['evaluations_per_sample']:.1f} simulations "
+             f"per sample on average; step {doc['search']['dt_s'] * 1000:g} ms, crush {doc['search']['crush']}",
              f"  samples that fit: {doc['converged_samples']} of {doc['samples']}",
              "  car  median km/h   5-95 % km/h     mean +/- sd km/h   measured (scoring only)"]
     for vid, v in doc["vehicles"].items():

@@ -22,7 +22,8 @@ def write_uncertainty_chart(doc: dict, path: str | Path) -> None:
 
     ids = list(doc["vehicles"])
     fig, axes = plt.subplots(2, len(ids), figsize=(5.2 * len(ids), 7.4), squeeze=False)
-    fits = [s for s in doc.get("sample_results", []) if s["inside"]]
+    # every lock-state combination that fits in a sample counts (an ambiguous case keeps its modes)
+    fits = [m for s in doc.get("sample_results", []) for m in s["modes"] if m["inside"]]
     for c, vid in enumerate(ids):
         v = doc["vehicles"][vid]
         sp = v["speed_kmh"]
@@ -38,7 +39,7 @@ def write_uncertainty_chart(doc: dict, path: str | Path) -> None:
         if v.get("measured_speed_kmh") is not None:
             ax.axvline(v["measured_speed_kmh"], color="#c0392b", ls="--", lw=1.5,
                        label=f"measured {v['measured_speed_kmh']:.1f} (scoring only)")
-        ax.set_title(f"{vid}: speed over {len(speeds)} of {doc['samples']} samples that fit")
+        ax.set_title(f"{vid}: speed, {doc['converged_samples']} of {doc['samples']} samples fit", fontsize=11)
         ax.set_xlabel("pre-impact speed, km/h")
         ax.set_ylabel("samples")
         ax.legend(fontsize=8, loc="best", framealpha=0.85)

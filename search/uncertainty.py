@@ -70,20 +70,40 @@ class StudyPlan:
 
 
 @dataclass(frozen=True)
-class SampleResult:
-    """One sample: the inputs it drew and the best fit its search found."""
+class ModeFit:
+    """The best fit one start (lock-state combination) found in one sample."""
 
-    index: int
-    values: dict[str, float]
+    wheels: str
+    """Lock states as bits per car (``"0001 1111"``)."""
     speeds_kmh: tuple[float, float]
     objective: float
     inside: bool
     """The rest poses fit inside the tolerance (and the cars collide)."""
+
+
+@dataclass(frozen=True)
+class SampleResult:
+    """One sample: the inputs it drew and what its search found from every start."""
+
+    index: int
+    values: dict[str, float]
+    speeds_kmh: tuple[float, float]
+    """Of the best mode (inside the tolerance first, then the smaller objective)."""
+    objective: float
+    inside: bool
+    """Some mode fits inside the tolerance."""
     wheels: str
-    """Lock states of the best mode, as bits per car (``"0001 1111"``)."""
+    """Lock states of the best mode."""
     evaluations: int
     error: str | None = None
     """Why the sample could not be simulated (e.g. its impact poses no longer touch)."""
+    modes: tuple[ModeFit, ...] = ()
+    """Every start's best fit, in the plan's order."""
+
+    @property
+    def fitting_modes(self) -> tuple[ModeFit, ...]:
+        """The modes that fit inside the tolerance: an ambiguous case keeps every one of them."""
+        return tuple(m for m in self.modes if m.inside)
 
 
 def wheel_bits(wheels) -> str:
@@ -208,20 +228,18 @@ def run_sample(plan: StudyPlan, index: int) -> SampleResult:
         world = World(scn, plan.options.config)
     except SimulationError as e:
         return SampleResult(index, values, (math.nan, math.nan), math.inf, False, "", 0, str(e))
-    best, evaluations = None, 0
+    modes, evaluations = [], 0
     for start in plan.starts:
         p = Problem(world, start.wheels, plan.options)
         if p.names != start.names:
             raise ValueError(f"sample {index}: unknowns {p.names} differ from the plan's {start.names}")
         obj, x, fit = _search(p, start, plan.sample)
         evaluations += p.evaluations
-        # inside beats outside; then the smaller objective
-        key = (not fit.inside, obj)
-        if best is None or key < best[0]:
-            best = (key, start, x, fit)
-    _, start, x, fit = best
-    return SampleResult(index, values, (float(x[0]), float(x[1])), float(fit.objective), bool(fit.inside),
-                        wheel_bits(start.wheels), evaluations)
+        modes.append(ModeFit(wheel_bits(start.wheels), (float(x[0]), float(x[1])), float(obj), bool(fit.inside)))
+    # inside beats outside; then the smaller objective
+    best = min(modes, key=lambda m: (not m.inside, m.objective))
+    return SampleResult(index, values, best.speeds_kmh, best.objective, best.inside, best.wheels, evaluations,
+                        modes=tuple(modes))
 
 
 def percentiles(speeds: np.ndarray) -> dict[str, float | None]:
@@ -237,20 +255,22 @@ MIN_SAMPLES_FOR_SENSITIVITY = 5
 
 
 def summarize(plan: StudyPlan, samples: list[SampleResult]) -> dict:
-    """Per car the speed percentiles over the samples that fit, and per input its rank
-    correlation with each car's speed, strongest first. Samples that do not fit are counted
-    and kept apart."""
+    """Per car the speed percentiles over every fit inside the tolerance (each sample counts
+    once per lock-state combination that fits in it, so an ambiguous case keeps all its modes),
+    and per input its rank correlation with each car's speed, strongest first. Samples in which
+    nothing fits are counted and kept apart."""
     samples = sorted(samples, key=lambda s: s.index)
-    fitting = [s for s in samples if s.inside]
+    fits = [(s, m) for s in samples for m in s.fitting_modes]
+    converged = sum(1 for s in samples if s.fitting_modes)
     ids = plan.scenario.ids
     vehicles, sensitivity = {}, {}
     for c, vid in enumerate(ids):
-        speeds = np.array([s.speeds_kmh[c] for s in fitting])
-        vehicles[vid] = {"speed_kmh": percentiles(speeds), "fit_share": len(fitting) / len(samples) if samples else 0.0}
+        speeds = np.array([m.speeds_kmh[c] for _, m in fits])
+        vehicles[vid] = {"speed_kmh": percentiles(speeds), "fit_share": converged / len(samples) if samples else 0.0}
         rows = []
-        if len(fitting) >= MIN_SAMPLES_FOR_SENSITIVITY:
+        if len(fits) >= MIN_SAMPLES_FOR_SENSITIVITY:
             for d in plan.inputs:
-                vals = np.array([s.values[d.name] for s in fitting])
+                vals = np.array([s.values[d.name] for s, _ in fits])
                 if np.ptp(vals) == 0.0 or np.ptp(speeds) == 0.0:
                     continue
                 rho = float(spearmanr(vals, speeds).statistic)
@@ -258,12 +278,16 @@ def summarize(plan: StudyPlan, samples: list[SampleResult]) -> dict:
                     rows.append({"input": d.name, "rank_correlation": rho})
         rows.sort(key=lambda r: (-abs(r["rank_correlation"]), r["input"]))
         sensitivity[vid] = rows
-    modes: dict[str, int] = {}
-    for s in fitting:
-        modes[s.wheels] = modes.get(s.wheels, 0) + 1
+    modes = []
+    for st in plan.starts:
+        bits = wheel_bits(st.wheels)
+        mine = [m for _, m in fits if m.wheels == bits]
+        modes.append({"wheels": bits, "samples": len(mine),
+                      "speed_kmh": {vid: percentiles(np.array([m.speeds_kmh[c] for m in mine]))
+                                    for c, vid in enumerate(ids)}})
     return {
-        "samples": len(samples), "converged_samples": len(fitting),
+        "samples": len(samples), "converged_samples": converged, "fits": len(fits),
         "failed_samples": sum(1 for s in samples if s.error), "vehicles": vehicles, "sensitivity": sensitivity,
-        "modes": [{"wheels": k, "samples": n} for k, n in sorted(modes.items(), key=lambda kv: -kv[1])],
+        "modes": modes,
         "evaluations_per_sample": float(np.mean([s.evaluations for s in samples])) if samples else 0.0,
     }

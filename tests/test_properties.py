@@ -131,3 +131,30 @@ def test_any_damaged_scenario_is_refused_in_one_line_or_read_whole(path, value):
         assert str(e).startswith("damaged.toml: ") and "\n" not in str(e)
         return
     assert len(scn.vehicles) == 2 and all(math.isfinite(v.mass) for v in scn.vehicles)
+
+
+# ------------------------------------------------------------------ uncertainty inputs (format v1.1)
+
+from sim.inputs import draw, varied_inputs, with_values  # noqa: E402
+
+
+@given(lo=st.floats(0.1, 1.2), width=st.floats(0.01, 0.3), mean=st.floats(800.0, 3000.0),
+       sd=st.floats(1.0, 500.0), seed=st.integers(0, 2**32 - 1), index=st.integers(0, 10**6))
+def test_a_drawn_sample_stays_in_its_ranges_and_lands_in_the_scenario(lo, width, mean, sd, seed, index):
+    d = scenario_dict()
+    d["road"]["friction"] = [lo, lo + width]
+    d["vehicle"][0]["mass"] = {"mean": mean, "sd": sd}
+    d["impact"]["restitution_normal"] = {"mean": 0.05, "sd": 0.2}
+    scn = parse_scenario(d, "drawn.toml")
+    inputs = varied_inputs(scn)
+    values = draw(inputs, seed, index)
+    assert values == draw(inputs, seed, index)
+    assert lo <= values["road.friction"] <= lo + width
+    assert 100.0 <= values["A.mass"] <= 60000.0
+    assert 0.0 <= values["impact.restitution_normal"] <= 1.0
+    s = with_values(scn, values)
+    assert s.road.friction == values["road.friction"] and s.vehicles[0].mass == values["A.mass"]
+    assert s.vehicles[1].rest.x == values["B.rest.x"] and s.vehicles[1].mass == values["B.mass"]
+    assert s.impact.restitution_normal.value == values["impact.restitution_normal"]
+    # what is not drawn stays as it was
+    assert s.vehicles[0].wheelbase == scn.vehicles[0].wheelbase and s.tolerance == scn.tolerance

@@ -6,6 +6,7 @@ momentum and restitution are linear in the speeds, so each sample's pre-impact s
 nominal ones times sqrt(mu / mu_nominal), exactly.
 """
 
+import dataclasses
 import html.parser
 import json
 import math
@@ -309,3 +310,27 @@ def test_nothing_to_vary_is_refused(tmp_path, capsys):
     path.write_text(to_toml(d))
     rc = main(["uncertainty", str(path), "--quiet"])
     assert rc == 2 and "nothing varies" in capsys.readouterr().err
+
+
+def test_an_ambiguous_case_keeps_every_mode_that_fits():
+    # the rear-end fits with car B all locked (A 55 km/h) and, with only B's front axle locked,
+    # at other speeds (A about 32 km/h): a study started from both keeps both, each sample once
+    # per mode that fits
+    scn = parse_scenario(study_dict_rear_end(), "rear_end_modes.toml")
+    plans = [plan_study(reconstruct(scn, "forward", SearchOptions(), {"B": w}), 7, SearchOptions())
+             for w in ((True,) * 4, (True, True, False, False))]
+    plan = dataclasses.replace(plans[0], starts=plans[0].starts + plans[1].starts)
+    samples = [run_sample(plan, i) for i in range(6)]
+    summary = summarize(plan, samples)
+    per_mode = {m["wheels"]: m for m in summary["modes"]}
+    assert set(per_mode) == {"1111 1111", "1111 1100"}
+    assert all(m["samples"] == 6 for m in per_mode.values())
+    assert summary["fits"] == 12 and summary["converged_samples"] == 6
+    # the two modes are far apart, and the range covers both
+    fast = per_mode["1111 1111"]["speed_kmh"]["A"]["median"]
+    slow = per_mode["1111 1100"]["speed_kmh"]["A"]["median"]
+    assert fast > 1.3 * slow
+    a = summary["vehicles"]["A"]["speed_kmh"]
+    assert a["p05"] <= slow and a["p95"] >= fast
+    speeds = [m.speeds_kmh[0] for s in samples for m in s.fitting_modes]
+    assert a["median"] == pytest.approx(float(np.median(speeds)))
