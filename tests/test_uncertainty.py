@@ -203,9 +203,10 @@ def test_one_and_two_local_workers_give_identical_samples(rear_end_plan):
 def test_a_separate_scheduler_and_worker_give_the_same_answer(tmp_path, rear_end_plan):
     sched_file = tmp_path / "scheduler.json"
     env = dict(os.environ, PYTHONPATH=ROOT)
+    # port 0 for the scheduler and its HTTP server: nothing else on this machine is disturbed
     procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--scheduler-file",
-                               str(sched_file), "--port", "0", "--no-dashboard"], cwd=ROOT, env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+                               str(sched_file), "--port", "0", "--no-dashboard", "--dashboard-address", ":0"],
+                              cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
         deadline = time.time() + 60
         while not sched_file.exists() and time.time() < deadline:
