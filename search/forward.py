@@ -292,7 +292,8 @@ class _LockSearch:
     def _trial(self, p: Problem, combo, x, fit: Fit, stage: str) -> WheelTrial:
         motions, _, _ = p.decode(x)
         t = WheelTrial(combo, fit.objective, fit.inside, stage, (float(x[0]), float(x[1])),
-                       not motion_warnings(p.scenario, motions, "forward"))
+                       not motion_warnings(p.scenario, motions, "forward"),
+                       tuple(zip(p.names, map(float, x))))
         self.trials.append(t)
         return t
 

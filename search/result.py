@@ -26,6 +26,8 @@ class WheelTrial:
     plausible: bool = True
     """False when the best motion with these lock states is flagged (travel far off the heading
     or a large yaw rate before the impact)."""
+    unknowns: tuple[tuple[str, float], ...] = ()
+    """Every unknown's value at that best point, by name (forward search; empty otherwise)."""
 
 
 VERDICTS = ("converged", "ambiguous", "implausible", "not_converged")

@@ -170,12 +170,20 @@ def plan_study(nominal: Reconstruction, seed: int, options: SearchOptions,
     for t in sorted(fitting_trials(nominal.wheel_trials), key=lambda t: t.objective):
         if t.plausible and t.wheels not in modes:
             modes.append(t.wheels)
-    trial_speeds = {t.wheels: t.speeds_kmh for t in nominal.wheel_trials if t.stage == "full"}
-    trial_speeds.update({t.wheels: t.speeds_kmh for t in fitting_trials(nominal.wheel_trials)})
+    # each mode starts from its own best point (every unknown), else from the answer's values
+    # with its own speeds
+    own = {t.wheels: t for t in nominal.wheel_trials if t.stage == "full"}
+    own.update({t.wheels: t for t in fitting_trials(nominal.wheel_trials)})
     starts = []
     for combo in modes[:sample.max_starts]:
         p = Problem(world, combo, options)
-        x = p.clip(nominal_x(nominal, p.names, None if combo == nominal.wheels else trial_speeds.get(combo)))
+        t = own.get(combo)
+        values = dict(t.unknowns) if t is not None else {}
+        if combo != nominal.wheels and set(values) == set(p.names):
+            x = np.array([values[n] for n in p.names])
+        else:
+            x = nominal_x(nominal, p.names, None if combo == nominal.wheels or t is None else t.speeds_kmh)
+        x = p.clip(x)
         starts.append(Start(combo, p.names, tuple(map(float, x)), tuple(map(tuple, jacobian(p, x)))))
     return StudyPlan(scn, varied_inputs(scn), tuple(starts), seed, options, sample)
 
