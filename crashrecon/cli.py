@@ -464,6 +464,8 @@ def cmd_render(args) -> int:
     if not (args.gif or args.mp4 or args.png or args.report):
         raise UsageError("give at least one of --gif, --mp4, --png, --report")
     _check_outputs(args, (args.result,))
+    if _study_file(args.result):
+        return _render_study(args)
     data = load_result(args.result)
     _check_outputs(args, (args.result,), data.trajectory.duration_s)
     measured = {k: v for k, v in data.measured_rest.items() if v is not None}
@@ -486,6 +488,38 @@ def cmd_render(args) -> int:
             said += _write_report(args, out, doc, data.trajectory, measured, data.title, data.speeds_kmh)
     for line in said:
         print(line)
+    return 0
+
+
+def _study_file(path: str) -> bool:
+    """True when ``path`` holds an uncertainty study (anything else is left to load_result)."""
+    import json  # noqa: PLC0415
+
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return False
+    from search.uncertainty import FORMAT  # noqa: PLC0415
+
+    return isinstance(doc, dict) and doc.get("format") == FORMAT
+
+
+def _render_study(args) -> int:
+    """An uncertainty study's chart drawn again (it holds no trajectory to animate)."""
+    import json  # noqa: PLC0415
+
+    from render.uncertainty_chart import write_uncertainty_chart  # noqa: PLC0415
+
+    if args.gif or args.mp4 or args.report:
+        raise UsageError(f"{args.result}: an uncertainty study has no trajectory to animate or report; "
+                         "use --png for its chart (uncertainty --report writes the page)")
+    doc = json.loads(Path(args.result).read_text(encoding="utf-8"))
+    try:
+        with Outputs() as out:
+            write_uncertainty_chart(doc, out.stage(args.png))
+    except (KeyError, TypeError, IndexError) as e:
+        raise UsageError(f"{args.result}: not a complete uncertainty study (missing {e})") from None
+    print(f"wrote {args.png}")
     return 0
 
 
@@ -660,7 +694,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("render", allow_abbrev=False, help="draw a saved simulation or reconstruction result")
-    p.add_argument("result", help="result JSON written by simulate --json or reconstruct --json")
+    p.add_argument("result", help="result JSON written by simulate, reconstruct or uncertainty --json "
+                                  "(a study's chart only: --png)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_media_flags(p)
     p.set_defaults(func=cmd_render)

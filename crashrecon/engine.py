@@ -55,8 +55,11 @@ class Engine:
         try:
             if self.address is None:
                 # one thread per process: the simulation holds the GIL
+                # no dashboard, and the scheduler's HTTP server on a free port: two commands at
+                # once must not compete for Dask's default port
                 self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                             dashboard_address=None, silence_logs=logging.ERROR)
+                                             dashboard_address=None, silence_logs=logging.ERROR,
+                                             scheduler_kwargs={"dashboard_address": ":0"})
                 self._client = Client(self._cluster)
                 self.info = EngineInfo("local", self.workers, "local")
             else:

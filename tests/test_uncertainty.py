@@ -335,3 +335,19 @@ def test_an_ambiguous_case_keeps_every_mode_that_fits():
     assert a["p05"] <= slow and a["p95"] >= fast
     speeds = [m.speeds_kmh[0] for s in samples for m in s.fitting_modes]
     assert a["median"] == pytest.approx(float(np.median(speeds)))
+
+
+def test_render_draws_a_study_chart_again_and_refuses_an_animation(tmp_path, capsys):
+    path = tmp_path / "mu.toml"
+    path.write_text(to_toml(study_dict_rear_end()))
+    js = tmp_path / "u.json"
+    assert main(["uncertainty", str(path), "--samples", "3", "--workers", "1", "--json", str(js), "--quiet"]) == 0
+    png = tmp_path / "again.png"
+    assert main(["render", str(js), "--png", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    capsys.readouterr()
+    gif = tmp_path / "u.gif"
+    assert main(["render", str(js), "--gif", str(gif)]) == 2
+    err = capsys.readouterr().err
+    assert "an uncertainty study has no trajectory" in err and len(err.strip().splitlines()) == 1
+    assert not gif.exists()
