@@ -124,12 +124,13 @@ def coverage_rows(doc: dict) -> list[dict]:
             continue
         sp = v["speed_kmh"]
         have = sp["p05"] is not None
+        # full precision: the table rounds once, as the study's own report does
         rows.append({
             "scenario": doc["scenario"], "vehicle": vid, "measured_speed_kmh": meas,
-            "nominal_speed_kmh": round(v["nominal_speed_kmh"], 2), "nominal_verdict": doc["nominal"]["verdict"],
-            "median_kmh": round(sp["median"], 2) if have else None,
-            "p05_kmh": round(sp["p05"], 2) if have else None, "p95_kmh": round(sp["p95"], 2) if have else None,
-            "width_kmh": round(sp["p95"] - sp["p05"], 2) if have else None,
+            "nominal_speed_kmh": v["nominal_speed_kmh"], "nominal_verdict": doc["nominal"]["verdict"],
+            "median_kmh": sp["median"] if have else None,
+            "p05_kmh": sp["p05"] if have else None, "p95_kmh": sp["p95"] if have else None,
+            "width_kmh": sp["p95"] - sp["p05"] if have else None,
             "covered": bool(have and sp["p05"] <= meas <= sp["p95"]),
             "samples": doc["samples"], "converged_samples": doc["converged_samples"],
         })

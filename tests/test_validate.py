@@ -7,8 +7,7 @@ import pytest
 from crashrecon.cli import main
 from crashrecon.validate import paper_entry, summary
 
-from conftest import scenario_dict
-from test_cli_errors import to_toml
+from conftest import scenario_dict, to_toml
 
 
 def test_validate_writes_rows_and_summary(tmp_path, capsys):
@@ -51,3 +50,22 @@ def test_paper_numbers_cover_the_second_reading_of_t2():
     assert paper_entry("JARI T2 (Y_su of A read as 4.02)") == paper_entry("JARI T2")
     assert paper_entry("JARI T3")[0] == {"A": 47.0, "B": 21.0}
     assert paper_entry("something else") is None
+
+
+def test_coverage_says_whether_the_range_holds_the_test_speed_and_rounds_once():
+    from crashrecon.validate import coverage_markdown, coverage_rows, coverage_summary
+
+    def car(meas, p05, p95):
+        sp = {"median": None if p05 is None else 0.5 * (p05 + p95), "p05": p05, "p95": p95, "mean": None, "sd": None}
+        return {"speed_kmh": sp, "nominal_speed_kmh": 40.0, "measured_speed_kmh": meas}
+
+    doc = {"scenario": "S", "samples": 10, "converged_samples": 4, "nominal": {"verdict": "converged"},
+           "vehicles": {"A": car(40.0, 38.0, 41.0), "B": car(17.56, 15.1, 17.549), "C": car(30.0, None, None),
+                        "D": car(None, 1.0, 2.0)}}
+    rows = coverage_rows(doc)
+    assert [r["vehicle"] for r in rows] == ["A", "B", "C"]  # D has no measured speed
+    assert [r["covered"] for r in rows] == [True, False, False]
+    s = coverage_summary(rows)
+    assert (s["cars"], s["covered"], s["with_range"]) == (3, 1, 2)
+    md = coverage_markdown(rows, s)
+    assert "15.1 - 17.5" in md and "1 of 3 cars inside" in md
