@@ -108,7 +108,9 @@ def study_notes(study: Study) -> list[str]:
                    "; ".join(f"{m['wheels']} in {m['samples']} samples (" + ", ".join(
                        f"{vid} {span_text(sp)}" for vid, sp in m["speed_kmh"].items()) + ")" for m in fitting_modes))
     if s["failed_samples"]:
-        out.append(f"{s['failed_samples']} samples could not be simulated (their drawn impact poses do not touch)")
+        first = next(r for r in study.samples if r.error)
+        out.append(f"{s['failed_samples']} samples could not be simulated with their drawn impact poses; they count as "
+                   f"not fitting (sample {first.index}: {first.error})")
     return out
 
 

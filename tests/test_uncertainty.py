@@ -351,3 +351,16 @@ def test_render_draws_a_study_chart_again_and_refuses_an_animation(tmp_path, cap
     err = capsys.readouterr().err
     assert "an uncertainty study has no trajectory" in err and len(err.strip().splitlines()) == 1
     assert not gif.exists()
+
+
+def test_drawn_impact_poses_that_cannot_be_simulated_are_counted_as_failed():
+    scn = parse_scenario(study_dict_rear_end(impact_position_sd_m=1.0), "rear_end_poses.toml")
+    plan = plan_study(reconstruct(scn, "forward", SearchOptions()), 2, SearchOptions())
+    assert any(d.name == "B.impact.x" for d in plan.inputs)
+    samples = [run_sample(plan, i) for i in range(12)]
+    failed = [s for s in samples if s.error]
+    assert failed and all(not s.inside and s.evaluations == 0 for s in failed)
+    assert all("impact poses" in s.error for s in failed)
+    summary = summarize(plan, samples)
+    assert summary["failed_samples"] == len(failed)
+    assert summary["converged_samples"] <= 12 - len(failed)
