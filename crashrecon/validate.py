@@ -57,14 +57,15 @@ def rows_for(r) -> list[dict]:
         ours = r.speeds_kmh[v.id]
         err = ours - v.measured_speed_kmh
         ps = None if paper is None else paper[0].get(v.id)
+        # full precision: the table rounds once, so it reads as the terminal report does
         rows.append({
             "scenario": scn.name, "vehicle": v.id, "method": r.method,
-            "measured_speed_kmh": v.measured_speed_kmh, "reconstructed_speed_kmh": round(ours, 2),
-            "paper_speed_kmh": ps, "abs_error_kmh": round(abs(err), 2),
-            "rel_error_pct": round(100 * abs(err) / v.measured_speed_kmh, 2) if v.measured_speed_kmh else None,
-            "paper_abs_error_kmh": None if ps is None else round(abs(ps - v.measured_speed_kmh), 2),
-            "converged": r.converged, "verdict": r.verdict, "second_impact_error_m": None if k_err is None else round(k_err, 3),
-            "paper_second_impact_error_m": None if paper_k_err is None else round(paper_k_err, 3),
+            "measured_speed_kmh": v.measured_speed_kmh, "reconstructed_speed_kmh": ours,
+            "paper_speed_kmh": ps, "abs_error_kmh": abs(err),
+            "rel_error_pct": 100 * abs(err) / v.measured_speed_kmh if v.measured_speed_kmh else None,
+            "paper_abs_error_kmh": None if ps is None else abs(ps - v.measured_speed_kmh),
+            "converged": r.converged, "verdict": r.verdict, "second_impact_error_m": k_err,
+            "paper_second_impact_error_m": paper_k_err,
             "speed_interval_kmh": r.speed_intervals_kmh.get(v.id),
             "wheels_locked": list(r.wheels[scn.ids.index(v.id)]),
             "wall_time_s": round(r.wall_time_s, 2),
@@ -79,7 +80,7 @@ def summary(rows: list[dict]) -> dict:
     errs = [r["abs_error_kmh"] for r in rows]
     k = [e for e in {(r["scenario"], r["second_impact_error_m"]) for r in rows} if e[1] is not None]
     return {
-        "mean_abs_error_kmh": round(statistics.fmean(errs), 2), "max_abs_error_kmh": round(max(errs), 2),
+        "mean_abs_error_kmh": statistics.fmean(errs), "max_abs_error_kmh": max(errs),
         "within_10_pct": sum(r["rel_error_pct"] is not None and r["rel_error_pct"] <= 10 for r in rows),
         "count": len(rows), "converged_scenarios": len({r["scenario"] for r in rows if r["converged"]}),
         "scenarios": len({r["scenario"] for r in rows}),
