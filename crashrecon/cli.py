@@ -610,7 +610,7 @@ def build_parser() -> argparse.ArgumentParser:
                                  allow_abbrev=False)
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("simulate", allow_abbrev=False, help="forward simulation from given pre-impact speeds")
-    p.add_argument("scenario", help="scenario file (TOML, format v1)")
+    p.add_argument("scenario", help="scenario file (TOML, format v1.1)")
     p.add_argument("--speed", action="append", metavar="ID=KMH", help="pre-impact speed of a car, km/h (every car)")
     p.add_argument("--wheels", action="append", metavar="ID=STATE",
                    help="lock state: locked|free|front|rear or bits LF,RF,LR,RR like 1100 (needed where the scenario says unknown)")
@@ -628,7 +628,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("reconstruct", allow_abbrev=False, help="find the pre-impact speeds that reproduce the rest poses")
-    p.add_argument("scenario", help="scenario file (TOML, format v1) with rest poses")
+    p.add_argument("scenario", help="scenario file (TOML, format v1.1) with rest poses")
     p.add_argument("--method", choices=("forward", "staged", "momentum"), default="forward",
                    help="forward Nelder-Mead search (default), the paper's staged method, or the momentum method "
                         "(run-out inversion and conservation of momentum)")
