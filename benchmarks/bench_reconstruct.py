@@ -17,6 +17,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from search.forward import SearchOptions, reconstruct_forward  # noqa: E402
 from search.momentum import reconstruct_momentum  # noqa: E402
+from search.uncertainty import wheel_bits  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -47,7 +48,7 @@ def main() -> None:
             m = reconstruct_momentum(scn, opts, wheels)
             mom_times.append(time.perf_counter() - t0)
         mom_medians.append(statistics.median(mom_times))
-        bits = " ".join("".join("1" if b else "0" for b in w) for w in inferred.wheels)
+        bits = wheel_bits(inferred.wheels)
         print(f"{name}: lock states given ({bits}) median {med:.2f} s over {REPEATS} "
               f"(min {min(times):.2f}, max {max(times):.2f}), {r.evaluations} simulations; "
               f"with inference {t_inf:.2f} s, {inferred.evaluations} simulations, {inferred.verdict}; "

@@ -18,6 +18,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from crashrecon.engine import Engine  # noqa: E402
 from crashrecon.study import run_study  # noqa: E402
 from search import SearchOptions, reconstruct  # noqa: E402
+from search.uncertainty import wheel_bits  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -29,7 +30,7 @@ def main() -> None:
     scn = load_scenario(os.path.join(HERE, "..", "scenarios", "jari_t1.toml"))
     inferred = reconstruct(scn, "forward", SearchOptions())
     wheels = {v.id: inferred.wheels[c] for c, v in enumerate(scn.vehicles)}
-    bits = " ".join("".join("1" if b else "0" for b in w) for w in inferred.wheels)
+    bits = wheel_bits(inferred.wheels)
     times = []
     for k in range(REPEATS):
         t0 = time.perf_counter()

@@ -30,15 +30,12 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from search.forward import Problem, SearchOptions  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
+from sim.vehicle import lock_bits  # noqa: E402
 from sim.world import World  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 STATES = list(itertools.product((True, False), repeat=4))
 BUDGET = 60
-
-
-def bits(w) -> str:
-    return "".join("1" if b else "0" for b in w)
 
 
 def best_at_test_speeds(scn):
@@ -79,7 +76,7 @@ def main() -> None:
         print(f"{scn.name}: at the test speeds ({speeds} km/h), best of {len(STATES) ** 2} lock-state combinations "
               f"with restitution fitted: objective {fit.objective:.2f}, "
               f"{'inside' if fit.inside else 'OUTSIDE'} the tolerance")
-        print(f"  lock states A {bits(combo[0])} B {bits(combo[1])}; restitution first {e1[0]:.2f}/{e1[1]:.2f}"
+        print(f"  lock states A {lock_bits(combo[0])} B {lock_bits(combo[1])}; restitution first {e1[0]:.2f}/{e1[1]:.2f}"
               + ("" if e2 is None else f", later {e2[0]:.2f}/{e2[1]:.2f}"))
         for c, v in enumerate(scn.vehicles):
             dx, dy, dh = res[3 * c: 3 * c + 3]

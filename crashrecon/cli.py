@@ -339,9 +339,9 @@ def cmd_uncertainty(args) -> int:
         if args.json:
             report.write_json(out.stage(args.json), doc)
             said.append(f"wrote {args.json}")
-        if args.png or args.report:
-            from render.uncertainty_chart import write_uncertainty_chart  # noqa: PLC0415
         if args.png:
+            from render.uncertainty_chart import write_uncertainty_chart  # noqa: PLC0415
+
             write_uncertainty_chart(doc, out.stage(args.png))
             said.append(f"wrote {args.png}")
         if args.report:
@@ -464,8 +464,9 @@ def cmd_render(args) -> int:
     if not (args.gif or args.mp4 or args.png or args.report):
         raise UsageError("give at least one of --gif, --mp4, --png, --report")
     _check_outputs(args, (args.result,))
-    if _study_file(args.result):
-        return _render_study(args)
+    study_doc = _study_document(args.result)
+    if study_doc is not None:
+        return _render_study(args, study_doc)
     data = load_result(args.result)
     _check_outputs(args, (args.result,), data.trajectory.duration_s)
     measured = {k: v for k, v in data.measured_rest.items() if v is not None}
@@ -491,29 +492,27 @@ def cmd_render(args) -> int:
     return 0
 
 
-def _study_file(path: str) -> bool:
-    """True when ``path`` holds an uncertainty study (anything else is left to load_result)."""
+def _study_document(path: str) -> dict | None:
+    """The uncertainty study in ``path``, or ``None`` (anything else is left to load_result,
+    which names what is wrong with it)."""
     import json  # noqa: PLC0415
+
+    from search.uncertainty import FORMAT  # noqa: PLC0415
 
     try:
         doc = json.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError, RecursionError):
-        return False
-    from search.uncertainty import FORMAT  # noqa: PLC0415
-
-    return isinstance(doc, dict) and doc.get("format") == FORMAT
+        return None
+    return doc if isinstance(doc, dict) and doc.get("format") == FORMAT else None
 
 
-def _render_study(args) -> int:
+def _render_study(args, doc: dict) -> int:
     """An uncertainty study's chart drawn again (it holds no trajectory to animate)."""
-    import json  # noqa: PLC0415
-
     from render.uncertainty_chart import write_uncertainty_chart  # noqa: PLC0415
 
     if args.gif or args.mp4 or args.report:
         raise UsageError(f"{args.result}: an uncertainty study has no trajectory to animate or report; "
                          "use --png for its chart (uncertainty --report writes the page)")
-    doc = json.loads(Path(args.result).read_text(encoding="utf-8"))
     try:
         with Outputs() as out:
             write_uncertainty_chart(doc, out.stage(args.png))

@@ -12,6 +12,8 @@ from __future__ import annotations
 import base64
 import html
 
+from sim.vehicle import lock_bits
+
 from .report import num_text
 
 STYLE = """
@@ -126,7 +128,7 @@ def _speeds(doc: dict) -> str:
     for vid, v in doc.get("vehicles", {}).items():
         iv = v.get("speed_interval_kmh")
         ivs = "-" if not iv else f"{iv[0]:.1f} - {iv[1]:.1f}"
-        bits = "".join("1" if b else "0" for b in v.get("wheels_locked", []))
+        bits = lock_bits(v.get("wheels_locked", []))
         src = " (inferred)" if v.get("wheels_inferred") else ""
         rows.append(_row([f"<td>{_e(vid)}</td>", _num(v.get("pre_impact_speed_kmh"), 1, f"vehicles.{vid}.pre_impact_speed_kmh"),
                           f'<td data-key="vehicles.{_e(vid)}.speed_interval_kmh">{_e(ivs)}</td>',

@@ -11,7 +11,7 @@ from pathlib import Path
 from sim.compare import RestError, rest_errors
 from sim.scenario import Scenario
 from sim.trajectory import Trajectory, impact_to_dict
-from sim.vehicle import Pose
+from sim.vehicle import Pose, lock_bits
 
 RESULT_FORMAT = "crashrecon-result"
 RESULT_VERSION = 1
@@ -34,7 +34,7 @@ def wheels_text(w: tuple[bool, ...]) -> str:
     """Lock states as 'LF RF LR RR' bits with a name where one fits."""
     names = {(True,) * 4: "all locked", (False,) * 4: "all free", (True, True, False, False): "front locked",
              (False, False, True, True): "rear locked"}
-    bits = "".join("1" if b else "0" for b in w)
+    bits = lock_bits(w)
     return f"{bits} ({names[tuple(w)]})" if tuple(w) in names else bits
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from sim.scenario import Scenario
+from sim.vehicle import lock_bits
 from sim.world import SimConfig
 
 from .evidence import Fit
@@ -47,7 +48,7 @@ def optimizer_record(stage: str, result, wheels=None) -> dict:
     """What one scipy optimiser run reported: ``success``, ``message``, ``nfev``."""
     out = {"stage": stage, "success": bool(result.success), "message": str(result.message), "nfev": int(result.nfev)}
     if wheels is not None:
-        out["wheels"] = ["".join("1" if b else "0" for b in w) for w in wheels]
+        out["wheels"] = [lock_bits(w) for w in wheels]
     return out
 
 

@@ -34,6 +34,7 @@ from scipy.optimize import minimize
 from sim import geometry as geo
 from sim.scenario import Scenario
 from sim.units import ms_to_kmh
+from sim.vehicle import lock_bits
 from sim.world import Motion, World, initial_velocity
 
 from .common import SearchOptions, check_can_start, optimizer_record, verdict_notes
@@ -267,7 +268,7 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
             before = counter[0]
             inv: Inversion = invert_alone(world, c, (w, w), counter=counter)  # the other car is not there
             alone[(c, w)] = inv
-            bits = "".join("1" if b else "0" for b in w)
+            bits = lock_bits(w)
             runs += [optimizer_record(f"run-out of {scn.ids[c]} alone, wheels {bits}", r) for r in inv.runs]
             if progress is not None:
                 progress.update(counter[0] - before)

@@ -23,6 +23,7 @@ from scipy.stats import spearmanr
 
 from sim.inputs import Distribution, draw, varied_inputs, with_values
 from sim.scenario import Scenario
+from sim.vehicle import lock_bits
 from sim.world import SimulationError, World
 
 from .common import SearchOptions
@@ -87,28 +88,46 @@ class SampleResult:
 
     index: int
     values: dict[str, float]
-    speeds_kmh: tuple[float, float]
-    """Of the best mode (inside the tolerance first, then the smaller objective)."""
-    objective: float
-    inside: bool
-    """Some mode fits inside the tolerance."""
-    wheels: str
-    """Lock states of the best mode."""
     evaluations: int
+    modes: tuple[ModeFit, ...] = ()
+    """Every start's best fit, in the plan's order (none when the sample could not be simulated)."""
     error: str | None = None
     """Why the sample could not be simulated (e.g. its impact poses no longer touch)."""
-    modes: tuple[ModeFit, ...] = ()
-    """Every start's best fit, in the plan's order."""
 
     @property
     def fitting_modes(self) -> tuple[ModeFit, ...]:
         """The modes that fit inside the tolerance: an ambiguous case keeps every one of them."""
         return tuple(m for m in self.modes if m.inside)
 
+    @property
+    def best(self) -> ModeFit | None:
+        """The best mode: inside the tolerance first, then the smaller objective."""
+        return min(self.modes, key=lambda m: (not m.inside, m.objective), default=None)
+
+    @property
+    def inside(self) -> bool:
+        """Some mode fits inside the tolerance."""
+        return bool(self.fitting_modes)
+
+    @property
+    def speeds_kmh(self) -> tuple[float, float]:
+        """The best mode's speeds (NaN when the sample could not be simulated)."""
+        return self.best.speeds_kmh if self.modes else (math.nan, math.nan)
+
+    @property
+    def objective(self) -> float:
+        """The best mode's objective (infinite when the sample could not be simulated)."""
+        return self.best.objective if self.modes else math.inf
+
+    @property
+    def wheels(self) -> str:
+        """The best mode's lock states."""
+        return self.best.wheels if self.modes else ""
+
 
 def wheel_bits(wheels) -> str:
-    """Lock states as bits per car, LF RF LR RR."""
-    return " ".join("".join("1" if b else "0" for b in w) for w in wheels)
+    """Both cars' lock states as bits, e.g. ``"0001 1111"``."""
+    return " ".join(lock_bits(w) for w in wheels)
 
 
 def residual_vector(fit, opts: SearchOptions) -> np.ndarray:
@@ -141,23 +160,23 @@ def nominal_x(r: Reconstruction, names: tuple[str, ...], speeds: tuple[float, fl
     return np.array(out, dtype=float)
 
 
+def jacobian_steps(names: tuple[str, ...]) -> np.ndarray:
+    """The difference step of each unknown, by its kind."""
+    return np.array([JACOBIAN_STEPS.get(n.split(".", 1)[0], 0.02) for n in names])
+
+
 def jacobian(problem: Problem, x: np.ndarray) -> np.ndarray:
-    """Central differences of the residual vector at ``x`` (2 simulations per unknown)."""
-    lo = np.array([b[0] for b in problem.bounds])
-    hi = np.array([b[1] for b in problem.bounds])
+    """Central differences of the residual vector at ``x`` (2 simulations per unknown). The
+    vector's length is fixed by the scenario (the marks term is there whenever marks are)."""
+    lo, hi = np.array(problem.bounds).T
     cols = []
-    for k, name in enumerate(problem.names):
-        h = JACOBIAN_STEPS.get(name.split(".", 1)[0], 0.02)
+    for k, h in enumerate(jacobian_steps(problem.names)):
         up, down = x.copy(), x.copy()
         up[k], down[k] = min(x[k] + h, hi[k]), max(x[k] - h, lo[k])
         ru = residual_vector(problem.fit(up)[0], problem.opts)
         rd = residual_vector(problem.fit(down)[0], problem.opts)
-        if len(ru) != len(rd):
-            cols.append(np.zeros(max(len(ru), len(rd))))
-            continue
         cols.append((ru - rd) / max(up[k] - down[k], 1e-12))
-    n = max(len(c) for c in cols)
-    return np.array([np.pad(c, (0, n - len(c))) for c in cols]).T
+    return np.array(cols).T
 
 
 def plan_study(nominal: Reconstruction, seed: int, options: SearchOptions,
@@ -170,19 +189,17 @@ def plan_study(nominal: Reconstruction, seed: int, options: SearchOptions,
     for t in sorted(fitting_trials(nominal.wheel_trials), key=lambda t: t.objective):
         if t.plausible and t.wheels not in modes:
             modes.append(t.wheels)
-    # each mode starts from its own best point (every unknown), else from the answer's values
-    # with its own speeds
-    own = {t.wheels: t for t in nominal.wheel_trials if t.stage == "full"}
-    own.update({t.wheels: t for t in fitting_trials(nominal.wheel_trials)})
+    # another mode starts from its own best point (every unknown), else from the answer's
+    # values with its own speeds
+    own = {t.wheels: t for t in fitting_trials(nominal.wheel_trials)}
     starts = []
     for combo in modes[:sample.max_starts]:
         p = Problem(world, combo, options)
-        t = own.get(combo)
-        values = dict(t.unknowns) if t is not None else {}
-        if combo != nominal.wheels and set(values) == set(p.names):
+        values = {} if combo == nominal.wheels else dict(own[combo].unknowns)
+        if set(values) == set(p.names):
             x = np.array([values[n] for n in p.names])
         else:
-            x = nominal_x(nominal, p.names, None if combo == nominal.wheels or t is None else t.speeds_kmh)
+            x = nominal_x(nominal, p.names, None if combo == nominal.wheels else own[combo].speeds_kmh)
         x = p.clip(x)
         starts.append(Start(combo, p.names, tuple(map(float, x)), tuple(map(tuple, jacobian(p, x)))))
     return StudyPlan(scn, varied_inputs(scn), tuple(starts), seed, options, sample)
@@ -191,8 +208,7 @@ def plan_study(nominal: Reconstruction, seed: int, options: SearchOptions,
 def _search(problem: Problem, start: Start, opts: SampleOptions) -> tuple[float, np.ndarray, object]:
     """The best (objective, x, fit) from one start."""
     seen: list[tuple[float, np.ndarray, object]] = []
-    lo = np.array([b[0] for b in problem.bounds])
-    hi = np.array([b[1] for b in problem.bounds])
+    lo, hi = np.array(problem.bounds).T
 
     def fit_at(x):
         x = problem.clip(x)
@@ -202,17 +218,10 @@ def _search(problem: Problem, start: Start, opts: SampleOptions) -> tuple[float,
 
     x0 = np.array(start.x)
     jac = np.array(start.jacobian)
-    n_res = jac.shape[0]
-
-    def residuals(x):
-        r = residual_vector(fit_at(x), problem.opts)
-        # a second impact that comes or goes changes the vector's length: keep the rest part
-        return np.pad(r, (0, max(0, n_res - len(r))))[:n_res]
-
     if opts.gauss_newton_evaluations > 0 and jac.size and np.any(jac):
         inner = np.clip(x0, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
-        scale = np.array([JACOBIAN_STEPS.get(n.split(".", 1)[0], 0.02) for n in problem.names])
-        least_squares(residuals, inner, jac=lambda x: jac, bounds=(lo, hi), x_scale=scale,
+        least_squares(lambda x: residual_vector(fit_at(x), problem.opts), inner, jac=lambda x: jac,
+                      bounds=(lo, hi), x_scale=jacobian_steps(problem.names),
                       max_nfev=opts.gauss_newton_evaluations, method="trf")
     else:
         fit_at(x0)
@@ -235,7 +244,7 @@ def run_sample(plan: StudyPlan, index: int) -> SampleResult:
     try:
         world = World(scn, plan.options.config)
     except SimulationError as e:
-        return SampleResult(index, values, (math.nan, math.nan), math.inf, False, "", 0, str(e))
+        return SampleResult(index, values, 0, error=str(e))
     modes, evaluations = [], 0
     for start in plan.starts:
         p = Problem(world, start.wheels, plan.options)
@@ -244,10 +253,7 @@ def run_sample(plan: StudyPlan, index: int) -> SampleResult:
         obj, x, fit = _search(p, start, plan.sample)
         evaluations += p.evaluations
         modes.append(ModeFit(wheel_bits(start.wheels), (float(x[0]), float(x[1])), float(obj), bool(fit.inside)))
-    # inside beats outside; then the smaller objective
-    best = min(modes, key=lambda m: (not m.inside, m.objective))
-    return SampleResult(index, values, best.speeds_kmh, best.objective, best.inside, best.wheels, evaluations,
-                        modes=tuple(modes))
+    return SampleResult(index, values, evaluations, tuple(modes))
 
 
 def percentiles(speeds: np.ndarray) -> dict[str, float | None]:
