@@ -40,7 +40,7 @@ Recording.__doc__ = """Sample buffers: times, states, per-wheel ground-frame for
 M, INERTIA, H, WB, TRACK = range(5)
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _car_forces(s, c, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, forces_out, slide_out):
     """Ground-frame force and yaw moment on car ``c``; fills per-wheel forces and sliding flags."""
     th, vx, vy, w = s[c, 2], s[c, 3], s[c, 4], s[c, 5]
@@ -97,7 +97,7 @@ def _car_forces(s, c, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt
     return ct * fxb - st * fyb, st * fxb + ct * fyb, mz, fxb / m, fyb / m
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _settle(state, acc, rest, c):
     """Car ``c`` at rest: no velocity, no acceleration, no more integration."""
     state[c, 3] = 0.0
@@ -108,7 +108,7 @@ def _settle(state, acc, rest, c):
     rest[c] = True
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new):
     for c in range(2):
         if rest[c]:
@@ -133,7 +133,7 @@ def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new):
         acc_new[c, 1] = ayb
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _convex_depth(a, na, b, nb, floor=-1e30):
     """Signed penetration of two convex CCW polygons by the separating-axis test.
 
@@ -170,7 +170,7 @@ def _convex_depth(a, na, b, nb, floor=-1e30):
     return depth
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def _place_pieces(s, pieces, npieces, nverts, wa, wb):
     # both cars' pieces in the ground frame at state s (the kernel's own body-to-ground
     # transform: sim.geometry.to_world is the same on numpy arrays, outside the hot path)
@@ -343,7 +343,7 @@ def _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s,
     return t + last, idx
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def contact_fired(d, contact):
     """Feed the contact detector (see :func:`advance`) the penetration ``d`` after a step; True
     when it fires."""
@@ -391,6 +391,51 @@ def _steps_apart(state, gap, dt, a_max, radius):
     return min(n, SKIP_MAX_STEPS)
 
 
+Work = namedtuple("Work", ["ds1", "ds2", "mid", "f_tmp", "sl_tmp", "acc1", "acc2", "wa", "wb"])
+Work.__doc__ = """Scratch arrays of the integration: both stages' derivatives, the midpoint state, the
+second stage's wheel forces, accelerations, and both cars' pieces placed in the ground frame."""
+
+
+@njit(cache=True)
+def new_work(shapes):
+    """Scratch arrays for :func:`_heun_step` and :func:`penetration` with these shapes."""
+    n_p, n_v = shapes.pieces.shape[1], shapes.pieces.shape[2]
+    return Work(np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 4, 2)),
+                np.zeros((2, 4), dtype=np.bool_), np.zeros((2, 2)), np.zeros((2, 2)),
+                np.zeros((n_p, n_v, 2)), np.zeros((n_p, n_v, 2)))
+
+
+@njit(cache=True, inline='always')
+def _heun_step(state, rest, acc, p, dt, w, forces, slide):
+    """One Heun step of both cars in place; ``forces`` and ``slide`` get the wheel forces and
+    sliding flags at the start of the step. A car the step brings to rest is settled."""
+    _deriv(state, rest, p, acc, dt, w.ds1, forces, slide, w.acc1)
+    for c in range(2):
+        for k in range(6):
+            w.mid[c, k] = state[c, k] + dt * w.ds1[c, k]
+    _deriv(w.mid, rest, p, acc, dt, w.ds2, w.f_tmp, w.sl_tmp, w.acc2)
+    for c in range(2):
+        if rest[c]:
+            continue
+        # Held: this step's tyre forces alone take the yaw rate and the velocity (along
+        # itself) through zero, so the tyres stop the car within the step: it is at rest.
+        # Waiting for v_stop is not enough: the crawl clamp in _car_forces lets each tyre stop
+        # a quarter of the mass, which takes mean(r^2)/k^2 times the yaw rate out of it (r:
+        # wheels from the CG, k: radius of gyration). From 2 on, Heun's second stage, with
+        # friction saturated the other way, undoes the first (exactly, or nearly): the car
+        # freezes or creeps with hundredths of a rad/s that never decay. Rolling resistance
+        # reverses no velocity above f_roll*g*dt, so a rolling car rolls on.
+        held = state[c, 5] * w.mid[c, 5] <= 0.0 and \
+            state[c, 3] * w.mid[c, 3] + state[c, 4] * w.mid[c, 4] <= 0.0
+        for k in range(6):
+            state[c, k] += 0.5 * dt * (w.ds1[c, k] + w.ds2[c, k])
+        acc[c, 0] = 0.5 * (w.acc1[c, 0] + w.acc2[c, 0])
+        acc[c, 1] = 0.5 * (w.acc1[c, 1] + w.acc2[c, 1])
+        if held or (state[c, 3] ** 2 + state[c, 4] ** 2 < p.v_stop * p.v_stop
+                    and abs(state[c, 5]) < p.w_stop):
+            _settle(state, acc, rest, c)
+
+
 @njit(cache=True)
 def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx):
     """Advance both cars from ``dyn`` (:class:`Dynamics`) at ``t0`` by steps of ``dt`` until an
@@ -416,20 +461,12 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
     deceleration is finished in closed form once nothing can reach it any more (see
     :func:`_coast`): rolling cars would otherwise take tens of seconds of steps to stop.
     """
-    ds1 = np.zeros((2, 6))
-    ds2 = np.zeros((2, 6))
-    mid = np.zeros((2, 6))
-    f_tmp = np.zeros((2, 4, 2))
-    sl_tmp = np.zeros((2, 4), dtype=np.bool_)
-    acc1 = np.zeros((2, 2))
-    acc2 = np.zeros((2, 2))
+    work = new_work(shapes)
     state, rest, acc = dyn.state, dyn.rest, dyn.acc
     out_t, out_s, out_f, out_sl = rec.t, rec.s, rec.f, rec.sl
     pieces, radius = shapes.pieces, shapes.radius
     skip = 0
     a_max = _relative_acceleration_bound(p, radius) if detect else 0.0
-    wa = np.zeros((pieces.shape[1], pieces.shape[2], 2))
-    wb = np.zeros((pieces.shape[1], pieces.shape[2], 2))
     t = t0
     cap = out_t.shape[0]
     for step in range(max_steps):
@@ -444,40 +481,17 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
         prev.state[:, :] = state
         prev.rest[:] = rest
         prev.acc[:, :] = acc
-        _deriv(state, rest, p, acc, dt, ds1, out_f[min(idx, cap - 1)], out_sl[min(idx, cap - 1)], acc1)
+        k = min(idx, cap - 1)
         if idx < cap:
             out_t[idx] = t
             out_s[idx] = state
             idx += 1
-        for c in range(2):
-            for k in range(6):
-                mid[c, k] = state[c, k] + dt * ds1[c, k]
-        _deriv(mid, rest, p, acc, dt, ds2, f_tmp, sl_tmp, acc2)
-        for c in range(2):
-            if rest[c]:
-                continue
-            # Held: this step's tyre forces alone take the yaw rate and the velocity (along
-            # itself) through zero, so the tyres stop the car within the step: it is at rest.
-            # Waiting for v_stop is not enough: the crawl clamp in _car_forces lets each tyre stop
-            # a quarter of the mass, which takes mean(r^2)/k^2 times the yaw rate out of it (r:
-            # wheels from the CG, k: radius of gyration). From 2 on, Heun's second stage, with
-            # friction saturated the other way, undoes the first (exactly, or nearly): the car
-            # freezes or creeps with hundredths of a rad/s that never decay. Rolling resistance
-            # reverses no velocity above f_roll*g*dt, so a rolling car rolls on.
-            held = state[c, 5] * mid[c, 5] <= 0.0 and \
-                state[c, 3] * mid[c, 3] + state[c, 4] * mid[c, 4] <= 0.0
-            for k in range(6):
-                state[c, k] += 0.5 * dt * (ds1[c, k] + ds2[c, k])
-            acc[c, 0] = 0.5 * (acc1[c, 0] + acc2[c, 0])
-            acc[c, 1] = 0.5 * (acc1[c, 1] + acc2[c, 1])
-            if held or (state[c, 3] ** 2 + state[c, 4] ** 2 < p.v_stop * p.v_stop
-                        and abs(state[c, 5]) < p.w_stop):
-                _settle(state, acc, rest, c)
+        _heun_step(state, rest, acc, p, dt, work, out_f[k], out_sl[k])
         t += dt
         if detect and skip > 0:
             skip -= 1
         elif detect:
-            d = penetration(state, pieces, shapes.npieces, shapes.nverts, radius, wa, wb)
+            d = penetration(state, pieces, shapes.npieces, shapes.nverts, radius, work.wa, work.wb)
             if contact_fired(d, contact):
                 return EV_CONTACT, t, idx, step + 1
             if -d > contact[5]:
@@ -491,14 +505,17 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
 
 
 @njit(cache=True)
-def _probe(trial, prev, t_prev, h, p, shapes, contact, probe_contact, scratch, rec):
+def _probe(trial, prev, h, p, shapes, contact, probe_contact, work, forces, slide):
     # one step of length h from prev (detector as it is now): does it interpenetrate?
     trial.state[:, :] = prev.state
     trial.rest[:] = prev.rest
     trial.acc[:, :] = prev.acc
+    if trial.rest[0] and trial.rest[1]:
+        return False
     probe_contact[:] = contact
-    ev, _, _, _ = advance(trial, t_prev, h, 1, p, shapes, True, False, probe_contact, scratch, rec, 0)
-    return ev == EV_CONTACT
+    _heun_step(trial.state, trial.rest, trial.acc, p, h, work, forces, slide)
+    d = penetration(trial.state, shapes.pieces, shapes.npieces, shapes.nverts, shapes.radius, work.wa, work.wb)
+    return contact_fired(d, probe_contact)
 
 
 @njit(cache=True)
@@ -508,18 +525,19 @@ def first_touch(dyn, prev, t_prev, h_max, tol, p, shapes, contact):
     Returns its time. The step size then no longer decides when (and so where) an impact
     happens."""
     trial = Dynamics(np.empty((2, 6)), np.empty(2, dtype=np.bool_), np.empty((2, 2)))
-    scratch = Dynamics(np.empty((2, 6)), np.empty(2, dtype=np.bool_), np.empty((2, 2)))
-    rec = Recording(np.empty(1), np.empty((1, 2, 6)), np.empty((1, 2, 4, 2)), np.empty((1, 2, 4), dtype=np.bool_))
+    work = new_work(shapes)
+    forces = np.empty((2, 4, 2))
+    slide = np.empty((2, 4), dtype=np.bool_)
     probe_contact = np.empty_like(contact)
     lo, hi = 0.0, h_max
     while hi - lo > tol:
         h = 0.5 * (lo + hi)
-        if _probe(trial, prev, t_prev, h, p, shapes, contact, probe_contact, scratch, rec):
+        if _probe(trial, prev, h, p, shapes, contact, probe_contact, work, forces, slide):
             hi = h
         else:
             lo = h
     if hi < h_max:
-        _probe(trial, prev, t_prev, hi, p, shapes, contact, probe_contact, scratch, rec)
+        _probe(trial, prev, hi, p, shapes, contact, probe_contact, work, forces, slide)
         dyn.state[:, :] = trial.state
         dyn.rest[:] = trial.rest
         dyn.acc[:, :] = trial.acc
