@@ -542,3 +542,14 @@ def first_touch(dyn, prev, t_prev, h_max, tol, p, shapes, contact):
         dyn.rest[:] = trial.rest
         dyn.acc[:, :] = trial.acc
     return t_prev + hi
+
+
+@njit(cache=True)
+def advance_to_touch(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx, tol, depths):
+    """:func:`advance`; at a contact, also :func:`first_touch` (``dyn`` and the returned time are
+    then the touch's) and :func:`piece_depths` there into ``depths``, in one call."""
+    ev, t, idx, steps = advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx)
+    if ev == EV_CONTACT:
+        t = first_touch(dyn, prev, t - dt, dt, tol, p, shapes, contact)
+        piece_depths(dyn.state, shapes.pieces, shapes.npieces, shapes.nverts, depths)
+    return ev, t, idx, steps

@@ -27,7 +27,7 @@ from . import geometry as geo
 from .impact import (Body2D, ContactResolution, approach, contact_keeping_centre, plastic_contact,
                      solve_forward, unit_vector)
 from .pymunk_engine import PymunkEngine, check_engine
-from .kernel import EV_CONTACT, CarParams, Dynamics, Recording, Shapes, advance, first_touch, piece_depths
+from .kernel import EV_CONTACT, CarParams, Dynamics, Recording, Shapes, advance_to_touch, piece_depths
 from .scenario import Scenario
 from .trajectory import ContactImpulse, ImpactEvent, Trajectory, ees_kmh, pdof_deg
 from .units import kmh_to_ms
@@ -245,16 +245,16 @@ def _rotate(r: tuple[float, float], angle: float) -> tuple[float, float]:
 class _Impact:
     """An impact while it is being resolved: its centre, restitution target and impulses."""
 
-    def __init__(self, index: int, t: float, state: np.ndarray, bodies, center, normal, e, source: str):
+    def __init__(self, index: int, t: float, st: list, bodies, center, normal, e, source: str):
         self.index, self.time_s, self.source = index, t, source
         self.bodies = bodies
         self.center = (float(center[0]), float(center[1]))
         self.normal = unit_vector(normal)
         self.e = (float(e[0]), float(e[1]))
-        self.angles0 = (float(state[0, 2]), float(state[1, 2]))
+        self.angles0 = (st[0][2], st[1][2])
         # the body points at the centre, as lever arms from each CG at the start (ground frame)
-        self.levers0 = tuple((self.center[0] - float(state[c, 0]), self.center[1] - float(state[c, 1])) for c in range(2))
-        self.pre = (tuple(map(float, state[0, 3:])), tuple(map(float, state[1, 3:])))
+        self.levers0 = tuple((self.center[0] - st[c][0], self.center[1] - st[c][1]) for c in range(2))
+        self.pre = (tuple(st[0][3:]), tuple(st[1][3:]))
         self.post = self.pre
         self.parts: list[ContactImpulse] = []
         self.change = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
@@ -281,22 +281,22 @@ class _Impact:
         body points there at e_n times the speed at which they closed."""
         return -self.e[0] * self.u_pre[1] - self.achieved()[1]
 
-    def levers(self, state: np.ndarray) -> tuple[tuple[float, float], tuple[float, float]]:
-        """Lever arms from each CG at ``state`` to the point where a correction at the centre
+    def levers(self, st: list) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Lever arms from each CG at state ``st`` (rows as lists) to the point where a correction at the centre
         acts: midway between the two cars' centre body points, which drift apart slightly as the
         cars turn (one point for both, so the pair of impulses makes no couple)."""
         pts = []
         for c in range(2):
-            r = _rotate(self.levers0[c], float(state[c, 2]) - self.angles0[c])
-            pts.append((float(state[c, 0]) + r[0], float(state[c, 1]) + r[1]))
+            r = _rotate(self.levers0[c], st[c][2] - self.angles0[c])
+            pts.append((st[c][0] + r[0], st[c][1] + r[1]))
         mid = (0.5 * (pts[0][0] + pts[1][0]), 0.5 * (pts[0][1] + pts[1][1]))
-        return tuple((mid[0] - float(state[c, 0]), mid[1] - float(state[c, 1])) for c in range(2))
+        return tuple((mid[0] - st[c][0], mid[1] - st[c][1]) for c in range(2))
 
-    def add(self, t: float, state: np.ndarray, r: ContactResolution, centre_parts: int) -> None:
+    def add(self, t: float, st: list, r: ContactResolution, centre_parts: int) -> None:
         """Record a resolution whose first ``centre_parts`` impulses act at the centre."""
         pts = []
         for k, (p, ra, rb) in enumerate(zip(r.impulses, r.levers_a, r.levers_b)):
-            pts.append((float(state[0, 0]) + ra[0], float(state[0, 1]) + ra[1]))  # B's lever ends there too
+            pts.append((st[0][0] + ra[0], st[0][1] + ra[1]))  # B's lever ends there too
             for c, (sign, lever) in enumerate(((1.0, ra), (-1.0, rb))):
                 b = self.bodies[c]
                 self.change[c][0] += sign * p[0] / b.mass
@@ -305,7 +305,7 @@ class _Impact:
             if k < centre_parts:
                 self.centre_impulse[0] += p[0]
                 self.centre_impulse[1] += p[1]
-        cgs = ((float(state[0, 0]), float(state[0, 1])), (float(state[1, 0]), float(state[1, 1])))
+        cgs = ((st[0][0], st[0][1]), (st[1][0], st[1][1]))
         self.parts.append(ContactImpulse(float(t), tuple(pts), r.impulses, r.energy_dissipated_j, r.rule, cgs))
         self.post = (r.post_a, r.post_b)
 
@@ -441,15 +441,20 @@ class World:
 
     def contacts_at(self, state: np.ndarray) -> list[tuple[float, tuple, tuple]]:
         """pymunk's contact points at a state: ``(distance, point, normal A->B)`` per point."""
+        sh = self._shapes
+        piece_depths(state, sh.pieces, sh.npieces, sh.nverts, self._depths)
+        return self._contacts(state.tolist())
+
+    def _contacts(self, st: list) -> list[tuple[float, tuple, tuple]]:
+        # as contacts_at, with the pieces' depths at state ``st`` (rows as lists) already known
         depth = self._depths
         sh = self._shapes
-        piece_depths(state, sh.pieces, sh.npieces, sh.nverts, depth)
         # pymunk's shapes_collide fails on a pair without contact points: ask only about the
         # pairs the separating-axis test finds interpenetrating (and place only their shapes)
         pairs = [(i, j) for i in range(sh.npieces[0]) for j in range(sh.npieces[1]) if depth[i, j] > 0.0]
         for c, body in enumerate(self._pm_bodies):
-            body.position = (float(state[c, 0]), float(state[c, 1]))
-            body.angle = float(state[c, 2])
+            body.position = (st[c][0], st[c][1])
+            body.angle = st[c][2]
             for k in {p[c] for p in pairs}:
                 self._pm_shapes[c][k].cache_bb()
         out = []
@@ -504,7 +509,7 @@ class World:
         centre = self.first.center if first_centre is None else first_centre
         closing = -self._approach(state, centre, self.first.normal)
         source = "scenario" if self.first.center_source == "scenario" else "overlap"
-        first = self._new_impact(1, 0.0, state, centre, self.first.normal, e1, source if first_centre is None else "fitted")
+        first = self._new_impact(1, 0.0, state.tolist(), centre, self.first.normal, e1, source if first_centre is None else "fitted")
         impacts = [] if first is None else [first]
         if first is not None:
             state[0, 3:], state[1, 3:] = first.post
@@ -548,9 +553,20 @@ class World:
         return self._integrate(state, wheels, [], None, [], record, False, t0, t_end, dt)
 
     def _advance(self, run: _Run, dt: float, steps: int, detect: bool, coast: bool) -> int:
-        step = advance if self._engine is None else self._engine.advance
-        ev, run.t, run.idx, _ = step(run.dyn, run.t, dt, steps, self._params, self._shapes, detect, coast,
-                                     run.contact, run.prev, run.rec, run.idx)
+        """Advance to the next event. At a contact, go back to the state before the penetrating
+        step and bisect that step until the first touch is known within ``contact_time_tol_s``;
+        the pieces' depths there are then in ``self._depths``."""
+        tol = self.config.contact_time_tol_s
+        if self._engine is None:
+            ev, run.t, run.idx, _ = advance_to_touch(run.dyn, run.t, dt, steps, self._params, self._shapes, detect,
+                                                     coast, run.contact, run.prev, run.rec, run.idx, tol, self._depths)
+            return ev
+        eng, sh = self._engine, self._shapes
+        ev, run.t, run.idx, _ = eng.advance(run.dyn, run.t, dt, steps, self._params, sh, detect, coast, run.contact,
+                                            run.prev, run.rec, run.idx)
+        if ev == EV_CONTACT:
+            run.t = eng.first_touch(run.dyn, run.prev, run.t - dt, dt, tol, self._params, sh, run.contact)
+            piece_depths(run.state, sh.pieces, sh.npieces, sh.nverts, self._depths)
         return ev
 
     def _integrate(self, state, wheels, impacts, second_restitution, notes, record, detect, t0, t_end, dt,
@@ -571,79 +587,74 @@ class World:
             can_detect = detect and len(impacts) < cfg.max_impacts
             if self._advance(run, dt, steps_left, can_detect, coast) != EV_CONTACT:
                 break
-            self._locate_touch(run, dt)
             self._resolve_contact(run, impacts, second_restitution, notes)
         return self._trajectory(run, start, wheels, impacts, notes, record, t0, t_end, dt, closing)
-
-    def _locate_touch(self, run: _Run, dt: float) -> None:
-        """Go back to the state before the penetrating step and bisect that step (in the
-        kernel) until the first touch is known within ``contact_time_tol_s``."""
-        locate = first_touch if self._engine is None else self._engine.first_touch
-        run.t = locate(run.dyn, run.prev, run.t - dt, dt, self.config.contact_time_tol_s, self._params,
-                       self._shapes, run.contact)
 
     def _resolve_contact(self, run: _Run, impacts: list[_Impact], second_restitution, notes: list[str]) -> None:
         """A renewed contact: part of the impact still going on, or a new impact."""
         cfg, state = self.config, run.state
-        pts = self.contacts_at(state)
+        st = state.tolist()  # plain floats: this runs at every contact of every simulation
+        pts = self._contacts(st)
         if not pts:
             run.contact[0], run.contact[1] = 0.0, run.contact[2]
             notes.append(f"t={run.t:.3f} s: bodies overlap but pymunk reports no contact; ignored")
             return
         dmin, _, normal = min(pts, key=lambda p: p[0])
-        center = tuple(np.mean([p[1] for p in pts], axis=0))
+        center = (sum(p[1][0] for p in pts) / len(pts), sum(p[1][1] for p in pts) / len(pts))
         run.disarm(-dmin)
         parted = run.contact[4] > cfg.part_gap_m
         if not impacts and not parted and run.after_first:
             # the first impact is still going on, but its impulses are not known in this run
-            r = self._plastic(state, center, normal)
+            r = self._plastic(st, center, normal)
             if r is None:
                 return
             post = (r.post_a, r.post_b)
         elif not impacts or parted:
             index = len(impacts) + 1 + int(run.after_first)
-            hit = self._new_impact(index, run.t, state, center, normal, second_restitution, "pymunk")
+            hit = self._new_impact(index, run.t, st, center, normal, second_restitution, "pymunk")
             if hit is None:
                 return  # contact points not closing: a touch, not an impact
             impacts.append(hit)
             run.contact[4] = 0.0
             post = hit.post
         else:
-            post = self._continue_impact(impacts[-1], run.t, state, center, normal)
+            post = self._continue_impact(impacts[-1], run.t, st, center, normal)
             if post is None:
                 return
         state[0, 3:], state[1, 3:] = post
         run.dyn.rest[:] = False
 
-    def _new_impact(self, index, t, state, center, normal, e, source) -> _Impact | None:
-        a, b = self._bodies_at(state)
-        r = solve_forward(a, tuple(state[0, 3:]), b, tuple(state[1, 3:]), center, normal, e[0], e[1])
+    def _new_impact(self, index, t, st, center, normal, e, source) -> _Impact | None:
+        # st: both cars' state rows as lists of floats
+        a, b = self._bodies_at(st)
+        va, vb = st[0][3:], st[1][3:]
+        r = solve_forward(a, va, b, vb, center, normal, e[0], e[1])
         if r.u_pre[1] >= 0.0:
             return None  # contact points not closing: a touch, not an impact
-        imp = _Impact(index, t, state, self.bodies, center, normal, e, source)
+        imp = _Impact(index, t, st, self.bodies, center, normal, e, source)
         lever_a = (center[0] - a.cg[0], center[1] - a.cg[1])
         lever_b = (center[0] - b.cg[0], center[1] - b.cg[1])
-        imp.add(t, state, ContactResolution((r.impulse,), (lever_a,), (lever_b,), r.post_a, r.post_b,
-                                            r.energy_dissipated_j, "restitution"), centre_parts=1)
+        imp.add(t, st, ContactResolution((r.impulse,), (lever_a,), (lever_b,), r.post_a, r.post_b,
+                                         r.energy_dissipated_j, "restitution"), centre_parts=1)
         return imp
 
-    def _plastic(self, state, centre, normal):
+    def _plastic(self, st, centre, normal):
         # one impulse at the middle of the contact: stopping its two ends separately would make
         # the outcome jump between one and two impulses, and with it the rest poses with the step
-        a, b = self._bodies_at(state)
-        ra, rb = ((centre[0] - state[c, 0], centre[1] - state[c, 1]) for c in range(2))
-        return plastic_contact(a, tuple(state[0, 3:]), b, tuple(state[1, 3:]), ra, rb, normal)
+        a, b = self._bodies_at(st)
+        ra, rb = ((centre[0] - st[c][0], centre[1] - st[c][1]) for c in range(2))
+        return plastic_contact(a, st[0][3:], b, st[1][3:], ra, rb, normal)
 
-    def _continue_impact(self, imp: _Impact, t, state, center, normal):
+    def _continue_impact(self, imp: _Impact, t, st, center, normal):
         """A contact before the bodies have parted: stop its approach without rebound; inside the
         crash pulse, keep the impact centre at its restitution target as well."""
-        a, b = self._bodies_at(state)
-        va, vb = tuple(state[0, 3:]), tuple(state[1, 3:])
+        a, b = self._bodies_at(st)
+        va, vb = st[0][3:], st[1][3:]
         ra_q = (center[0] - a.cg[0], center[1] - a.cg[1])
         rb_q = (center[0] - b.cg[0], center[1] - b.cg[1])
         r = None
         if t - imp.time_s <= self.config.pulse_s:
-            r = contact_keeping_centre(a, va, b, vb, imp.levers0, imp.levers(state), imp.normal,
+            r = contact_keeping_centre(a, va, b, vb, imp.levers0, imp.levers(st), imp.normal,
                                        imp.normal_change_needed(), (ra_q, rb_q), normal)
             # the centre must not pull the cars together, nor may holding it create energy:
             # otherwise the contact alone is resolved, without rebound
@@ -651,11 +662,11 @@ class World:
                 r = None
         centre_parts = 1
         if r is None:
-            r = self._plastic(state, center, normal)
+            r = self._plastic(st, center, normal)
             centre_parts = 0
         if r is None:
             return None
-        imp.add(t, state, r, centre_parts)
+        imp.add(t, st, r, centre_parts)
         return (r.post_a, r.post_b)
 
     def _crush_shares(self, index: int) -> tuple[tuple[float, float], str]:
@@ -666,9 +677,8 @@ class World:
         ka, kb = (v.crush_stiffness for v in self.scenario.vehicles)
         return (kb / (ka + kb), ka / (ka + kb)), "the crush stiffnesses (no crush geometry after the first impact)"
 
-    def _bodies_at(self, state) -> tuple[Body2D, Body2D]:
-        return tuple(Body2D(b.mass, b.inertia, (float(state[c, 0]), float(state[c, 1])))
-                     for c, b in enumerate(self.bodies))
+    def _bodies_at(self, st) -> tuple[Body2D, Body2D]:
+        return tuple(Body2D(b.mass, b.inertia, (st[c][0], st[c][1])) for c, b in enumerate(self.bodies))
 
     def _approach(self, state, center, normal) -> float:
         """Normal relative velocity of the contact points at ``center`` (negative: closing)."""
