@@ -451,16 +451,18 @@ class World:
         sh = self._shapes
         # pymunk's shapes_collide fails on a pair without contact points: ask only about the
         # pairs the separating-axis test finds interpenetrating (and place only their shapes)
-        pairs = [(i, j) for i in range(sh.npieces[0]) for j in range(sh.npieces[1]) if depth[i, j] > 0.0]
+        pairs = [(i, j) for i, row in enumerate(depth.tolist()[:sh.npieces[0]])
+                 for j, d in enumerate(row[:sh.npieces[1]]) if d > 0.0]
+        shapes = self._pm_shapes
         for c, body in enumerate(self._pm_bodies):
             body.position = (st[c][0], st[c][1])
             body.angle = st[c][2]
             for k in {p[c] for p in pairs}:
-                self._pm_shapes[c][k].cache_bb()
+                shapes[c][k].cache_bb()
         out = []
         for i, j in pairs:
             try:
-                cps = self._pm_shapes[0][i].shapes_collide(self._pm_shapes[1][j])
+                cps = shapes[0][i].shapes_collide(shapes[1][j])
             except AssertionError:
                 # pymunk finds no contact point where the separating-axis test sees a sliver of
                 # overlap (a grazing touch; fuzz case seed 1 / 984): no contact from this pair
@@ -641,17 +643,18 @@ class World:
     def _plastic(self, st, centre, normal):
         # one impulse at the middle of the contact: stopping its two ends separately would make
         # the outcome jump between one and two impulses, and with it the rest poses with the step
-        a, b = self._bodies_at(st)
+        # (the contact rules read only the bodies' masses and inertias: their CGs are the levers')
+        a, b = self.bodies
         ra, rb = ((centre[0] - st[c][0], centre[1] - st[c][1]) for c in range(2))
         return plastic_contact(a, st[0][3:], b, st[1][3:], ra, rb, normal)
 
     def _continue_impact(self, imp: _Impact, t, st, center, normal):
         """A contact before the bodies have parted: stop its approach without rebound; inside the
         crash pulse, keep the impact centre at its restitution target as well."""
-        a, b = self._bodies_at(st)
+        a, b = self.bodies  # masses and inertias only (see _plastic)
         va, vb = st[0][3:], st[1][3:]
-        ra_q = (center[0] - a.cg[0], center[1] - a.cg[1])
-        rb_q = (center[0] - b.cg[0], center[1] - b.cg[1])
+        ra_q = (center[0] - st[0][0], center[1] - st[0][1])
+        rb_q = (center[0] - st[1][0], center[1] - st[1][1])
         r = None
         if t - imp.time_s <= self.config.pulse_s:
             r = contact_keeping_centre(a, va, b, vb, imp.levers0, imp.levers(st), imp.normal,
