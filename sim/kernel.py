@@ -15,8 +15,8 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
 
+from .compiled import compiled
 from .tyre import wheel_force
 
 EV_REST, EV_CONTACT, EV_LIMIT = 0, 1, 2
@@ -40,7 +40,7 @@ Recording.__doc__ = """Sample buffers: times, states, per-wheel ground-frame for
 M, INERTIA, H, WB, TRACK = range(5)
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@compiled(inline="always")
 def _car_forces(s, c, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, forces_out, slide_out):
     """Ground-frame force and yaw moment on car ``c``; fills per-wheel forces and sliding flags."""
     th, vx, vy, w = s[c, 2], s[c, 3], s[c, 4], s[c, 5]
@@ -97,7 +97,7 @@ def _car_forces(s, c, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt
     return ct * fxb - st * fyb, st * fxb + ct * fyb, mz, fxb / m, fyb / m
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@compiled(inline="always")
 def _settle(state, acc, rest, c):
     """Car ``c`` at rest: no velocity, no acceleration, no more integration."""
     state[c, 3] = 0.0
@@ -108,7 +108,7 @@ def _settle(state, acc, rest, c):
     rest[c] = True
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@compiled(inline="always")
 def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new):
     for c in range(2):
         if rest[c]:
@@ -133,7 +133,7 @@ def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new):
         acc_new[c, 1] = ayb
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@compiled(inline="always")
 def _convex_depth(a, na, b, nb, floor=-1e30):
     """Signed penetration of two convex CCW polygons by the separating-axis test.
 
@@ -170,7 +170,7 @@ def _convex_depth(a, na, b, nb, floor=-1e30):
     return depth
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@compiled(inline="always")
 def _place_pieces(s, pieces, npieces, nverts, wa, wb):
     # both cars' pieces in the ground frame at state s (the kernel's own body-to-ground
     # transform: sim.geometry.to_world is the same on numpy arrays, outside the hot path)
@@ -184,7 +184,7 @@ def _place_pieces(s, pieces, npieces, nverts, wa, wb):
                 w[p, k, 1] = s[c, 1] + st * bx + ct * by
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def penetration(s, pieces, npieces, nverts, radius, wa, wb):
     """Signed penetration between the two cars' convex pieces at state ``s``, m.
 
@@ -206,7 +206,7 @@ def penetration(s, pieces, npieces, nverts, radius, wa, wb):
     return best
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def piece_depths(s, pieces, npieces, nverts, out):
     """Signed penetration of every pair of the two cars' convex pieces at state ``s``:
     ``out[p, q]`` for piece p of the first car and piece q of the second (see
@@ -227,7 +227,7 @@ COAST_ACC_REL = 1e-9
 stopping distance is then off by about as much (30 nm in 30 m)."""
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def _straight_stop(state, acc, prev_acc, car, c):
     """Stopping time and displacement of car ``c`` if it runs straight and decelerates.
 
@@ -255,7 +255,7 @@ def _straight_stop(state, acc, prev_acc, car, c):
     return t_stop, 0.5 * vx * t_stop, 0.5 * vy * t_stop
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def _segment_distance(p, q, r, s):
     """Shortest distance between segments p-q and r-s (either may be a point)."""
     best = 1e30
@@ -283,7 +283,7 @@ def _segment_distance(p, q, r, s):
     return best
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s, out_f, out_sl, idx):
     """Finish both cars in closed form when each rests or runs straight, and their paths to rest
     keep the bodies apart (or contacts are ignored). Writes samples along the way; returns the
@@ -343,7 +343,7 @@ def _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s,
     return t + last, idx
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@compiled(inline="always")
 def contact_fired(d, contact):
     """Feed the contact detector (see :func:`advance`) the penetration ``d`` after a step; True
     when it fires."""
@@ -360,7 +360,7 @@ def contact_fired(d, contact):
 SKIP_MAX_STEPS = 50
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def _relative_acceleration_bound(p, radius):
     # the fastest any body point can gain speed under tyre forces (friction at most mu*Fz on
     # every wheel, all of it turning the car about its CG), both cars together
@@ -377,7 +377,7 @@ def _relative_acceleration_bound(p, radius):
     return a
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def _steps_apart(state, gap, dt, a_max, radius):
     """Steps during which the bodies cannot close half of ``gap``: no body point approaches the
     other car faster than the CGs' relative speed plus each car's yaw rate times its bounding
@@ -396,7 +396,7 @@ Work.__doc__ = """Scratch arrays of the integration: both stages' derivatives, t
 second stage's wheel forces, accelerations, and both cars' pieces placed in the ground frame."""
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def new_work(shapes):
     """Scratch arrays for :func:`_heun_step` and :func:`penetration` with these shapes."""
     n_p, n_v = shapes.pieces.shape[1], shapes.pieces.shape[2]
@@ -405,7 +405,7 @@ def new_work(shapes):
                 np.zeros((n_p, n_v, 2)), np.zeros((n_p, n_v, 2)))
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@compiled(inline="always")
 def _heun_step(state, rest, acc, p, dt, w, forces, slide):
     """One Heun step of both cars in place; ``forces`` and ``slide`` get the wheel forces and
     sliding flags at the start of the step. A car the step brings to rest is settled."""
@@ -436,7 +436,7 @@ def _heun_step(state, rest, acc, p, dt, w, forces, slide):
             _settle(state, acc, rest, c)
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx):
     """Advance both cars from ``dyn`` (:class:`Dynamics`) at ``t0`` by steps of ``dt`` until an
     event, with car parameters ``p`` (:class:`CarParams`) and ``shapes`` (:class:`Shapes`).
@@ -504,7 +504,7 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
     return EV_LIMIT, t, idx, max_steps
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def _probe(trial, prev, h, p, shapes, contact, probe_contact, work, forces, slide):
     # one step of length h from prev (detector as it is now): does it interpenetrate?
     trial.state[:, :] = prev.state
@@ -518,7 +518,7 @@ def _probe(trial, prev, h, p, shapes, contact, probe_contact, work, forces, slid
     return contact_fired(d, probe_contact)
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def first_touch(dyn, prev, t_prev, h_max, tol, p, shapes, contact):
     """Bisect the step of length ``h_max`` from ``prev`` (at ``t_prev``) that made the bodies
     interpenetrate, until the first touch is known within ``tol``; ``dyn`` ends at the touch.
@@ -544,7 +544,7 @@ def first_touch(dyn, prev, t_prev, h_max, tol, p, shapes, contact):
     return t_prev + hi
 
 
-@njit(cache=True, error_model='numpy')
+@compiled
 def advance_to_touch(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx, tol, depths):
     """:func:`advance`; at a contact, also :func:`first_touch` (``dyn`` and the returned time are
     then the touch's) and :func:`piece_depths` there into ``depths``, in one call."""

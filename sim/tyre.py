@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from .compiled import compiled
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@compiled(inline="always")
 def brush_lateral(slip: float, c_alpha: float, mu_fz: float) -> float:
     """Magnitude of the brush-model lateral force for lateral slip ``slip = |tan alpha| >= 0``."""
     if mu_fz <= 0.0:
@@ -37,7 +37,7 @@ def brush_lateral(slip: float, c_alpha: float, mu_fz: float) -> float:
     return c_alpha * slip * ln * ln + mu_fz * (1.0 - 3.0 * ln * ln + 2.0 * ln * ln * ln)
 
 
-@njit(cache=True, error_model='numpy', inline='always')
+@compiled(inline="always")
 def wheel_force(u: float, s: float, fz: float, mu: float, locked: bool, c_alpha: float,
                 rolling_resistance: float, v_eps: float) -> tuple[float, float]:
     """Tyre force in the wheel frame for patch velocity ``(u, s)`` m/s and normal load ``fz`` N.

@@ -282,9 +282,9 @@ class _Impact:
         return -self.e[0] * self.u_pre[1] - self.achieved()[1]
 
     def levers(self, st: list) -> tuple[tuple[float, float], tuple[float, float]]:
-        """Lever arms from each CG at state ``st`` (rows as lists) to the point where a correction at the centre
-        acts: midway between the two cars' centre body points, which drift apart slightly as the
-        cars turn (one point for both, so the pair of impulses makes no couple)."""
+        """Lever arms from each CG at state ``st`` (rows as lists) to the point where a correction
+        at the centre acts: midway between the two cars' centre body points, which drift apart
+        slightly as the cars turn (one point for both, so the pair of impulses makes no couple)."""
         pts = []
         for c in range(2):
             r = _rotate(self.levers0[c], st[c][2] - self.angles0[c])

@@ -1,0 +1,16 @@
+"""How the hot path is compiled: one numba setting for the kernel and the tyre model."""
+
+from __future__ import annotations
+
+from functools import partial
+
+from numba import njit
+
+compiled = partial(njit, cache=True, error_model="numpy")
+"""numba's ``njit`` as the hot path uses it (``@compiled``, or ``@compiled(inline="always")`` for
+the small functions of a step): cached on disk, with numpy's error model. numba's default, Python's
+error model, tests every divisor and keeps a path that raises ``ZeroDivisionError``; on the tyre
+arithmetic that test alone made a derivative evaluation 2.6 times slower. No divisor on the hot
+path can be zero on a valid run (each is guarded, or is a positive mass, inertia, wheelbase, step
+or speed floor); were one zero, the result would be inf or nan, not an exception, and the
+property tests (no NaN or infinity anywhere in a trajectory) would catch it."""
