@@ -18,6 +18,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from crashrecon.cli import parse_wheels  # noqa: E402
 from search.forward import SearchOptions, reconstruct_forward  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.world import simulate  # noqa: E402
@@ -30,10 +31,6 @@ LOCKS = {  # the lock states the forward search infers for each test (bits: LF R
 SPEEDS_KMH = ((30.0, 40.0), (50.0, 50.0), (60.0, 20.0))
 
 
-def bits(text: str) -> tuple[bool, ...]:
-    return tuple(ch == "1" for ch in text)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reconstruct", action="store_true", help="also hash a reconstruction per scenario")
@@ -41,7 +38,7 @@ def main() -> None:
     h = hashlib.sha256()
     for name, locks in LOCKS.items():
         scn = load_scenario(os.path.join(HERE, "..", "scenarios", f"{name}.toml"))
-        wheels = {v.id: bits(b) for v, b in zip(scn.vehicles, locks)}
+        wheels = {v.id: parse_wheels(b) for v, b in zip(scn.vehicles, locks)}
         for pair in SPEEDS_KMH:
             tr = simulate(scn, dict(zip(scn.ids, pair)), wheels)
             for arr in (tr.t, tr.states, tr.wheel_forces, tr.sliding):

@@ -135,7 +135,7 @@ def _write_media(args, out: Outputs, traj, scn: Scenario, speeds: dict[str, floa
         return []
     from render import write_plate  # noqa: PLC0415 - pygame only when asked
 
-    measured = {v.id: v.rest for v in scn.vehicles if v.rest is not None}
+    measured = _measured(scn)
     progress = None if not args.quiet else False
     said = []
     for path in (args.gif, args.mp4):
@@ -156,24 +156,27 @@ def _evidence(scn: Scenario) -> dict:
     return {"marks": marks, "measured_second_impact": scn.measured_second_impact}
 
 
-def _write_report(args, out: Outputs, doc: dict, traj, measured, title: str, speeds) -> list[str]:
-    """The self-contained HTML page, with the plate and the animation embedded (the ones asked
-    for, or made for the page)."""
-    if not getattr(args, "report", None):
-        return []
+def _page_pictures(args, traj, measured, title: str, speeds, evidence: dict) -> tuple[bytes, bytes]:
+    """The plate (PNG) and the animation (GIF) a report page embeds, drawn for the page."""
     import tempfile  # noqa: PLC0415
 
-    from render import write_animation, write_plate  # noqa: PLC0415
-
-    from . import html_report  # noqa: PLC0415
+    from render import write_plate  # noqa: PLC0415
 
     with tempfile.TemporaryDirectory() as tmp:
         plate, gif = Path(tmp) / "plate.png", Path(tmp) / "anim.gif"
-        write_plate(traj, plate, measured_rest=measured, title=title, speeds_kmh=speeds)
-        write_animation(traj, gif, fps=args.fps, speed_factor=args.speed_factor, measured_rest=measured,
-                        title=title, progress=False)
-        page = html_report.build(report.finite(doc), plate.read_bytes(), gif.read_bytes())
-    report.write_text(out.stage(args.report), page)
+        write_plate(traj, plate, measured_rest=measured, title=title, speeds_kmh=speeds, **evidence)
+        write_animation_safe(traj, gif, args, measured, title, progress=False)
+        return plate.read_bytes(), gif.read_bytes()
+
+
+def _write_report(args, out: Outputs, doc: dict, traj, measured, title: str, speeds) -> list[str]:
+    """The self-contained HTML page, with the plate and the animation embedded."""
+    if not getattr(args, "report", None):
+        return []
+    from . import html_report  # noqa: PLC0415
+
+    plate, gif = _page_pictures(args, traj, measured, title, speeds, {})
+    report.write_text(out.stage(args.report), html_report.build(report.finite(doc), plate, gif))
     return [f"wrote {args.report}"]
 
 
@@ -284,17 +287,14 @@ MAX_SAMPLES = 100_000
 
 def _engine(args):
     """The engine the flags ask for (not started yet)."""
-    from .engine import Engine, EngineError  # noqa: PLC0415
+    from .engine import Engine  # noqa: PLC0415
 
     if getattr(args, "workers", None) is not None and not 1 <= args.workers <= 256:
         raise UsageError(f"--workers {args.workers}: must lie between 1 and 256")
     scheduler = getattr(args, "scheduler", None)
     if scheduler is not None and "://" not in scheduler:
         raise UsageError(f"--scheduler {scheduler}: expected an address such as tcp://host:8786")
-    try:
-        return Engine(workers=getattr(args, "workers", None), scheduler=scheduler)
-    except EngineError as e:
-        raise UsageError(str(e)) from None
+    return Engine(workers=getattr(args, "workers", None), scheduler=scheduler)
 
 
 def cmd_uncertainty(args) -> int:
@@ -303,7 +303,6 @@ def cmd_uncertainty(args) -> int:
     from sim.inputs import varied_inputs  # noqa: PLC0415
 
     from . import study  # noqa: PLC0415
-    from .engine import EngineError  # noqa: PLC0415
 
     scn = _scenario_for_search(args)
     if not 1 <= args.samples <= MAX_SAMPLES:
@@ -321,14 +320,11 @@ def cmd_uncertainty(args) -> int:
     print(f"{scn.name}: uncertainty, {scn.source}; {args.samples} samples, seed {args.seed}")
     for line in study.input_lines(scn, inputs):
         print(f"  {line}")
-    try:
-        with engine:
-            print(f"  engine: Dask, {engine.info.workers} workers ({engine.info.kind}: {engine.info.scheduler})", flush=True)
-            with _progress(args, f"{scn.name} nominal") as bar, _progress(args, f"{scn.name} samples", "sample") as sbar:
-                result = study.run_study(scn, engine, args.samples, args.seed, wheels, opts,
-                                         nominal_progress=bar, sample_progress=sbar)
-    except EngineError as e:
-        raise UsageError(str(e)) from None
+    with engine:
+        print(f"  engine: Dask, {engine.info.describe()}", flush=True)
+        with _progress(args, f"{scn.name} nominal") as bar, _progress(args, f"{scn.name} samples", "sample") as sbar:
+            result = study.run_study(scn, engine, args.samples, args.seed, wheels, opts,
+                                     nominal_progress=bar, sample_progress=sbar)
     doc = study.study_dict(result)
     for line in study.format_study(doc):
         print(line)
@@ -339,43 +335,43 @@ def cmd_uncertainty(args) -> int:
         if args.json:
             report.write_json(out.stage(args.json), doc)
             said.append(f"wrote {args.json}")
+        if args.png or args.report:
+            chart = _study_chart(doc, out.stage(args.png) if args.png else None)
         if args.png:
-            from render.uncertainty_chart import write_uncertainty_chart  # noqa: PLC0415
-
-            write_uncertainty_chart(doc, out.stage(args.png))
             said.append(f"wrote {args.png}")
         if args.report:
-            said += _write_study_report(args, out, doc, result)
+            said += _write_study_report(args, out, doc, result, chart)
     for line in said:
         print(line)
     return 0
 
 
-def _write_study_report(args, out: Outputs, doc: dict, result) -> list[str]:
-    """The study's page: ranges, inputs, sensitivities and chart, then the nominal reconstruction
-    with its plate and animation."""
-    import tempfile  # noqa: PLC0415
-
-    from render import write_animation, write_plate  # noqa: PLC0415
-    from render.uncertainty_chart import write_uncertainty_chart  # noqa: PLC0415
-
+def _write_study_report(args, out: Outputs, doc: dict, result, chart: bytes) -> list[str]:
+    """The study's page: ranges, inputs, sensitivities and ``chart``, then the nominal
+    reconstruction with its plate and animation."""
     from . import html_report  # noqa: PLC0415
 
     r = result.nominal
-    nominal_doc = report.finite(report.reconstruction_dict(r))
     title = f"{r.scenario.name} (nominal forward reconstruction)"
-    measured = _measured(r.scenario)
-    with tempfile.TemporaryDirectory() as tmp:
-        chart, plate, gif = Path(tmp) / "chart.png", Path(tmp) / "plate.png", Path(tmp) / "anim.gif"
-        write_uncertainty_chart(doc, chart)
-        write_plate(r.trajectory, plate, measured_rest=measured, title=title, speeds_kmh=r.speeds_kmh,
-                    **_evidence(r.scenario))
-        write_animation(r.trajectory, gif, fps=args.fps, speed_factor=args.speed_factor, measured_rest=measured,
-                        title=title, progress=False)
-        page = html_report.build_uncertainty(report.finite(doc), chart.read_bytes(), nominal_doc,
-                                             plate.read_bytes(), gif.read_bytes())
+    plate, gif = _page_pictures(args, r.trajectory, _measured(r.scenario), title, r.speeds_kmh, _evidence(r.scenario))
+    page = html_report.build_uncertainty(report.finite(doc), chart, report.finite(report.reconstruction_dict(r)),
+                                         plate, gif)
     report.write_text(out.stage(args.report), page)
     return [f"wrote {args.report}"]
+
+
+def _study_chart(doc: dict, path: Path | None) -> bytes:
+    """The study's chart as PNG bytes, written to ``path`` as well when given."""
+    import tempfile  # noqa: PLC0415
+
+    from render.uncertainty_chart import write_uncertainty_chart  # noqa: PLC0415
+
+    if path is not None:
+        write_uncertainty_chart(doc, path)
+        return Path(path).read_bytes()
+    with tempfile.TemporaryDirectory() as tmp:
+        write_uncertainty_chart(doc, Path(tmp) / "chart.png")
+        return (Path(tmp) / "chart.png").read_bytes()
 
 
 def cmd_validate(args) -> int:
@@ -385,8 +381,7 @@ def cmd_validate(args) -> int:
 
     from search import METHODS, SearchError, SearchOptions, check_can_start, reconstruct  # noqa: PLC0415
 
-    from . import study, validate  # noqa: PLC0415
-    from .engine import EngineError  # noqa: PLC0415
+    from . import validate  # noqa: PLC0415
 
     scenarios = [load_scenario(p) for p in args.scenarios]
     for scn in scenarios:
@@ -410,33 +405,22 @@ def cmd_validate(args) -> int:
               + f", {r.verdict}, {r.wall_time_s:.1f} s", flush=True)
 
     coverage = []
-    try:
-        with engine or contextlib.nullcontext():
-            if engine is not None:
-                print(f"engine: Dask, {engine.info.workers} workers ({engine.info.kind}: {engine.info.scheduler})", flush=True)
-                jobs = [(scn, m) for m in methods for scn in usable]
-                with _progress(args, "reconstructions", "run") as bar:
-                    bar.total = len(jobs)
-                    done = engine.map(validate.reconstruct_task, opts, jobs, on_result=lambda r: (bar.update(1), said(r)))
-                results = {(r.scenario.source, r.method): r for r in done}
-            else:
-                for method in methods:
-                    for scn in usable:
-                        with _progress(args, f"{scn.name} {method}") as bar:
-                            results[(scn.source, method)] = r = reconstruct(scn, method, opts, progress=bar)
-                        said(r)
-            for scn in usable if args.uncertainty else []:
-                nominal = results.get((scn.source, "forward"))
-                with _progress(args, f"{scn.name} nominal") as bar, _progress(args, f"{scn.name} samples", "sample") as sbar:
-                    st = study.run_study(scn, engine, args.uncertainty, args.seed, options=opts, nominal=nominal,
-                                         nominal_progress=bar, sample_progress=sbar)
-                doc = study.study_dict(st)
-                coverage += validate.coverage_rows(doc)
-                print(f"{scn.name} [uncertainty]: " + ", ".join(
-                    f"{vid} {study.span_text(v['speed_kmh'])}" for vid, v in doc["vehicles"].items()) +
-                    f", {doc['converged_samples']} of {doc['samples']} samples fit, {st.wall_time_s:.1f} s", flush=True)
-    except EngineError as e:
-        raise UsageError(str(e)) from None
+    with engine or contextlib.nullcontext():
+        if engine is not None:
+            print(f"engine: Dask, {engine.info.describe()}", flush=True)
+            jobs = [(scn, m) for m in methods for scn in usable]
+            with _progress(args, "reconstructions", "run") as bar:
+                bar.total = len(jobs)
+                done = engine.map(validate.reconstruct_task, opts, jobs, on_result=lambda r: (bar.update(1), said(r)))
+            results = {(r.scenario.source, r.method): r for r in done}
+        else:
+            for method in methods:
+                for scn in usable:
+                    with _progress(args, f"{scn.name} {method}") as bar:
+                        results[(scn.source, method)] = r = reconstruct(scn, method, opts, progress=bar)
+                    said(r)
+        if args.uncertainty:
+            coverage = _coverage(args, engine, usable, results, opts)
     rows = [row for method in methods for scn in usable for row in validate.rows_for(results[(scn.source, method)])]
     summaries = {m: validate.summary([r for r in rows if r["method"] == m]) for m in methods}
     md = validate.markdown(rows, summaries)
@@ -457,17 +441,37 @@ def cmd_validate(args) -> int:
     return 0
 
 
+def _coverage(args, engine, usable, results: dict, opts) -> list[dict]:
+    """An uncertainty study per scenario around its forward reconstruction, and whether each
+    study's 5-95 % range holds the test speeds (a row per car)."""
+    from . import study, validate  # noqa: PLC0415
+
+    coverage = []
+    for scn in usable:
+        nominal = results.get((scn.source, "forward"))
+        with _progress(args, f"{scn.name} nominal") as bar, _progress(args, f"{scn.name} samples", "sample") as sbar:
+            st = study.run_study(scn, engine, args.uncertainty, args.seed, options=opts, nominal=nominal,
+                                 nominal_progress=bar, sample_progress=sbar)
+        doc = study.study_dict(st)
+        coverage += validate.coverage_rows(doc)
+        print(f"{scn.name} [uncertainty]: " + ", ".join(
+            f"{vid} {study.span_text(v['speed_kmh'])}" for vid, v in doc["vehicles"].items()) +
+            f", {doc['converged_samples']} of {doc['samples']} samples fit, {st.wall_time_s:.1f} s", flush=True)
+    return coverage
+
+
 def cmd_render(args) -> int:
     """Draw a saved result again."""
-    from render import load_result  # noqa: PLC0415
+    from render import parse_result, read_json  # noqa: PLC0415
+    from search.uncertainty import FORMAT as STUDY_FORMAT  # noqa: PLC0415
 
     if not (args.gif or args.mp4 or args.png or args.report):
         raise UsageError("give at least one of --gif, --mp4, --png, --report")
     _check_outputs(args, (args.result,))
-    study_doc = _study_document(args.result)
-    if study_doc is not None:
-        return _render_study(args, study_doc)
-    data = load_result(args.result)
+    doc = read_json(args.result)
+    if isinstance(doc, dict) and doc.get("format") == STUDY_FORMAT:
+        return _render_study(args, doc)
+    data = parse_result(doc, str(Path(args.result)))
     _check_outputs(args, (args.result,), data.trajectory.duration_s)
     measured = {k: v for k, v in data.measured_rest.items() if v is not None}
     progress = None if not args.quiet else False
@@ -484,26 +488,10 @@ def cmd_render(args) -> int:
                         measured_second_impact=data.measured_second_impact)
             said.append(f"wrote {args.png}")
         if args.report:
-            import json  # noqa: PLC0415
-            doc = json.loads(Path(args.result).read_text(encoding="utf-8"))
             said += _write_report(args, out, doc, data.trajectory, measured, data.title, data.speeds_kmh)
     for line in said:
         print(line)
     return 0
-
-
-def _study_document(path: str) -> dict | None:
-    """The uncertainty study in ``path``, or ``None`` (anything else is left to load_result,
-    which names what is wrong with it)."""
-    import json  # noqa: PLC0415
-
-    from search.uncertainty import FORMAT  # noqa: PLC0415
-
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
-        return None
-    return doc if isinstance(doc, dict) and doc.get("format") == FORMAT else None
 
 
 def _render_study(args, doc: dict) -> int:
@@ -776,7 +764,9 @@ def _run(args) -> int:
         return EXIT_BAD_INPUT
     except Exception as e:  # the one-line promise holds for anything the checks missed, too
         from render import RenderError  # noqa: PLC0415
-        if isinstance(e, RenderError):
+
+        from .engine import EngineError  # noqa: PLC0415 - a cluster that cannot start or be reached
+        if isinstance(e, (RenderError, EngineError)):
             print(f"crashrecon {args.command}: error: {e}", file=sys.stderr)
             return EXIT_BAD_INPUT
         raise

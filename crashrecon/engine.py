@@ -27,6 +27,10 @@ class EngineInfo:
     scheduler: str
     """The scheduler's address, or ``"local"``."""
 
+    def describe(self) -> str:
+        """One phrase, e.g. ``2 workers (local: local)``."""
+        return f"{self.workers} workers ({self.kind}: {self.scheduler})"
+
     def as_json(self) -> dict:
         """The engine as written to a result file."""
         return {"kind": self.kind, "workers": self.workers, "scheduler": self.scheduler}
@@ -84,7 +88,7 @@ class Engine:
 
         [plan] = self._client.scatter([shared], broadcast=True)
         run = uuid.uuid4().hex[:8]  # keys unique to this call: a later study must not reuse a result
-        futures = [self._client.submit(fn, plan, item, key=f"sample-{run}-{item}", pure=False) for item in items]
+        futures = [self._client.submit(fn, plan, item, key=f"task-{run}-{i}", pure=False) for i, item in enumerate(items)]
         order = {f.key: i for i, f in enumerate(futures)}
         out = [None] * len(futures)
         try:

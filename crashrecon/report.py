@@ -213,7 +213,6 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
         "residuals_in_tolerance_units": list(r.fit.residuals),
         "second_impact": None if k is None else {"time_s": round(k.time_s, 6), "center": [round(c, 4) for c in k.center],
                                                  "mark_distance_m": r.fit.mark_distance_m},
-        "measured_second_impact": None if scn.measured_second_impact is None else list(scn.measured_second_impact),
         "unknowns": list(r.unknowns),
         "wheel_trials": [{"wheels": {scn.ids[c]: list(t.wheels[c]) for c in range(2)}, "objective": t.objective,
                           "inside_tolerance": t.inside, "stage": t.stage,
@@ -241,7 +240,7 @@ def format_reconstruction(r) -> list[str]:
              f"{r.verdict.upper().replace('_', ' ')} ({VERDICT_TEXT[r.verdict]})"]
     a = r.assumptions
     lines.append(f"  road: mu {scn.road.friction:g}, rolling resistance {scn.road.rolling_resistance:g}; "
-                 f"step {a.get('dt_s', 0.004) * 1000:g} ms; crush {a.get('crush', 'split')}")
+                 f"step {a['dt_s'] * 1000:g} ms; crush {a['crush']}")
     lines.append(f"  objective {r.fit.objective:.2f}: the sum of the squared rest misfits in tolerance units (1 per "
                  "coordinate at the tolerance), plus the marks' distance from the second-impact centre in units of "
                  "0.5 m, squared, where there are marks")

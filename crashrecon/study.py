@@ -3,6 +3,7 @@ the summary, the result document (``format: "crashrecon-uncertainty"``) and its 
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -70,7 +71,7 @@ def study_dict(study: Study) -> dict:
         "fits": s["fits"],
         "failed_samples": s["failed_samples"], "vehicles": vehicles,
         "inputs": [d.as_json() for d in study.plan.inputs],
-        "defaults": {k: getattr(scn.uncertainty, k) for k in scn.uncertainty.__dataclass_fields__},
+        "defaults": dataclasses.asdict(scn.uncertainty),
         "sensitivity": s["sensitivity"], "modes": s["modes"],
         "engine": study.engine.as_json(), "wall_time_s": study.wall_time_s,
         "nominal": {"verdict": nom.verdict, "speeds_kmh": nom.speeds_kmh, "objective": nom.fit.objective,

@@ -129,8 +129,7 @@ def coverage_rows(doc: dict) -> list[dict]:
         rows.append({
             "scenario": doc["scenario"], "vehicle": vid, "measured_speed_kmh": meas,
             "nominal_speed_kmh": v["nominal_speed_kmh"], "nominal_verdict": doc["nominal"]["verdict"],
-            "median_kmh": sp["median"] if have else None,
-            "p05_kmh": sp["p05"] if have else None, "p95_kmh": sp["p95"] if have else None,
+            "median_kmh": sp["median"], "p05_kmh": sp["p05"], "p95_kmh": sp["p95"],
             "width_kmh": sp["p95"] - sp["p05"] if have else None,
             "covered": bool(have and sp["p05"] <= meas <= sp["p95"]),
             "samples": doc["samples"], "converged_samples": doc["converged_samples"],

@@ -18,7 +18,7 @@ from .view import View  # noqa: E402
 from .frame import CAR_COLOURS, FrameRenderer, draw_frame, frame_array  # noqa: E402
 from .animation import write_animation  # noqa: E402
 from .plate import write_plate  # noqa: E402
-from .result_file import RenderInput, load_result  # noqa: E402
+from .result_file import RenderInput, load_result, parse_result, read_json  # noqa: E402
 
 __all__ = ["CAR_COLOURS", "FrameRenderer", "RenderError", "RenderInput", "View", "draw_frame",
-           "frame_array", "load_result", "write_animation", "write_plate"]
+           "frame_array", "load_result", "parse_result", "read_json", "write_animation", "write_plate"]

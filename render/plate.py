@@ -119,9 +119,8 @@ def legend_rect(surf_size: tuple[int, int], n_rows: int, cars: list[pygame.Rect]
                pygame.Rect(w - 14 - lw, HEADER_PX + 30, lw, lh), pygame.Rect(14, HEADER_PX, lw, lh)]
 
     def covered(r):
-        return sum(r.clip(c).w * r.clip(c).h for c in cars)
-    free = [r for r in corners if covered(r) == 0]
-    return free[0] if free else min(corners, key=covered)
+        return sum(x.w * x.h for x in (r.clip(c) for c in cars))
+    return min(corners, key=covered)  # the first free one, if any is
 
 
 def _legend(surf: pygame.Surface, rows: list[tuple[str, str]], rect: pygame.Rect) -> None:

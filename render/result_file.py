@@ -60,6 +60,13 @@ def _number(v: Any) -> float | None:
     return float(v)
 
 
+def _point(v: Any) -> tuple[float, float] | None:
+    """A list of two finite numbers as a point, else ``None``."""
+    if isinstance(v, list) and len(v) == 2 and all(_number(x) is not None for x in v):
+        return (float(v[0]), float(v[1]))
+    return None
+
+
 MAX_DURATION_S = 3600.0
 """Longest trajectory a result file may hold: a rolling car followed to rest in closed form takes
 minutes at most; hours mean a damaged or foreign file (and pictures of it would never finish)."""
@@ -147,6 +154,7 @@ def parse_result(data: Any, source: str = "<memory>") -> RenderInput:
         raise fail("damaged: vehicles must be an object keyed by vehicle id")
     measured: dict[str, Pose | None] = {}
     speeds: dict[str, float] = {}
+    marks: dict[str, tuple[float, float]] = {}
     for vid in traj.ids:
         v = vehicles.get(vid)
         if not isinstance(v, dict):
@@ -161,14 +169,10 @@ def parse_result(data: Any, source: str = "<memory>") -> RenderInput:
             if num is None or num < 0:
                 raise fail(f"damaged: vehicles.{vid}.pre_impact_speed_kmh must be a number >= 0, got {sp!r}")
             speeds[vid] = num
-    marks = {}
-    for vid in traj.ids:
-        m = (vehicles.get(vid) or {}).get("second_impact_mark_body")
-        if isinstance(m, list) and len(m) == 2 and all(_number(x) is not None for x in m):
-            marks[vid] = (float(m[0]), float(m[1]))
-    k = data.get("measured_second_impact")
-    measured_k = (float(k[0]), float(k[1])) if isinstance(k, list) and len(k) == 2 and \
-        all(_number(x) is not None for x in k) else None
+        mark = _point(v.get("second_impact_mark_body"))
+        if mark is not None:
+            marks[vid] = mark
+    measured_k = _point(data.get("measured_second_impact"))
     method = data.get("method")
     if isinstance(method, str) and method:
         title = f"{title} ({method} reconstruction)"
@@ -178,6 +182,12 @@ def parse_result(data: Any, source: str = "<memory>") -> RenderInput:
 
 def load_result(path: str | os.PathLike) -> RenderInput:
     """Read a result file; raise :class:`~render.RenderError` ``"<path>: <problem>"`` if unusable."""
+    return parse_result(read_json(path), str(Path(path)))
+
+
+def read_json(path: str | os.PathLike) -> Any:
+    """A JSON document from ``path``; raise :class:`~render.RenderError` ``"<path>: <problem>"``
+    when it cannot be read or is not JSON."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -193,4 +203,4 @@ def load_result(path: str | os.PathLike) -> RenderInput:
         raise RenderError(f"{p}: not JSON ({e.msg} at line {e.lineno}, column {e.colno})") from None
     except RecursionError:
         raise RenderError(f"{p}: not JSON (nested too deeply)") from None
-    return parse_result(data, str(p))
+    return data

@@ -1,8 +1,9 @@
 """Scenario files, format v1.1: TOML in SI units, headings in degrees CCW from +X.
 
 Format v1.1 lets some numbers be distributions for an uncertainty study (see :mod:`sim.inputs`);
-every v1 file is valid v1.1 and means the same. Every key is checked: a missing field, a wrong type, an impossible value or an unknown key raises
-:class:`ScenarioError` with a one-line message that names the file and the field.
+every v1 file is valid v1.1 and means the same. Every key is checked: a missing field, a wrong
+type, an impossible value or an unknown key raises :class:`ScenarioError` with a one-line
+message that names the file and the field.
 """
 
 from __future__ import annotations

@@ -17,6 +17,7 @@ def lock_bits(locked) -> str:
     """One car's lock states as bits in :data:`WHEEL_NAMES` order, e.g. ``"1100"``."""
     return "".join("1" if b else "0" for b in locked)
 
+
 CORNERING_STIFFNESS_PER_N = 16.0
 """Cornering stiffness of one tyre per newton of load, 1/rad (passenger-car tyres: about 12-20).
 

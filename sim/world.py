@@ -439,14 +439,9 @@ class World:
             self._pm_bodies.append(body)
             self._pm_shapes.append([pymunk.Poly(body, [tuple(p) for p in poly]) for poly in plist])
 
-    def contacts_at(self, state: np.ndarray) -> list[tuple[float, tuple, tuple]]:
-        """pymunk's contact points at a state: ``(distance, point, normal A->B)`` per point."""
-        sh = self._shapes
-        piece_depths(state, sh.pieces, sh.npieces, sh.nverts, self._depths)
-        return self._contacts(state.tolist())
-
     def _contacts(self, st: list) -> list[tuple[float, tuple, tuple]]:
-        # as contacts_at, with the pieces' depths at state ``st`` (rows as lists) already known
+        """pymunk's contact points at state ``st`` (rows as lists), whose pieces' depths are in
+        ``self._depths``: ``(distance, point, normal A->B)`` per point."""
         depth = self._depths
         sh = self._shapes
         # pymunk's shapes_collide fails on a pair without contact points: ask only about the

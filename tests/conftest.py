@@ -1,4 +1,5 @@
-"""Shared helpers: a single car run through the compiled kernel, and scenario builders."""
+"""Shared helpers: a single car run through the compiled kernel, scenario builders, and a parser
+of the report pages' data-key cells."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import copy
 import json
 import math
 import os
+from html.parser import HTMLParser
 
 import numpy as np
 import pytest
@@ -103,3 +105,25 @@ def to_toml(d: dict) -> str:
         lines.append("[[vehicle]]")
         lines += [f"{kk} = {toml_value(vv)}" for kk, vv in v.items()]
     return "\n".join(lines) + "\n"
+
+
+class Page(HTMLParser):
+    """Collects every data-key cell's text, the image sources and any link."""
+
+    def __init__(self):
+        super().__init__()
+        self.values, self.images, self.links, self._key = {}, [], [], None
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if "data-key" in a:
+            self._key = a["data-key"]
+        if tag == "img":
+            self.images.append(a.get("src", ""))
+        if tag in ("a", "link", "script") and (a.get("href") or a.get("src")):
+            self.links.append(a.get("href") or a.get("src"))
+
+    def handle_data(self, data):
+        if self._key is not None:
+            self.values[self._key] = data.strip()
+            self._key = None

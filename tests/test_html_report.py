@@ -3,33 +3,10 @@
 import json
 import os
 import re
-from html.parser import HTMLParser
 
 from crashrecon.cli import main
 
-from conftest import SCENARIOS
-
-
-class Page(HTMLParser):
-    """Collects every data-key cell's text, the image sources and any link."""
-
-    def __init__(self):
-        super().__init__()
-        self.values, self.images, self.links, self._key = {}, [], [], None
-
-    def handle_starttag(self, tag, attrs):
-        a = dict(attrs)
-        if "data-key" in a:
-            self._key = a["data-key"]
-        if tag == "img":
-            self.images.append(a.get("src", ""))
-        if tag in ("a", "link", "script") and (a.get("href") or a.get("src")):
-            self.links.append(a.get("href") or a.get("src"))
-
-    def handle_data(self, data):
-        if self._key is not None:
-            self.values[self._key] = data.strip()
-            self._key = None
+from conftest import SCENARIOS, Page
 
 
 def lookup(doc, key):

@@ -39,11 +39,10 @@ def oblique(angle_deg: float, depth_m: float = 0.12) -> dict:
     return d
 
 
-def made(angle_deg: float, speeds: dict, **kw):
+def made(angle_deg: float, speeds: dict, headings_of_travel_deg: dict | None = None, **kw):
     scn = parse_scenario(oblique(angle_deg, **kw), f"oblique_{angle_deg:g}.toml")
-    tr = simulate(scn, speeds)
-    vehicles = tuple(dataclasses.replace(v, rest=Pose(*tr.rest_pose(c).__dict__.values()))
-                     for c, v in enumerate(scn.vehicles))
+    tr = simulate(scn, speeds, headings_of_travel_deg=headings_of_travel_deg)
+    vehicles = tuple(dataclasses.replace(v, rest=tr.rest_pose(c)) for c, v in enumerate(scn.vehicles))
     return dataclasses.replace(scn, vehicles=vehicles), tr
 
 
@@ -129,11 +128,7 @@ def test_a_given_sideslip_is_the_direction_momentum_uses():
     from search import SearchOptions
 
     speeds = {"A": 45.0, "B": 35.0}
-    scn = parse_scenario(oblique(90.0), "oblique_slip.toml")
-    tr = simulate(scn, speeds, headings_of_travel_deg={"B": 102.0})
-    vehicles = tuple(dataclasses.replace(v, rest=Pose(*tr.rest_pose(c).__dict__.values()))
-                     for c, v in enumerate(scn.vehicles))
-    scn = dataclasses.replace(scn, vehicles=vehicles)
+    scn, _ = made(90.0, speeds, headings_of_travel_deg={"B": 102.0})
     wheels = {"A": LOCKED, "B": LOCKED}
     given = reconstruct(scn, "momentum", SearchOptions(sideslip_deg=(("B", 12.0),)), wheels)
     along = reconstruct(scn, "momentum", SearchOptions(), wheels)
@@ -145,7 +140,7 @@ def test_a_given_sideslip_is_the_direction_momentum_uses():
     assert given.assumptions["sideslip_deg"] == {"A": 0.0, "B": 12.0}
 
 
-def test_sideslip_is_refused_outside_the_momentum_method(tmp_path, capsys):
+def test_sideslip_is_refused_outside_the_momentum_method(capsys):
     from crashrecon.cli import main
 
     rc = main(["reconstruct", os.path.join(SCENARIOS, "jari_t3.toml"), "--sideslip", "A=5", "--quiet"])

@@ -27,6 +27,11 @@ def by_hand(ma, mb, va, vb, e):
 
 
 def rear_end(ma, mb, va_kmh, vb_kmh, e):
+    return parse_scenario(rear_end_dict(ma, mb, va_kmh, vb_kmh, e), "rear_end.toml")
+
+
+def rear_end_dict(ma, mb, va_kmh, vb_kmh, e) -> dict:
+    """A centred collinear rear-end whose rest poses are worked out by hand."""
     d = scenario_dict()
     d["road"]["friction"] = MU
     d["impact"] = {"restitution_normal": e, "restitution_tangential": 0.0}
@@ -34,7 +39,7 @@ def rear_end(ma, mb, va_kmh, vb_kmh, e):
     a, b = by_hand(ma, mb, kmh_to_ms(va_kmh), kmh_to_ms(vb_kmh), e)
     for veh, v in zip(d["vehicle"], (a, b)):
         veh["rest"] = {"x": veh["impact"]["x"] + v * v / (2 * MU * G), "y": 0.0, "heading": 0.0}
-    return parse_scenario(d, "rear_end.toml")
+    return d
 
 
 CASES = [  # mass A, mass B, speed A, speed B (km/h), restitution

@@ -7,7 +7,6 @@ nominal ones times sqrt(mu / mu_nominal), exactly.
 """
 
 import dataclasses
-import html.parser
 import json
 import math
 import os
@@ -26,9 +25,8 @@ from search.uncertainty import plan_study, run_sample, summarize
 from sim.inputs import Distribution, draw, varied_inputs, with_values
 from sim.scenario import ScenarioError, load_scenario, parse_scenario
 
-from conftest import ROOT, SCENARIOS, scenario_dict, to_toml
-from test_rear_end import MU, by_hand
-from sim.units import G, kmh_to_ms
+from conftest import ROOT, SCENARIOS, Page, scenario_dict, to_toml
+from test_rear_end import MU, rear_end_dict
 
 VA, VB, E = 55.0, 10.0, 0.25
 MU_RANGE = [0.6, 0.8]
@@ -37,23 +35,22 @@ MU_RANGE = [0.6, 0.8]
 def study_dict_rear_end(**uncertainty) -> dict:
     """The rear-end of test_rear_end (A 55 km/h into B at 10 km/h, e 0.25) with the friction a
     uniform distribution and nothing else varying unless asked."""
-    d = scenario_dict()
+    d = rear_end_dict(1200.0, 1000.0, VA, VB, E)
     d["road"]["friction"] = MU_RANGE
-    d["impact"] = {"restitution_normal": E, "restitution_tangential": 0.0}
-    d["vehicle"][0]["mass"], d["vehicle"][1]["mass"] = 1200.0, 1000.0
-    a, b = by_hand(1200.0, 1000.0, kmh_to_ms(VA), kmh_to_ms(VB), E)
-    for veh, v in zip(d["vehicle"], (a, b)):
-        veh["rest"] = {"x": veh["impact"]["x"] + v * v / (2 * MU * G), "y": 0.0, "heading": 0.0}
     d["tolerance"] = {"x": 0.05, "y": 0.05, "heading": 1.0}
     d["uncertainty"] = {"mass_percent": 0.0, "rest_sd_tolerance": 0.0, **uncertainty}
     return d
 
 
 @pytest.fixture(scope="module")
-def rear_end_plan():
+def rear_end_nominal():
     scn = parse_scenario(study_dict_rear_end(), "rear_end_mu.toml")
-    nominal = reconstruct(scn, "forward", SearchOptions())
-    return plan_study(nominal, 7, SearchOptions())
+    return reconstruct(scn, "forward", SearchOptions())
+
+
+@pytest.fixture(scope="module")
+def rear_end_plan(rear_end_nominal):
+    return plan_study(rear_end_nominal, 7, SearchOptions())
 
 
 # ------------------------------------------------------------------ format v1.1
@@ -185,9 +182,8 @@ def test_samples_that_do_not_fit_are_kept_apart():
 # ------------------------------------------------------------------ engines
 
 
-def test_one_and_two_local_workers_give_identical_samples(rear_end_plan):
-    scn = rear_end_plan.scenario
-    nominal = reconstruct(scn, "forward", SearchOptions())
+def test_one_and_two_local_workers_give_identical_samples(rear_end_plan, rear_end_nominal):
+    scn, nominal = rear_end_plan.scenario, rear_end_nominal
     out = []
     for k in (1, 2):
         with Engine(workers=k) as eng:
@@ -200,7 +196,7 @@ def test_one_and_two_local_workers_give_identical_samples(rear_end_plan):
     assert list(out[0].samples) == [run_sample(rear_end_plan, i) for i in range(6)]
 
 
-def test_a_separate_scheduler_and_worker_give_the_same_answer(tmp_path, rear_end_plan):
+def test_a_separate_scheduler_and_worker_give_the_same_answer(tmp_path, rear_end_plan, rear_end_nominal):
     sched_file = tmp_path / "scheduler.json"
     env = dict(os.environ, PYTHONPATH=ROOT)
     # port 0 for the scheduler and its HTTP server: nothing else on this machine is disturbed
@@ -216,9 +212,9 @@ def test_a_separate_scheduler_and_worker_give_the_same_answer(tmp_path, rear_end
                                        str(sched_file), "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
                                       cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         with Engine(scheduler=address) as eng:
-            remote = run_study(rear_end_plan.scenario, eng, 6, 7)
+            remote = run_study(rear_end_plan.scenario, eng, 6, 7, nominal=rear_end_nominal)
         with Engine(workers=2) as eng:
-            local = run_study(rear_end_plan.scenario, eng, 6, 7)
+            local = run_study(rear_end_plan.scenario, eng, 6, 7, nominal=rear_end_nominal)
         assert remote.samples == local.samples
         assert remote.engine.kind == "scheduler" and remote.engine.scheduler == address
     finally:
@@ -229,20 +225,6 @@ def test_a_separate_scheduler_and_worker_give_the_same_answer(tmp_path, rear_end
 
 
 # ------------------------------------------------------------------ the command
-
-
-class _Keys(html.parser.HTMLParser):
-    def __init__(self):
-        super().__init__()
-        self.values, self._key = {}, None
-
-    def handle_starttag(self, tag, attrs):
-        self._key = dict(attrs).get("data-key")
-
-    def handle_data(self, data):
-        if self._key:
-            self.values[self._key] = data.strip()
-            self._key = None
 
 
 def test_the_command_writes_the_contract(tmp_path, capsys):
@@ -267,7 +249,7 @@ def test_the_command_writes_the_contract(tmp_path, capsys):
         assert doc["sensitivity"][vid][0]["input"] == "road.friction"
     assert "road.friction: uniform [0.6, 0.8] (from the file)" in out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    keys = _Keys()
+    keys = Page()
     keys.feed(page.read_text())
     for vid in ("A", "B"):
         for k in ("median", "p05", "p95"):
