@@ -17,104 +17,17 @@ Input names: ``road.friction``, ``<id>.mass``, ``<id>.yaw_radius_of_gyration``,
 from __future__ import annotations
 
 import dataclasses
-import math
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:  # the scenario module builds these; only the type is needed here
-    from .scenario import Scenario
+from .distributions import Distribution, UncertaintyDefaults, physical_range
+from .scenario import Restitution, Scenario
+
+__all__ = ["Distribution", "UncertaintyDefaults", "physical_range", "varied_inputs", "with_values", "draw"]
 
 VEHICLE_FIELDS = ("mass", "yaw_radius_of_gyration", "cg_to_front_axle")
 POSE_FIELDS = {"x": "x", "y": "y", "heading": "heading_deg"}
 RESTITUTION_FIELDS = ("restitution_normal", "restitution_tangential")
-MAX_REDRAWS = 1000
-"""A normal cut at the physical range is drawn again while outside it, at most this often."""
-
-
-@dataclass(frozen=True)
-class Distribution:
-    """How one input varies: uniform on ``[a, b]`` or normal with mean ``a`` and sd ``b``, cut
-    at the physical range ``[lo, hi]``."""
-
-    name: str
-    kind: str
-    """``"uniform"`` or ``"normal"``."""
-    a: float
-    b: float
-    lo: float = -math.inf
-    hi: float = math.inf
-    origin: str = "file"
-    """``"file"`` (written in the scenario) or ``"default"`` (from the uncertainty defaults)."""
-
-    @property
-    def nominal(self) -> float:
-        """The value a reconstruction uses: the midpoint or the mean."""
-        return 0.5 * (self.a + self.b) if self.kind == "uniform" else self.a
-
-    def draw(self, rng: np.random.Generator) -> float:
-        """One value."""
-        if self.kind == "uniform":
-            return float(rng.uniform(self.a, self.b))
-        for _ in range(MAX_REDRAWS):
-            v = float(rng.normal(self.a, self.b))
-            if self.lo <= v <= self.hi:
-                return v
-        return min(max(self.a, self.lo), self.hi)
-
-    def describe(self) -> str:
-        """One phrase, e.g. ``uniform [0.60, 0.70]`` or ``normal mean 1073 sd 32.19``."""
-        if self.kind == "uniform":
-            return f"uniform [{self.a:.6g}, {self.b:.6g}]"
-        cut = [] if math.isinf(self.lo) else [f">= {self.lo:g}"]
-        cut += [] if math.isinf(self.hi) else [f"<= {self.hi:g}"]
-        return f"normal mean {self.a:.6g} sd {self.b:.4g}" + (f" (cut {', '.join(cut)})" if cut else "")
-
-    def as_json(self) -> dict:
-        """The distribution as written to a result file."""
-        out = {"name": self.name, "kind": self.kind, "origin": self.origin}
-        if self.kind == "uniform":
-            out.update(lo=self.a, hi=self.b)
-        else:
-            out.update(mean=self.a, sd=self.b, cut=[None if math.isinf(self.lo) else self.lo,
-                                                    None if math.isinf(self.hi) else self.hi])
-        return out
-
-
-@dataclass(frozen=True)
-class UncertaintyDefaults:
-    """How the inputs a file leaves exact vary in an uncertainty study ([uncertainty] table).
-    Zero leaves that kind of input exact."""
-
-    friction: float = 0.05
-    """Half-width of a uniform spread of the road friction (absolute)."""
-    mass_percent: float = 3.0
-    """Half-width of a uniform spread of each mass, % of the value."""
-    rest_sd_tolerance: float = 0.5
-    """Sd of each measured rest coordinate, as a share of its tolerance (normal)."""
-    impact_position_sd_m: float = 0.0
-    """Sd of the impact poses' x and y, m (normal)."""
-    impact_heading_sd_deg: float = 0.0
-    """Sd of the impact headings, deg (normal)."""
-    yaw_radius_of_gyration_percent: float = 0.0
-    """Half-width of a uniform spread of each yaw radius of gyration, %."""
-    cg_to_front_axle_percent: float = 0.0
-    """Half-width of a uniform spread of each CG-to-front-axle distance, %."""
-
-    def describe(self) -> str:
-        """One line with every default."""
-        return (f"friction +/- {self.friction:g}, masses +/- {self.mass_percent:g} %, rest poses sd "
-                f"{self.rest_sd_tolerance:g} x tolerance, impact positions sd {self.impact_position_sd_m:g} m, "
-                f"impact headings sd {self.impact_heading_sd_deg:g} deg, yaw radii +/- "
-                f"{self.yaw_radius_of_gyration_percent:g} %, CG positions +/- {self.cg_to_front_axle_percent:g} %")
-
-
-def physical_range(kind: str) -> tuple[float, float]:
-    """Where a drawn value of this kind stays physical (masses and lengths positive, friction
-    above zero, restitution in its coefficient range)."""
-    return {"friction": (0.05, 1.5), "mass": (1.0, math.inf), "length": (0.01, math.inf),
-            "restitution_normal": (0.0, 1.0), "restitution_tangential": (-1.0, 1.0)}.get(kind, (-math.inf, math.inf))
 
 
 def varied_inputs(scn: Scenario) -> tuple[Distribution, ...]:
@@ -158,8 +71,6 @@ def varied_inputs(scn: Scenario) -> tuple[Distribution, ...]:
 
 def with_values(scn: Scenario, values: dict[str, float]) -> Scenario:
     """``scn`` with the named inputs set to ``values`` (names as in :func:`varied_inputs`)."""
-    from .scenario import Restitution  # noqa: PLC0415 - the scenario module imports this one
-
     road = scn.road
     if "road.friction" in values:
         road = dataclasses.replace(road, friction=values["road.friction"])

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .inputs import Distribution, UncertaintyDefaults, physical_range
+from .distributions import Distribution, UncertaintyDefaults, physical_range
 from .vehicle import Mark, Pose, Vehicle
 
 DEFAULT_RESTITUTION_NORMAL = 0.1

@@ -1,0 +1,13 @@
+"""Hostile inputs of the second round: each ends with one line, exit status 2, nothing written."""
+
+import subprocess
+import sys
+
+from conftest import ROOT
+
+
+def test_scenario_reader_does_not_import_the_study_inputs():
+    # sim.inputs builds on sim.scenario; the reader must stand without it
+    code = "import sys, sim.scenario; print('sim.inputs' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
