@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import secrets
+import stat
 from pathlib import Path
 
 NAME_MAX = 255
@@ -33,6 +34,9 @@ def check_paths(outputs: dict[str, str | None], inputs: list[str] | tuple[str, .
             raise OutputError(f"{flag} {path}: folder {parent} does not exist")
         if p.is_dir():
             raise OutputError(f"{flag} {path}: is a folder, not a file")
+        kind = _not_regular(p)
+        if kind:
+            raise OutputError(f"{flag} {path}: is {kind}, not a regular file; it would be replaced, not written to")
         real = p.resolve()
         if real in ins:
             raise OutputError(f"{flag} {path}: is an input of this command; it would be overwritten")
@@ -50,6 +54,24 @@ def check_paths(outputs: dict[str, str | None], inputs: list[str] | tuple[str, .
                 probe.unlink()
             except OSError:
                 pass
+
+
+def _not_regular(p: Path) -> str | None:
+    """What an existing ``p`` is (through links) when it is not a regular file, else ``None``.
+    Outputs replace their targets: a FIFO, a device or a link to a terminal must not be."""
+    try:
+        mode = os.stat(p).st_mode
+    except OSError:
+        return None
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a file"
 
 
 class Outputs:

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from sim.textfile import TextFileError, read_text
 from sim.trajectory import Trajectory
 from sim.vehicle import Pose
 
@@ -31,6 +32,8 @@ from . import RenderError
 
 FORMAT_NAME = "crashrecon-result"
 FORMAT_VERSION = 1
+MAX_FILE_BYTES = 256 << 20
+"""A result at the finest time step over the longest run is tens of megabytes; far more is not one."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -190,9 +193,11 @@ def read_json(path: str | os.PathLike) -> Any:
     when it cannot be read or is not JSON."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = read_text(p, MAX_FILE_BYTES)
     except FileNotFoundError:
         raise RenderError(f"{p}: file not found") from None
+    except TextFileError as e:
+        raise RenderError(f"{p}: {e}") from None
     except UnicodeDecodeError:
         raise RenderError(f"{p}: not JSON (not UTF-8 text)") from None
     except OSError as e:

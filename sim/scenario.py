@@ -15,12 +15,15 @@ from pathlib import Path
 from typing import Any
 
 from .distributions import Distribution, UncertaintyDefaults, physical_range
+from .textfile import TextFileError, read_text
 from .vehicle import Mark, Pose, Vehicle
 
 DEFAULT_RESTITUTION_NORMAL = 0.1
 DEFAULT_RESTITUTION_TANGENTIAL = 0.0
 DEFAULT_ROLLING_RESISTANCE = 0.015
 DEFAULT_TOLERANCE = (0.25, 0.25, 5.0)
+MAX_FILE_BYTES = 1 << 20
+"""A scenario is a few kilobytes; a megabyte leaves room for long comments."""
 
 
 RANGES: dict[str, tuple[tuple[float, float], tuple[float, float], str]] = {
@@ -461,13 +464,19 @@ def load_scenario(path: str | Path) -> Scenario:
     """Read and check a scenario file; raise :class:`ScenarioError` on any problem."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = read_text(p, MAX_FILE_BYTES)
     except FileNotFoundError:
         raise ScenarioError(f"{p}: file not found") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ScenarioError(f"{p}: cannot read: {e}") from None
+    except TextFileError as e:
+        raise ScenarioError(f"{p}: {e}") from None
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{p}: cannot read: not UTF-8 text ({e.reason} at byte {e.start})") from None
+    except OSError as e:
+        raise ScenarioError(f"{p}: cannot read: {e.strerror or e}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{p}: malformed TOML: {e}") from None
+    except RecursionError:
+        raise ScenarioError(f"{p}: malformed TOML: values nested too deeply") from None
     return parse_scenario(data, str(p))

@@ -289,3 +289,69 @@ def test_render_refuses_a_result_that_lasts_for_ever(tmp_path, capsys):
         err = capsys.readouterr().err
         assert rc == 2 and "1e+09 s" in err and err.count("\n") == 1
         assert not (tmp_path / name).exists()
+
+
+# ---------------------------------------------------------------- issue 19: the second round
+
+
+def _simulate(scn, *extra):
+    return main(["simulate", str(scn), "--speed", "A=50", "--speed", "B=20", *extra])
+
+
+@pytest.mark.parametrize("make", ["fifo", "device", "link to a device"])
+def test_an_output_that_is_not_a_regular_file_is_refused_and_kept(tmp_path, capsys, make):
+    scn = _ok_scenario(tmp_path)
+    target = tmp_path / "out.json"
+    if make == "fifo":
+        os.mkfifo(target)
+    elif make == "device":
+        target = "/dev/null"
+    else:
+        target.symlink_to("/dev/null")
+    rc = _simulate(scn, "--json", str(target))
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "not a regular file" in err and str(target) in err
+    if make == "fifo":
+        assert os.path.exists(target) and not os.path.isfile(target)
+    assert os.path.exists("/dev/null") and not os.path.isfile("/dev/null")
+
+
+def test_a_device_as_scenario_is_refused_without_reading_it(tmp_path, capsys):
+    rc = _simulate("/dev/zero")
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "/dev/zero: is a device" in err
+
+
+def test_an_endless_pipe_as_scenario_is_read_only_up_to_a_cap(tmp_path):
+    # process substitution hands the command a pipe; one that never ends must not be read for ever
+    cmd = f"{sys.executable} -m crashrecon.cli simulate <(cat /dev/zero) --speed A=1 --speed B=1"
+    res = subprocess.run(["bash", "-c", cmd], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "larger than 1 MiB" in res.stderr
+
+
+def test_a_scenario_with_a_byte_order_mark_is_read(tmp_path, capsys):
+    scn = tmp_path / "bom.toml"
+    scn.write_bytes(b"\xef\xbb\xbf" + to_toml(scenario_dict()).encode())
+    assert _simulate(scn, "--json", str(tmp_path / "r.json")) == 0
+    assert json.loads((tmp_path / "r.json").read_text())["scenario"] == "test"
+
+
+def test_a_value_nested_thousands_deep_is_one_line(tmp_path, capsys):
+    scn = tmp_path / "deep.toml"
+    scn.write_text(to_toml(scenario_dict()).replace('name = "test"', "name = " + "[" * 5000 + "]" * 5000))
+    rc = _simulate(scn, "--json", str(tmp_path / "r.json"))
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "deep.toml: malformed TOML: values nested too deeply" in err
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_render_reads_a_result_with_a_byte_order_mark_and_refuses_a_device(tmp_path, capsys):
+    scn = _ok_scenario(tmp_path)
+    res = tmp_path / "r.json"
+    assert _simulate(scn, "--json", str(res)) == 0
+    res.write_bytes(b"\xef\xbb\xbf" + res.read_bytes())
+    assert main(["render", str(res), "--png", str(tmp_path / "p.png")]) == 0
+    capsys.readouterr()
+    rc = main(["render", "/dev/zero", "--png", str(tmp_path / "q.png")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "/dev/zero: is a device" in err

@@ -1,4 +1,4 @@
-"""Hostile inputs of the second round: each ends with one line, exit status 2, nothing written."""
+"""How the modules depend on each other."""
 
 import subprocess
 import sys
