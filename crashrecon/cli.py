@@ -285,6 +285,16 @@ def cmd_reconstruct(args) -> int:
 MAX_SAMPLES = 100_000
 
 
+def _check_sampling(samples: int, seed: int, flag: str, lo: int) -> None:
+    """The study's size and seed, refused before any work (a bad seed would otherwise fail on
+    every worker, after the reconstructions)."""
+    if not lo <= samples <= MAX_SAMPLES:
+        off = " (off)" if lo == 0 else ""
+        raise UsageError(f"{flag} {samples}: must lie between {lo}{off} and {MAX_SAMPLES} samples")
+    if seed < 0:
+        raise UsageError(f"--seed {seed}: must be 0 or more")
+
+
 def _engine(args):
     """The engine the flags ask for (not started yet)."""
     from .engine import Engine  # noqa: PLC0415
@@ -305,10 +315,7 @@ def cmd_uncertainty(args) -> int:
     from . import study  # noqa: PLC0415
 
     scn = _scenario_for_search(args)
-    if not 1 <= args.samples <= MAX_SAMPLES:
-        raise UsageError(f"--samples {args.samples}: must lie between 1 and {MAX_SAMPLES}")
-    if args.seed < 0:
-        raise UsageError(f"--seed {args.seed}: must be 0 or more")
+    _check_sampling(args.samples, args.seed, "--samples", lo=1)
     wheels = _per_car(args.wheels, "--wheels", scn, parse_wheels)
     inputs = varied_inputs(scn)
     if not inputs:
@@ -383,6 +390,7 @@ def cmd_validate(args) -> int:
 
     from . import validate  # noqa: PLC0415
 
+    _check_sampling(args.uncertainty, args.seed, "--uncertainty", lo=0)
     scenarios = [load_scenario(p) for p in args.scenarios]
     for scn in scenarios:
         try:
@@ -391,8 +399,6 @@ def cmd_validate(args) -> int:
             raise UsageError(str(e)) from None
         _warn(scn, World(scn).first)
     _check_outputs(args, tuple(args.scenarios))
-    if args.uncertainty < 0 or args.uncertainty > MAX_SAMPLES:
-        raise UsageError(f"--uncertainty {args.uncertainty}: must lie between 0 (off) and {MAX_SAMPLES} samples")
     usable = [s for s in scenarios if validate.has_measurements(s)]
     skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]

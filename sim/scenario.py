@@ -9,7 +9,9 @@ message that names the file and the field.
 from __future__ import annotations
 
 import math
+import re
 import tomllib
+import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,6 +24,11 @@ DEFAULT_RESTITUTION_NORMAL = 0.1
 DEFAULT_RESTITUTION_TANGENTIAL = 0.0
 DEFAULT_ROLLING_RESISTANCE = 0.015
 DEFAULT_TOLERANCE = (0.25, 0.25, 5.0)
+MIN_SHARE_INSIDE = 0.5 - 1e-9
+"""A normal distribution must keep at least half of itself inside the field's range (one centred
+on a bound keeps exactly half): the rest is cut and drawn again."""
+MAX_ID_LENGTH = 32
+ID_PATTERN = re.compile(rf"[A-Za-z0-9][A-Za-z0-9_.-]{{0,{MAX_ID_LENGTH - 1}}}")
 MAX_FILE_BYTES = 1 << 20
 """A scenario is a few kilobytes; a megabyte leaves room for long comments."""
 
@@ -178,14 +185,19 @@ class _Reader:
             raise self.fail(name, f"must be a table, got {type(val).__name__}")
         return val
 
-    def limits(self, key: str, kind: str | None, lo: float | None, hi: float | None) -> tuple:
-        """The accepted range of a field: its own bounds narrowed by its kind's."""
+    def limits(self, key: str, kind: str | None, lo: float | None, hi: float | None,
+               lo_open: bool = False, hi_open: bool = False) -> tuple:
+        """The accepted range of a field, ``(kind, lo, hi, lo_open, hi_open)``: its own bounds
+        narrowed by its kind's. The kind's range is closed, as the README's table prints it: a
+        field open at zero but with a kind from 100 up takes 100."""
         kind = kind or key
         if kind in RANGES:
             (a_lo, a_hi), _, _ = RANGES[kind]
-            lo = a_lo if lo is None else max(lo, a_lo)
-            hi = a_hi if hi is None else min(hi, a_hi)
-        return kind, lo, hi
+            if lo is None or a_lo > lo:
+                lo, lo_open = a_lo, False
+            if hi is None or a_hi < hi:
+                hi, hi_open = a_hi, False
+        return kind, lo, hi, lo_open, hi_open
 
     def number(self, parent: dict, key: str, where: str, default: Any = ..., lo: float | None = None,
                hi: float | None = None, lo_open: bool = False, hi_open: bool = False, kind: str | None = None) -> Any:
@@ -194,7 +206,7 @@ class _Reader:
             if default is ...:
                 raise self.fail(name, "missing")
             return default
-        kind, lo, hi = self.limits(key, kind, lo, hi)
+        kind, lo, hi, lo_open, hi_open = self.limits(key, kind, lo, hi, lo_open, hi_open)
         val = self.check_number(parent[key], name, lo, hi, lo_open, hi_open)
         if kind in RANGES:
             _, (u_lo, u_hi), unit = RANGES[kind]
@@ -210,9 +222,9 @@ class _Reader:
         if not isinstance(parent.get(key), (list, dict)):
             return self.number(parent, key, where, **kw)
         name = f"{where}.{key}" if where else key
-        _, lo, hi = self.limits(key, kw.get("kind"), kw.get("lo"), kw.get("hi"))
-        dist = self.distribution(parent[key], name, input_name, physical, lo, hi,
-                                 kw.get("lo_open", False), kw.get("hi_open", False), allow_list=True)
+        _, lo, hi, lo_open, hi_open = self.limits(key, kw.get("kind"), kw.get("lo"), kw.get("hi"),
+                                                  kw.get("lo_open", False), kw.get("hi_open", False))
+        dist = self.distribution(parent[key], name, input_name, physical, lo, hi, lo_open, hi_open, allow_list=True)
         self.distributions.append(dist)
         return self.number({key: dist.nominal}, key, where, **kw)
 
@@ -235,6 +247,11 @@ class _Reader:
             p_lo, p_hi = physical_range(physical)
             cut_lo = p_lo if lo is None else max(lo, p_lo)
             cut_hi = p_hi if hi is None else min(hi, p_hi)
+            inside = _normal_share(mean, sd, cut_lo, cut_hi)
+            if inside < MIN_SHARE_INSIDE:
+                raise self.fail(name, f"a normal of mean {mean:g}, sd {sd:g} lies {100 * (1 - inside):.0f} % outside "
+                                      f"[{cut_lo:g}, {cut_hi:g}], where draws are cut; the study would not draw what "
+                                      "the file says: give a smaller sd")
             return Distribution(input_name, "normal", mean, sd, cut_lo, cut_hi)
         raise self.fail(name, f"a distribution must be {forms}, got keys {', '.join(sorted(val)) or 'none'}")
 
@@ -276,6 +293,26 @@ class _Reader:
         val = parent[key]
         if not isinstance(val, str) or not val.strip():
             raise self.fail(name, f"must be a non-empty string, got {val!r}")
+        return val
+
+    def text(self, parent: dict, key: str, where: str) -> str:
+        """A string that is printed to the terminal: control characters (escape sequences that
+        could clear the screen or move the cursor, line breaks that fake a line) are refused."""
+        val = self.string(parent, key, where)
+        bad = next((c for c in val if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp")), None)
+        if bad is not None:
+            name = f"{where}.{key}" if where else key
+            raise self.fail(name, f"must not hold control characters, got U+{ord(bad):04X} in {ascii(val)[:60]}")
+        return val
+
+    def identifier(self, parent: dict, key: str, where: str) -> str:
+        """A vehicle id, which the command line addresses as ``--speed ID=KMH``: letters, digits,
+        ``_``, ``.`` and ``-`` only, so it cannot hold the ``=``, a space or a line break."""
+        val = self.string(parent, key, where)
+        if not ID_PATTERN.fullmatch(val):
+            name = f"{where}.{key}" if where else key
+            raise self.fail(name, f"must be 1 to {MAX_ID_LENGTH} letters, digits, '_', '.' or '-' starting with a "
+                                  f"letter or digit (the command line names a car by it), got {ascii(val)[:60]}")
         return val
 
     def boolean(self, parent: dict, key: str, where: str, default: bool) -> bool:
@@ -351,7 +388,7 @@ class _Reader:
         self.keys(t, {"id", "mass", "yaw_radius_of_gyration", "cg_to_front_axle", "wheelbase",
                       "track", "length", "width", "front_overhang", "cg_height", "wheels_locked",
                       "impact", "rest", "second_impact_mark", "measured_speed_kmh", "crush_stiffness"}, w)
-        vid = self.string(t, "id", w)
+        vid = self.identifier(t, "id", w)
         w = f"vehicle[{i}] ({vid})"
         pos = dict(lo=0.0, lo_open=True)
         mass = self.varying(t, "mass", w, f"{vid}.mass", "mass", **pos)
@@ -404,7 +441,7 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
     """Build a :class:`Scenario` from a parsed TOML document, checking every field."""
     r = _Reader(source)
     r.keys(data, {"name", "road", "impact", "second_impact", "tolerance", "vehicle", "measured", "uncertainty"}, "")
-    name = r.string(data, "name", "")
+    name = r.text(data, "name", "")
     road_t = r.table(data, "road", "")
     r.keys(road_t, {"friction", "rolling_resistance"}, "road")
     road = Road(
@@ -448,6 +485,13 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
         tolerance=tol, second_impact=second, measured_second_impact=k, source=source,
         warnings=tuple(r.warnings), distributions=tuple(r.distributions), uncertainty=r.uncertainty(data),
     )
+
+
+def _normal_share(mean: float, sd: float, lo: float, hi: float) -> float:
+    """How much of a normal distribution lies inside ``[lo, hi]``."""
+    def below(x: float) -> float:
+        return 0.5 * math.erfc(-(x - mean) / (sd * math.sqrt(2.0))) if math.isfinite(x) else float(x > 0)
+    return below(hi) - below(lo)
 
 
 def _check_mark(r: _Reader, c: int, v: Vehicle) -> None:

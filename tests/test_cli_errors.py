@@ -30,8 +30,8 @@ def mutate(fn):
 CASES = {
     "missing field": (lambda d: d["vehicle"][0].pop("mass"), "vehicle[0] (A).mass: missing"),
     "wrong type": (lambda d: d["vehicle"][0].update(mass="heavy"), "vehicle[0] (A).mass: must be a number"),
-    "negative mass": (lambda d: d["vehicle"][1].update(mass=-5.0), "vehicle[1] (B).mass: must lie in (100, 60000]"),
-    "tiny mass": (lambda d: d["vehicle"][1].update(mass=1e-300), "vehicle[1] (B).mass: must lie in (100, 60000]"),
+    "negative mass": (lambda d: d["vehicle"][1].update(mass=-5.0), "vehicle[1] (B).mass: must lie in [100, 60000]"),
+    "tiny mass": (lambda d: d["vehicle"][1].update(mass=1e-300), "vehicle[1] (B).mass: must lie in [100, 60000]"),
     "huge mass": (lambda d: d["vehicle"][0].update(mass=1e300), "vehicle[0] (A).mass: must lie in"),
     "friction zero": (lambda d: d["road"].update(friction=0.0), "road.friction: must lie in [0.05, 1.5]"),
     "friction too high": (lambda d: d["road"].update(friction=1.7), "road.friction: must lie in [0.05, 1.5]"),
@@ -355,3 +355,78 @@ def test_render_reads_a_result_with_a_byte_order_mark_and_refuses_a_device(tmp_p
     rc = main(["render", "/dev/zero", "--png", str(tmp_path / "q.png")])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "/dev/zero: is a device" in err
+
+
+@pytest.mark.parametrize("field,value", [("mass", 100.0), ("mass", 60000.0), ("yaw_radius_of_gyration", 0.3),
+                                         ("length", 25.0)])
+def test_the_ends_of_a_printed_range_are_accepted(field, value):
+    from sim.scenario import parse_scenario
+
+    d = scenario_dict()
+    d["vehicle"][0][field] = value
+    if field == "length":
+        d["vehicle"][0]["width"] = 2.5
+    assert getattr(parse_scenario(d, "ends.toml").vehicles[0], field) == value
+
+
+def test_validate_refuses_a_negative_seed_before_any_work(tmp_path, capsys):
+    import shutil
+    import time
+
+    scn = tmp_path / "t3.toml"
+    shutil.copy(os.path.join(ROOT, "scenarios", "jari_t3.toml"), scn)
+    start = time.monotonic()
+    rc = main(["validate", str(scn), "--uncertainty", "2", "--seed", "-1", "--quiet",
+               "--json", str(tmp_path / "v.json"), "--markdown", str(tmp_path / "v.md")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "--seed -1: must be 0 or more" in err
+    assert time.monotonic() - start < 5.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t3.toml"]
+
+
+@pytest.mark.parametrize("vid", ["A=1", "car A", "A\nB", "-A", "", "x" * 33, "é"])
+def test_a_vehicle_id_the_command_line_cannot_address_is_refused(vid):
+    from sim.scenario import ScenarioError, parse_scenario
+
+    d = scenario_dict()
+    d["vehicle"][0]["id"] = vid
+    with pytest.raises(ScenarioError) as e:
+        parse_scenario(d, "ids.toml")
+    assert str(e.value).startswith("ids.toml: vehicle[0].id: must") and "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("name", ["\u001b[2Jcleared", "two\nlines", "tab\there", "bidi\u202eevil"])
+def test_a_name_with_control_characters_is_refused_and_not_echoed(name):
+    from sim.scenario import ScenarioError, parse_scenario
+
+    d = scenario_dict()
+    d["name"] = name
+    with pytest.raises(ScenarioError) as e:
+        parse_scenario(d, "name.toml")
+    msg = str(e.value)
+    assert msg.startswith("name.toml: name: must not hold control characters") and msg.isprintable()
+
+
+def test_ids_and_names_a_user_would_write_are_accepted():
+    from sim.scenario import parse_scenario
+
+    d = scenario_dict()
+    d["name"] = "Kreuzung B27 / L1100, 3. März — Fahrzeug 1 gegen 2"
+    d["vehicle"][0]["id"], d["vehicle"][1]["id"] = "car_1", "VW-Golf.2"
+    scn = parse_scenario(d, "ok.toml")
+    assert scn.ids == ("car_1", "VW-Golf.2") and scn.name.startswith("Kreuzung")
+
+
+@pytest.mark.parametrize("dist,ok", [({"mean": 1113.0, "sd": 1e9}, False), ({"mean": 150.0, "sd": 1e5}, False),
+                                     ({"mean": 1113.0, "sd": 50.0}, True), ({"mean": 100.0, "sd": 50.0}, True)])
+def test_a_normal_mostly_outside_its_range_is_refused(dist, ok):
+    from sim.scenario import ScenarioError, parse_scenario
+
+    d = scenario_dict()
+    d["vehicle"][0]["mass"] = dist
+    if ok:
+        assert parse_scenario(d, "d.toml").vehicles[0].mass == dist["mean"]
+        return
+    with pytest.raises(ScenarioError) as e:
+        parse_scenario(d, "d.toml")
+    assert "d.toml: vehicle[0] (A).mass: a normal of mean" in str(e.value) and "outside [100, 60000]" in str(e.value)
