@@ -91,12 +91,15 @@ def format_impacts(scn: Scenario, traj: Trajectory) -> list[str]:
     if not traj.impacts:
         lines.append("no impact resolved")
     for e in traj.impacts:
-        span = f"-{e.end_time_s:.3f}" if e.end_time_s is not None else ""
+        span = f"-{e.end_time_s:.3f}" if e.duration_s > 0.0 else ""
         merged = f", {e.contacts} impulses" if e.contacts > 1 else ""
         gain = f"  ENERGY GAIN {e.energy_gained_j:.0f} J: restitution pair unphysical here" if e.energy_gain else ""
         ach = ""
         if e.achieved_restitution is not None and math.isfinite(e.achieved_restitution[0]):
             ach = f"; achieved at its centre e_n {num_text(e.achieved_restitution[0])}"
+            if e.impulse_rule != "restitution" and math.isfinite(e.achieved_restitution[1]):
+                why = "slid at the body friction limit" if e.impulse_rule == "sliding" else "took no tangential impulse"
+                ach += f", e_t {num_text(e.achieved_restitution[1])} (the contact {why})"
         lines.append(f"impact {e.index}  t={e.time_s:.3f}{span} s  centre {point_text(e.center)} m  "
                      f"dV {a} {e.delta_v_kmh(a):.1f} km/h, {b} {e.delta_v_kmh(b):.1f} km/h  "
                      f"energy {e.energy_dissipated_j / 1000:.1f} kJ  "
@@ -105,6 +108,14 @@ def format_impacts(scn: Scenario, traj: Trajectory) -> list[str]:
             lines.append(f"    PDOF {a} {num_text(e.pdof_deg[a], 0)} deg, {b} {num_text(e.pdof_deg[b], 0)} deg (SAE J224, clockwise "
                          f"from straight ahead); EES {a} {e.ees_kmh[a]:.1f} km/h, {b} {e.ees_kmh[b]:.1f} km/h "
                          f"(energy split by {e.ees_basis})")
+        ph = e.contact_phase
+        if ph is not None:
+            dv = {k: math.hypot(*v[:2]) * 3.6 for k, v in ph.velocity_change.items()}
+            centre = (f"; counting its first {ph.centre_window_s:g} s, e_n at the centre {num_text(ph.centre_restitution_normal)}"
+                      if math.isfinite(ph.centre_restitution_normal) else "")
+            lines.append(f"    then in contact t={ph.start_time_s:.3f}-{ph.end_time_s:.3f} s ({ph.steps} steps held): "
+                         f"dV {a} {dv[a]:.1f} km/h, {b} {dv[b]:.1f} km/h, energy {ph.energy_dissipated_j / 1000:.1f} kJ"
+                         f"{centre}")
     return lines
 
 

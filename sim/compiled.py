@@ -11,8 +11,8 @@ from pathlib import Path
 import numba
 from numba import njit
 
-HOT_PATH_SOURCES = ("compiled.py", "tyre.py", "kernel.py")
-"""The modules compiled into the kernel (the tyre model is inlined into it)."""
+HOT_PATH_SOURCES = ("compiled.py", "tyre.py", "contact.py", "kernel.py")
+"""The modules compiled into the kernel (the tyre model and the held contacts are inlined into it)."""
 
 
 def hot_path_cache_dir(src_dir: Path) -> Path:

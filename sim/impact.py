@@ -39,6 +39,10 @@ class ImpulseResult:
     """Kinetic energy lost; negative is a gain and marks the restitution pair as unphysical here."""
     u_pre: tuple[float, float] = (math.nan, math.nan)
     """Relative contact velocity (u_tau, u_eta) before the impulse; u_eta < 0 means closing."""
+    rule: str = "restitution"
+    """Which impulse it is (see :func:`solve_forward`): "restitution" (both targets met),
+    "sliding" (the tangential target needed more than the contact friction: the contact slid at
+    its limit) or "frictionless" (no tangential impulse)."""
 
 
 def frame(normal: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
@@ -90,8 +94,18 @@ def _to_ground(a: Body2D, b: Body2D, center, tau, eta, p_frame) -> tuple:
     return p, c - np.asarray(a.cg), c - np.asarray(b.cg)
 
 
-def solve_forward(a: Body2D, va, b: Body2D, vb, center, normal, e_n: float, e_t: float) -> ImpulseResult:
-    """Pre-impact velocities to post-impact ones: P = K^-1 ((1+e_t) u_tau, (1+e_n) u_eta).
+def solve_forward(a: Body2D, va, b: Body2D, vb, center, normal, e_n: float, e_t: float,
+                  contact_friction: float = math.inf) -> ImpulseResult:
+    """Pre-impact velocities to post-impact ones, with the impulse bounded by Coulomb friction.
+
+    The restitution targets give P = K^-1 ((1+e_t) u_tau, (1+e_n) u_eta). That impulse is taken
+    when its tangential part is within the contact friction, |P_tau| <= mu_c |P_eta|, and it
+    dissipates energy. Otherwise the contact slides at its friction limit for the whole impact:
+    P_tau = s mu_c |P_eta| (s: the sign the target impulse had), with P_eta still meeting the
+    normal target; and where that too would gain energy (or jam), the impulse is normal only.
+    The normal-only impulse loses (1 - e_n^2)/2 of the normal approach's energy, so no impulse
+    created here gains energy. ``e_t`` is thus a target the friction may not allow: the impact
+    reports the rule it took and the restitution it achieved.
 
     Written out on plain floats: it runs at every impact of every simulation of a search.
     """
@@ -112,13 +126,33 @@ def solve_forward(a: Body2D, va, b: Body2D, vb, center, normal, e_n: float, e_t:
     r1, r2 = (1.0 + e_t) * u_t, (1.0 + e_n) * u_e
     det = k11 * k22 - k12 * k12
     p_t, p_e = (k22 * r1 - k12 * r2) / det, (k11 * r2 - k12 * r1) / det
-    px, py = p_t * tx + p_e * ex, p_t * ty + p_e * ey
     pre_a, pre_b = tuple(float(v) for v in va), tuple(float(v) for v in vb)
-    post_a = apply_impulse(a, pre_a, (rax, ray), (px, py))
-    post_b = apply_impulse(b, pre_b, (rbx, rby), (-px, -py))
+    rule = "restitution"
+    result = None
+    if abs(p_t) <= contact_friction * abs(p_e):
+        result = _impulse_result(a, b, pre_a, pre_b, (rax, ray), (rbx, rby), p_t, p_e, (tx, ty), (ex, ey), u_t, u_e, rule)
+    if result is None or result.energy_dissipated_j < 0.0:
+        # slide at the friction limit: P_tau = s mu P_n, P_eta = -P_n, normal target kept
+        s = math.copysign(1.0, p_t)
+        den = k22 - k12 * s * contact_friction
+        if math.isfinite(contact_friction) and den > 0.0:
+            push = -(1.0 + e_n) * u_e / den
+            result = _impulse_result(a, b, pre_a, pre_b, (rax, ray), (rbx, rby), s * contact_friction * push, -push,
+                                     (tx, ty), (ex, ey), u_t, u_e, "sliding")
+        if result is None or result.energy_dissipated_j < 0.0:
+            result = _impulse_result(a, b, pre_a, pre_b, (rax, ray), (rbx, rby), 0.0, (1.0 + e_n) * u_e / k22,
+                                     (tx, ty), (ex, ey), u_t, u_e, "frictionless")
+    return result
+
+
+def _impulse_result(a, b, pre_a, pre_b, ra, rb, p_t, p_e, t, e, u_t, u_e, rule) -> ImpulseResult:
+    # the impulse (p_t, p_e) on A in the contact frame applied to both cars
+    px, py = p_t * t[0] + p_e * e[0], p_t * t[1] + p_e * e[1]
+    post_a = apply_impulse(a, pre_a, ra, (px, py))
+    post_b = apply_impulse(b, pre_b, rb, (-px, -py))
     lost = kinetic_energy(a, pre_a) + kinetic_energy(b, pre_b) - kinetic_energy(a, post_a) - kinetic_energy(b, post_b)
     return ImpulseResult((float(px), float(py)), pre_a, pre_b, post_a, post_b, float(lost),
-                         (float(u_t), float(u_e)))
+                         (float(u_t), float(u_e)), rule)
 
 
 def solve_backward(a: Body2D, va_post, b: Body2D, vb_post, center, normal, e_n: float,

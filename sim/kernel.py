@@ -17,6 +17,7 @@ from collections import namedtuple
 import numpy as np
 
 from .compiled import compiled
+from .contact import CLIP_VERTS, MAX_CONTACTS, hold
 from .tyre import wheel_force
 
 EV_REST, EV_CONTACT, EV_LIMIT = 0, 1, 2
@@ -220,24 +221,37 @@ def piece_depths(s, pieces, npieces, nverts, out):
 
 
 STRAIGHT_YAW_RAD_S = 1e-3
+"""Cheap pre-test: a car turning faster than this is never finished in closed form."""
+STRAIGHT_TURN_RAD = 1e-3
+"""A car is finished as straight only if, with its yaw rate not growing, it would turn by less
+than this before it stops (the closed form leaves that turn out)."""
 STRAIGHT_SLIP_MS = 1e-3
 COAST_SAMPLE_S = 0.05
 COAST_ACC_REL = 1e-9
 """The closed form waits until a step changes the deceleration by less than this fraction: the
 stopping distance is then off by about as much (30 nm in 30 m)."""
+COAST_CLEAR_M = 0.02
+"""The closed form needs the bodies to stay at least this far apart all the way to rest."""
+COAST_CLEAR_PROBES = 400
 
 
 @compiled
-def _straight_stop(state, acc, prev_acc, car, c):
+def _straight_stop(state, acc, prev_state, prev_acc, car, c):
     """Stopping time and displacement of car ``c`` if it runs straight and decelerates.
 
     Returns ``(t_stop, dx, dy)``, or ``t_stop < 0`` when the car is not in that state. Straight
     means no yaw and no sideways slip, so every tyre force is constant until the car stops and
-    Heun's method would integrate it exactly: the closed form changes nothing but the cost.
-    ``prev_acc`` is the acceleration before the last step.
+    Heun's method would integrate it exactly: the closed form changes nothing but the cost. A
+    small yaw rate or slip is accepted only while it decays (a car whose straight run is
+    unstable, such as one with locked rear wheels and rolling fronts, spins out from any yaw
+    rate, however small) and only if it would turn the car by less than ``STRAIGHT_TURN_RAD``.
+    ``prev_state`` and ``prev_acc`` are the state and acceleration before the last step.
     """
-    if abs(state[c, 5]) > STRAIGHT_YAW_RAD_S:
+    w = state[c, 5]
+    if abs(w) > STRAIGHT_YAW_RAD_S:
         return -1.0, 0.0, 0.0  # the cheap test first: this runs after every step
+    if w != 0.0 and abs(w) >= abs(prev_state[c, 5]):
+        return -1.0, 0.0, 0.0  # a spin that is not dying out
     th = state[c, 2]
     ct, st = math.cos(th), math.sin(th)
     vx, vy = state[c, 3], state[c, 4]
@@ -246,64 +260,72 @@ def _straight_stop(state, acc, prev_acc, car, c):
     a = acc[c, 0]
     if abs(v_lat) > STRAIGHT_SLIP_MS or v_lon * a >= 0.0:
         return -1.0, 0.0, 0.0
+    pth = prev_state[c, 2]
+    prev_lat = -math.sin(pth) * prev_state[c, 3] + math.cos(pth) * prev_state[c, 4]
+    if v_lat != 0.0 and abs(v_lat) >= abs(prev_lat):
+        return -1.0, 0.0, 0.0
     # With a CG height the loads follow the previous step's deceleration, which follows the
     # loads: a locked axle's share of the load, so the deceleration, settles over a few steps
     # (geometrically, by mu*h/wheelbase per step). Only the settled value is constant to the stop.
     if car[c, H] != 0.0 and abs(a - prev_acc[c, 0]) > COAST_ACC_REL * abs(a):
         return -1.0, 0.0, 0.0
     t_stop = abs(v_lon / a)
+    if abs(w) * t_stop > STRAIGHT_TURN_RAD:
+        return -1.0, 0.0, 0.0
     return t_stop, 0.5 * vx * t_stop, 0.5 * vy * t_stop
 
 
-@compiled
-def _segment_distance(p, q, r, s):
-    """Shortest distance between segments p-q and r-s (either may be a point)."""
-    best = 1e30
-    for k in range(4):
-        # distance from an end point of one segment to the other segment
-        if k == 0:
-            a, b0, b1 = p, r, s
-        elif k == 1:
-            a, b0, b1 = q, r, s
-        elif k == 2:
-            a, b0, b1 = r, p, q
-        else:
-            a, b0, b1 = s, p, q
-        ex, ey = b1[0] - b0[0], b1[1] - b0[1]
-        ll = ex * ex + ey * ey
-        f = 0.0 if ll < 1e-18 else max(0.0, min(1.0, ((a[0] - b0[0]) * ex + (a[1] - b0[1]) * ey) / ll))
-        best = min(best, math.hypot(a[0] - b0[0] - f * ex, a[1] - b0[1] - f * ey))
-    # segments that cross have distance zero
-    d1 = (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
-    d2 = (q[0] - p[0]) * (s[1] - p[1]) - (q[1] - p[1]) * (s[0] - p[0])
-    d3 = (s[0] - r[0]) * (p[1] - r[1]) - (s[1] - r[1]) * (p[0] - r[0])
-    d4 = (s[0] - r[0]) * (q[1] - r[1]) - (s[1] - r[1]) * (q[0] - r[0])
-    if d1 * d2 < 0.0 and d3 * d4 < 0.0:
+@compiled(inline="always")
+def _coast_fraction(tau, t_stop):
+    # share of v0 * t travelled under uniform deceleration to rest at t_stop, after tau
+    if t_stop <= 0.0:
         return 0.0
-    return best
+    h = min(tau, t_stop)
+    return h - 0.5 * h * h / t_stop
 
 
 @compiled
-def _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s, out_f, out_sl, idx):
+def _paths_clear(state, ts, shapes, trial, wa, wb):
+    """True when both cars, moving straight to rest as the closed form moves them (stop times
+    ``ts``), stay ``COAST_CLEAR_M`` apart all the way. The cars only translate, so the distance
+    between the bodies changes no faster than their relative speed, which is at most the sum of
+    their speeds now: each probe's gap (a lower bound of the distance) says how far ahead the
+    next probe may be."""
+    v_max = math.sqrt(state[0, 3] ** 2 + state[0, 4] ** 2) + math.sqrt(state[1, 3] ** 2 + state[1, 4] ** 2)
+    last = max(ts[0], ts[1])
+    trial[:, :] = state
+    tau = 0.0
+    for _ in range(COAST_CLEAR_PROBES):
+        for c in range(2):
+            g = _coast_fraction(tau, ts[c])
+            trial[c, 0] = state[c, 0] + state[c, 3] * g
+            trial[c, 1] = state[c, 1] + state[c, 4] * g
+        gap = -penetration(trial, shapes.pieces, shapes.npieces, shapes.nverts, shapes.radius, wa, wb)
+        if gap < COAST_CLEAR_M:
+            return False
+        if tau >= last or v_max <= 0.0:
+            return True
+        tau = min(last, tau + (gap - 0.5 * COAST_CLEAR_M) / v_max)
+    return False
+
+
+@compiled
+def _coast(state, rest, acc, prev, car, shapes, work, detect, t, dt, out_t, out_s, out_f, out_sl, idx):
     """Finish both cars in closed form when each rests or runs straight, and their paths to rest
     keep the bodies apart (or contacts are ignored). Writes samples along the way; returns the
     new time and sample index (unchanged when the cars do not qualify)."""
     if rest[0] and rest[1]:
         return t, idx
     # this runs after every step: decide on scalars, allocate only when the cars do coast
-    t0s, dx0, dy0 = (0.0, 0.0, 0.0) if rest[0] else _straight_stop(state, acc, prev_acc, car, 0)
+    t0s, dx0, dy0 = (0.0, 0.0, 0.0) if rest[0] else _straight_stop(state, acc, prev.state, prev.acc, car, 0)
     if t0s < 0.0:
         return t, idx
-    t1s, dx1, dy1 = (0.0, 0.0, 0.0) if rest[1] else _straight_stop(state, acc, prev_acc, car, 1)
+    t1s, dx1, dy1 = (0.0, 0.0, 0.0) if rest[1] else _straight_stop(state, acc, prev.state, prev.acc, car, 1)
     if t1s < 0.0:
         return t, idx
-    if detect:
-        p0 = np.array([state[0, 0], state[0, 1]])
-        p1 = np.array([state[1, 0], state[1, 1]])
-        gap = _segment_distance(p0, p0 + np.array([dx0, dy0]), p1, p1 + np.array([dx1, dy1]))
-        if gap < radius[0] + radius[1] + 0.1:
-            return t, idx
     ts = np.array([t0s, t1s])
+    if detect and not _paths_clear(state, ts, shapes, work.mid, work.wa, work.wb):
+        return t, idx
     disp = np.array([[dx0, dy0], [dx1, dy1]])
     start = state.copy()
     cap = out_t.shape[0]
@@ -318,7 +340,7 @@ def _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s,
                 out_s[idx, c] = start[c]
                 if ts[c] > 0.0:
                     h = min(tau, ts[c])
-                    g = h - 0.5 * h * h / ts[c]  # fraction of v*t travelled under uniform deceleration
+                    g = _coast_fraction(tau, ts[c])
                     out_s[idx, c, 0] = start[c, 0] + start[c, 3] * g
                     out_s[idx, c, 1] = start[c, 1] + start[c, 4] * g
                     out_s[idx, c, 3] = start[c, 3] * (1.0 - h / ts[c])
@@ -343,18 +365,24 @@ def _coast(state, rest, acc, prev_acc, car, radius, detect, t, dt, out_t, out_s,
     return t + last, idx
 
 
+CT_THRESHOLD, CT_PART_GAP, CT_WIDEST, CT_SKIP_GAP = range(4)
+"""Indices into the detector array ``contact`` (see :func:`advance`)."""
+
+
 @compiled(inline="always")
 def contact_fired(d, contact):
-    """Feed the contact detector (see :func:`advance`) the penetration ``d`` after a step; True
-    when it fires."""
-    if -d > contact[4]:
-        contact[4] = -d
-    if contact[0] > 0.5:
-        return d > contact[2]
-    if d < contact[2]:
-        contact[0] = 1.0
-        return False
-    return d > contact[1] + contact[3]
+    """Feed the detector (see :func:`advance`) the penetration ``d`` after a step; True when a
+    new impact begins: the bodies had parted since the last one and now interpenetrate."""
+    if -d > contact[CT_WIDEST]:
+        contact[CT_WIDEST] = -d
+    return contact[CT_WIDEST] > contact[CT_PART_GAP] and d > contact[CT_THRESHOLD]
+
+
+@compiled(inline="always")
+def contact_held(d, contact):
+    """True when the penetration ``d`` after a step is a contact to hold: the bodies
+    interpenetrate and have not parted since the last impact."""
+    return d > 0.0 and contact[CT_WIDEST] <= contact[CT_PART_GAP]
 
 
 SKIP_MAX_STEPS = 50
@@ -391,18 +419,29 @@ def _steps_apart(state, gap, dt, a_max, radius):
     return min(n, SKIP_MAX_STEPS)
 
 
-Work = namedtuple("Work", ["ds1", "ds2", "mid", "f_tmp", "sl_tmp", "acc1", "acc2", "wa", "wb"])
+Work = namedtuple("Work", ["ds1", "ds2", "mid", "f_tmp", "sl_tmp", "acc1", "acc2", "wa", "wb",
+                           "cbuf", "lam", "vel0", "buf0", "buf1"])
 Work.__doc__ = """Scratch arrays of the integration: both stages' derivatives, the midpoint state, the
-second stage's wheel forces, accelerations, and both cars' pieces placed in the ground frame."""
+second stage's wheel forces, accelerations, both cars' pieces placed in the ground frame, and
+the held contacts' (:func:`sim.contact.hold`)."""
 
 
 @compiled
 def new_work(shapes):
-    """Scratch arrays for :func:`_heun_step` and :func:`penetration` with these shapes."""
+    """Scratch arrays for :func:`_heun_step`, :func:`penetration` and :func:`sim.contact.hold`."""
     n_p, n_v = shapes.pieces.shape[1], shapes.pieces.shape[2]
     return Work(np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 4, 2)),
                 np.zeros((2, 4), dtype=np.bool_), np.zeros((2, 2)), np.zeros((2, 2)),
-                np.zeros((n_p, n_v, 2)), np.zeros((n_p, n_v, 2)))
+                np.zeros((n_p, n_v, 2)), np.zeros((n_p, n_v, 2)), np.zeros((MAX_CONTACTS, 5)),
+                np.zeros((MAX_CONTACTS, 2)), np.zeros((2, 3)), np.zeros((CLIP_VERTS, 2)),
+                np.zeros((CLIP_VERTS, 2)))
+
+
+@compiled
+def hold_contacts(state, rest, t, p, shapes, held, work):
+    """:func:`sim.contact.hold` with this step's scratch arrays."""
+    return hold(state, rest, t, p.car, shapes, held, work.wa, work.wb, work.cbuf, work.lam, work.vel0,
+                work.buf0, work.buf1)
 
 
 @compiled(inline="always")
@@ -437,18 +476,19 @@ def _heun_step(state, rest, acc, p, dt, w, forces, slide):
 
 
 @compiled
-def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx):
+def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx, held):
     """Advance both cars from ``dyn`` (:class:`Dynamics`) at ``t0`` by steps of ``dt`` until an
     event, with car parameters ``p`` (:class:`CarParams`) and ``shapes`` (:class:`Shapes`).
 
-    ``dyn`` is updated in place. ``contact`` is ``[armed, depth_ref,
-    threshold, rearm_margin, widest_gap, skip_gap]``: an armed detector fires when the
-    penetration exceeds the threshold; after an impact it is disarmed, fires again only if the
-    bodies dig in by the margin beyond ``depth_ref``, and re-arms once they no longer
-    interpenetrate. ``widest_gap`` tracks the largest gap seen (the caller resets it), which
-    tells whether the bodies parted. Once the gap is wider than ``skip_gap`` (the bodies have
-    parted, whatever comes), the test is skipped for as many steps as they provably need to
-    close half of it: the separating-axis test is most of a step's cost.
+    ``dyn`` is updated in place. ``contact`` is ``[threshold, part_gap, widest_gap, skip_gap]``
+    (the ``CT_*`` indices): ``widest_gap`` tracks the largest gap since the last impact (the
+    caller resets it at each impact). Once it is wider than ``part_gap`` the bodies have parted,
+    and a penetration beyond ``threshold`` is a new impact: the event. Before that, every step
+    in which the bodies interpenetrate is a contact held here, in the step
+    (:func:`sim.contact.hold` with ``held``, :class:`sim.contact.Held`). Once the gap is wider
+    than ``skip_gap`` (the bodies have parted, whatever comes), the test is skipped for as many
+    steps as they provably need to close half of it: the separating-axis test is most of a
+    step's cost.
     Each step's starting state is recorded in ``rec`` (:class:`Recording`) at ``idx``. Returns
     ``(event, time, next_idx, steps_taken)``; for a contact the state is the one after the
     penetrating step and ``prev`` (:class:`Dynamics`) holds the one before it (to locate the
@@ -494,12 +534,14 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
             d = penetration(state, pieces, shapes.npieces, shapes.nverts, radius, work.wa, work.wb)
             if contact_fired(d, contact):
                 return EV_CONTACT, t, idx, step + 1
-            if -d > contact[5]:
+            if contact_held(d, contact):
+                hold_contacts(state, rest, t, p, shapes, held, work)
+            elif -d > contact[CT_SKIP_GAP]:
                 skip = _steps_apart(state, -d, dt, a_max, radius)
         # yaw rates first, here: the call below passes many arrays and would cost every step
         if coast and (rest[0] or abs(state[0, 5]) <= STRAIGHT_YAW_RAD_S) and \
                 (rest[1] or abs(state[1, 5]) <= STRAIGHT_YAW_RAD_S):
-            t, idx = _coast(state, rest, acc, prev.acc, p.car, radius, detect, t, dt, out_t, out_s, out_f,
+            t, idx = _coast(state, rest, acc, prev, p.car, shapes, work, detect, t, dt, out_t, out_s, out_f,
                             out_sl, idx)
     return EV_LIMIT, t, idx, max_steps
 
@@ -545,10 +587,10 @@ def first_touch(dyn, prev, t_prev, h_max, tol, p, shapes, contact):
 
 
 @compiled
-def advance_to_touch(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx, tol, depths):
+def advance_to_touch(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx, tol, depths, held):
     """:func:`advance`; at a contact, also :func:`first_touch` (``dyn`` and the returned time are
     then the touch's) and :func:`piece_depths` there into ``depths``, in one call."""
-    ev, t, idx, steps = advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx)
+    ev, t, idx, steps = advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx, held)
     if ev == EV_CONTACT:
         t = first_touch(dyn, prev, t - dt, dt, tol, p, shapes, contact)
         piece_depths(dyn.state, shapes.pieces, shapes.npieces, shapes.nverts, depths)

@@ -3,8 +3,8 @@ against an independent integrator.
 
 Same contract as :func:`sim.kernel.advance` and :func:`sim.kernel.first_touch` (the world uses
 either), the same per-wheel tyre forces (:func:`sim.kernel._car_forces`, applied to the pymunk
-bodies before every step), the same contact detector and the same impulse model (the world
-resolves every contact as before). What differs is the integration: pymunk's semi-implicit
+bodies before every step), the same contact detector, the same held contacts (:func:`sim.kernel.hold_contacts`) and the same
+impulse model (the world resolves every impact as before). What differs is the integration: pymunk's semi-implicit
 Euler instead of Heun's method, so it wants a smaller step (1 ms) for the same accuracy. Pure
 Python around pymunk: about a hundred times slower than the kernel, for checks, not searches.
 No closed-form finish.
@@ -15,7 +15,8 @@ from __future__ import annotations
 import numpy as np
 import pymunk
 
-from .kernel import EV_CONTACT, EV_LIMIT, EV_REST, INERTIA, M, Dynamics, Recording, _car_forces, _settle, contact_fired, penetration
+from .kernel import (EV_CONTACT, EV_LIMIT, EV_REST, INERTIA, M, Dynamics, Recording, _car_forces, _settle,
+                     contact_fired, contact_held, hold_contacts, new_work, penetration)
 
 
 class PymunkEngine:
@@ -60,12 +61,12 @@ class PymunkEngine:
             if held or slow:
                 _settle(state, acc, rest, c)
 
-    def advance(self, dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx):
+    def advance(self, dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec, idx, held=None):
         """As :func:`sim.kernel.advance` (``coast`` is ignored: no closed-form finish here)."""
         state, rest, acc = dyn.state, dyn.rest, dyn.acc
         cap = len(rec.t)
-        n_p, n_v = shapes.pieces.shape[1], shapes.pieces.shape[2]
-        wa, wb = np.zeros((n_p, n_v, 2)), np.zeros((n_p, n_v, 2))
+        work = new_work(shapes)
+        wa, wb = work.wa, work.wb
         t = t0
         for step in range(max_steps):
             if rest[0] and rest[1]:
@@ -85,6 +86,8 @@ class PymunkEngine:
                 d = penetration(state, shapes.pieces, shapes.npieces, shapes.nverts, shapes.radius, wa, wb)
                 if contact_fired(d, contact):
                     return EV_CONTACT, t, idx, step + 1
+                if held is not None and contact_held(d, contact):
+                    hold_contacts(state, rest, t, p, shapes, held, work)
         return EV_LIMIT, t, idx, max_steps
 
     def first_touch(self, dyn, prev, t_prev, h_max, tol, p, shapes, contact) -> float:

@@ -33,9 +33,8 @@ class ContactImpulse:
     """Impulse on the first car at each point, N s (ground frame)."""
     energy_dissipated_j: float
     rule: str
-    """"restitution" (the impact's own impulse), "centre kept" (a contact inside the crash pulse:
-    its approach stopped while the impact centre keeps its restitution) or "plastic" (a contact
-    before the bodies have parted: its approach stopped, no rebound)."""
+    """"restitution" (both restitution targets met), "sliding" (the contact slid at the body
+    friction limit) or "frictionless" (normal only): see :func:`sim.impact.solve_forward`."""
     cgs: tuple[tuple[float, float], tuple[float, float]] = ((math.nan, math.nan), (math.nan, math.nan))
     """Both cars' CG positions at this impulse (its moments about them turned the cars)."""
 
@@ -45,13 +44,55 @@ class ContactImpulse:
         return bool(self.energy_dissipated_j < -1e-6)
 
 
+@dataclass(frozen=True)
+class ContactPhase:
+    """Contact held after an impact's impulse, until the next impact or the end of the run: the
+    bodies kept touching (rotating into each other, one pushing the other, or sliding along it)."""
+
+    start_time_s: float
+    end_time_s: float
+    steps: int
+    """Steps in which the contact was held."""
+    impulse: tuple[float, float]
+    """Sum of the contact impulses on the first car, N s (ground frame)."""
+    energy_dissipated_j: float
+    largest_gain_j: float
+    """Largest kinetic energy one step's contact solve created, J (0 by construction)."""
+    velocity_change: dict[str, tuple[float, float, float]]
+    """Change of (vx, vy, yaw_rate) per car made by the contact impulses alone."""
+    centre_restitution_normal: float = math.nan
+    """Normal restitution at the impact centre once the contacts held within ``centre_window_s``
+    of the impulse (a crash pulse's duration) are counted too."""
+    centre_window_s: float = 0.1
+
+    def to_dict(self) -> dict:
+        """JSON form."""
+        return {"start_time_s": round(self.start_time_s, 6), "end_time_s": round(self.end_time_s, 6),
+                "steps": self.steps, "impulse_ns": list(self.impulse),
+                "energy_dissipated_j": round(self.energy_dissipated_j, 3), "largest_gain_j": self.largest_gain_j,
+                "velocity_change": {k: list(v) for k, v in self.velocity_change.items()},
+                "centre_restitution_normal": _finite_or_none(self.centre_restitution_normal),
+                "centre_window_s": self.centre_window_s}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ContactPhase":
+        """Inverse of :meth:`to_dict`."""
+        crn = d.get("centre_restitution_normal")
+        return cls(float(d["start_time_s"]), float(d["end_time_s"]), int(d["steps"]), tuple(d["impulse_ns"]),
+                   float(d["energy_dissipated_j"]), float(d["largest_gain_j"]),
+                   {k: tuple(v) for k, v in d["velocity_change"].items()},
+                   math.nan if crn is None else float(crn), float(d.get("centre_window_s", 0.1)))
+
+
 @dataclass(frozen=True, eq=False)
 class ImpactEvent:
     """One impact between the two cars, resolved by the impulse model.
 
     Vectors are in the ground frame. ``impulse`` acts on the first car; the second car receives
     its negative. Velocities are ``(vx, vy, yaw_rate)`` per car id. An impact may consist of
-    several impulses (``impulses``): contacts before the bodies have parted belong to it.
+    one impulse, which stands for the whole crash pulse: its figures (impulse, delta-V, PDOF, EES,
+    energy, achieved restitution) are the pulse's. Contact held after it while the bodies still
+    touch is ``contact_phase``, with figures of its own.
     """
 
     index: int
@@ -66,7 +107,7 @@ class ImpactEvent:
     pre: dict[str, tuple[float, float, float]]
     """Velocities just before the first impulse."""
     post: dict[str, tuple[float, float, float]]
-    """Velocities just after the last impulse (tyre forces between the impulses included)."""
+    """Velocities just after the impulse."""
     energy_dissipated_j: float
     """Sum of the impulses' own dissipation; negative means energy was created (flagged)."""
     source: str = "pymunk"
@@ -85,8 +126,13 @@ class ImpactEvent:
     cars is the energy dissipated."""
     ees_basis: str = ""
     achieved_restitution: tuple[float, float] | None = None
-    """(e_n, e_t) the impact as a whole achieved at its centre: the relative velocity of the two
-    body points at the centre after all its impulses against before, in the contact frame."""
+    """(e_n, e_t) the impulse achieved at its centre: the relative velocity of the two body points
+    at the centre after it against before, in the contact frame (e_n is the input; e_t is the
+    input unless the contact slid, see ``impulse_rule``)."""
+    impulse_rule: str = "restitution"
+    """How the impulse met its restitution (see :attr:`ContactImpulse.rule`)."""
+    contact_phase: ContactPhase | None = None
+    """Contact held after the impulse, if the bodies kept touching."""
 
     @property
     def contacts(self) -> int:
@@ -94,14 +140,14 @@ class ImpactEvent:
         return max(1, len(self.impulses))
 
     @property
-    def end_time_s(self) -> float | None:
-        """Time of the last impulse, or ``None`` for a single impulse."""
-        return self.impulses[-1].time_s if len(self.impulses) > 1 else None
+    def end_time_s(self) -> float:
+        """Time of the last impulse (the impact's own: ``time_s``)."""
+        return self.impulses[-1].time_s if self.impulses else self.time_s
 
     @property
     def duration_s(self) -> float:
         """From the first impulse to the last, s."""
-        return 0.0 if self.end_time_s is None else self.end_time_s - self.time_s
+        return self.end_time_s - self.time_s
 
     @property
     def energy_gain(self) -> bool:
@@ -286,6 +332,8 @@ def impact_to_dict(e: ImpactEvent) -> dict:
         "pdof_deg": None if e.pdof_deg is None else {k: round(v, 2) for k, v in e.pdof_deg.items()},
         "ees_kmh": None if e.ees_kmh is None else {k: round(v, 3) for k, v in e.ees_kmh.items()},
         "ees_basis": e.ees_basis,
+        "impulse_rule": e.impulse_rule,
+        "contact_phase": None if e.contact_phase is None else e.contact_phase.to_dict(),
         "source": e.source, "contacts": e.contacts, "end_time_s": e.end_time_s, "duration_s": round(e.duration_s, 6),
         "velocity_change": {k: list(e._change(k)) for k in ids},
         "impulses": [{"time_s": round(c.time_s, 6), "points": [list(p) for p in c.points],
@@ -310,6 +358,8 @@ def impact_from_dict(d: dict) -> ImpactEvent:
                         for c in d.get("impulses", ())),
         velocity_change={k: tuple(v) for k, v in d["velocity_change"].items()} if d.get("velocity_change") else None,
         pdof_deg=d.get("pdof_deg"), ees_kmh=d.get("ees_kmh"), ees_basis=d.get("ees_basis", ""),
+        impulse_rule=str(d.get("impulse_rule", "restitution")),
+        contact_phase=ContactPhase.from_dict(d["contact_phase"]) if d.get("contact_phase") else None,
         achieved_restitution=None if not ach else (float(ach["normal"] if ach["normal"] is not None else math.nan),
                                                    float(ach["tangential"] if ach["tangential"] is not None else math.nan)),
     )

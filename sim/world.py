@@ -3,16 +3,20 @@ kernel (:mod:`sim.kernel`) integrates the motion under tyre forces; the impulse 
 (:mod:`sim.impact`) resolves every impact in place of pymunk's own collision response.
 
 Sequence of one forward simulation: the first impulse at t = 0 from the impact pose, with the
-first impact's overlap taken once as permanent crush, split between the cars; run-out; whenever
-the bodies interpenetrate again, the first touch is located (a step of dt/20, then bisection),
-pymunk gives the contact points and normal, and the contact is resolved:
+first impact's overlap taken once as permanent crush, split between the cars; run-out to rest.
+On the way:
 
-* before the bodies have parted it belongs to the impact that is still going on: within the
-  crash pulse (``SimConfig.pulse_s``) its approach is stopped while the impact centre keeps the
-  relative velocity its restitution gave it; later, its approach is stopped without rebound;
-* after they have parted it is a new impact with the later impacts' restitution.
+* while the bodies have not parted since the last impact, every step in which they
+  interpenetrate is a held contact, solved inside the compiled step (:mod:`sim.contact`): no
+  approach, friction between the bodies, and inside the crash pulse (``SimConfig.pulse_s``) the
+  impact centre keeps the relative velocity its restitution gave it;
+* once they have parted, a new interpenetration is a new impact: the first touch is located
+  (bisection of the step), pymunk gives the contact points and normal, and the impulse model
+  resolves it with the later impacts' restitution.
 
-Run-out until both cars rest.
+An impact's figures (delta-V, PDOF, EES, achieved restitution) are its crash pulse's: its
+impulse and the contacts held inside the pulse. Contact held after the pulse, until the next
+impact or rest, is the impact's contact phase, with figures of its own.
 """
 
 from __future__ import annotations
@@ -24,12 +28,13 @@ import numpy as np
 import pymunk
 
 from . import geometry as geo
-from .impact import (Body2D, ContactResolution, approach, contact_keeping_centre, plastic_contact,
-                     solve_forward, unit_vector)
+from . import contact as held_contact
+from .impact import Body2D, approach, solve_forward, unit_vector
 from .pymunk_engine import PymunkEngine, check_engine
-from .kernel import EV_CONTACT, CarParams, Dynamics, Recording, Shapes, advance_to_touch, piece_depths
+from .kernel import (CT_PART_GAP, CT_WIDEST, EV_CONTACT, CarParams, Dynamics, Recording, Shapes, advance_to_touch,
+                     piece_depths)
 from .scenario import Scenario
-from .trajectory import ContactImpulse, ImpactEvent, Trajectory, ees_kmh, pdof_deg
+from .trajectory import ContactImpulse, ContactPhase, ImpactEvent, Trajectory, ees_kmh, pdof_deg
 from .units import kmh_to_ms
 from .vehicle import CORNERING_STIFFNESS_PER_N, Vehicle
 
@@ -63,13 +68,20 @@ class SimConfig:
     w_stop_rad_s: float = 0.01
     v_eps_ms: float = 1e-3
     contact_threshold_m: float = 1e-3
-    rearm_margin_m: float = 0.02
+    """Depth at which bodies that have parted start a new impact."""
     part_gap_m: float = 0.02
     """Bodies count as parted once a gap this wide has opened; a contact before that belongs to
     the impact still going on instead of starting a new one."""
     pulse_s: float = 0.1
     """Duration of the crash pulse the impulse model stands for (car-to-car pulses last about
     80-150 ms): a contact inside it keeps the impact's restitution at its centre."""
+    contact_friction: float = 0.5
+    """Coulomb friction between the car bodies (sheet metal on sheet metal, crushed: about
+    0.3-0.7): it bounds every impulse's tangential part, at impacts and in held contacts."""
+    contact_slop_m: float = 0.002
+    """Depth a held contact may keep; beyond it the bodies are moved apart (positions only)."""
+    contact_iterations: int = 12
+    """Gauss-Seidel sweeps per held-contact solve."""
     max_impacts: int = 6
     engine: str = "kernel"
     """What integrates the motion: "kernel" (the compiled Heun integrator) or "pymunk" (pymunk's
@@ -237,13 +249,9 @@ def initial_velocity(v: Vehicle, m: Motion) -> tuple[float, float, float]:
     return (sp * math.cos(hd), sp * math.sin(hd), m.yaw_rate_rad_s)
 
 
-def _rotate(r: tuple[float, float], angle: float) -> tuple[float, float]:
-    c, s = math.cos(angle), math.sin(angle)
-    return (c * r[0] - s * r[1], s * r[0] + c * r[1])
-
-
 class _Impact:
-    """An impact while it is being resolved: its centre, restitution target and impulses."""
+    """An impact: its impulse (which stands for the crash pulse), then the contacts held after
+    it until the next impact or the end of the run (read from :class:`sim.contact.Held`)."""
 
     def __init__(self, index: int, t: float, st: list, bodies, center, normal, e, source: str):
         self.index, self.time_s, self.source = index, t, source
@@ -256,82 +264,72 @@ class _Impact:
         self.levers0 = tuple((self.center[0] - st[c][0], self.center[1] - st[c][1]) for c in range(2))
         self.pre = (tuple(st[0][3:]), tuple(st[1][3:]))
         self.post = self.pre
-        self.parts: list[ContactImpulse] = []
-        self.change = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
-        self.centre_impulse = [0.0, 0.0]
+        self.part: ContactImpulse | None = None
+        self.impulse = (0.0, 0.0)
+        self.energy_j = 0.0
+        self.rule = "restitution"
+        self.phase: ContactPhase | None = None
         n = self.normal
         t = (n[1], -n[0])  # the contact frame's tangent (see sim.impact.frame)
         lv = self.levers0
         self.u_pre = (approach(self.pre[0], lv[0], self.pre[1], lv[1], t),
                       approach(self.pre[0], lv[0], self.pre[1], lv[1], n))
 
-    def impulse_only(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        """Both cars' velocities as the impulses alone would leave them (no tyre forces)."""
-        return tuple(tuple(self.pre[c][k] + self.change[c][k] for k in range(3)) for c in range(2))
-
-    def achieved(self) -> tuple[float, float]:
-        """Relative velocity (tangential, normal) of the centre's body points after the impulses
-        alone, measured where they were when the impact began."""
-        after, n, lv = self.impulse_only(), self.normal, self.levers0
-        return (approach(after[0], lv[0], after[1], lv[1], (n[1], -n[0])),
-                approach(after[0], lv[0], after[1], lv[1], n))
-
-    def normal_change_needed(self) -> float:
-        """What the impulses still have to change at the centre, along the normal, to part the
-        body points there at e_n times the speed at which they closed."""
-        return -self.e[0] * self.u_pre[1] - self.achieved()[1]
-
-    def levers(self, st: list) -> tuple[tuple[float, float], tuple[float, float]]:
-        """Lever arms from each CG at state ``st`` (rows as lists) to the point where a correction
-        at the centre acts: midway between the two cars' centre body points, which drift apart
-        slightly as the cars turn (one point for both, so the pair of impulses makes no couple)."""
-        pts = []
-        for c in range(2):
-            r = _rotate(self.levers0[c], st[c][2] - self.angles0[c])
-            pts.append((st[c][0] + r[0], st[c][1] + r[1]))
-        mid = (0.5 * (pts[0][0] + pts[1][0]), 0.5 * (pts[0][1] + pts[1][1]))
-        return tuple((mid[0] - st[c][0], mid[1] - st[c][1]) for c in range(2))
-
-    def add(self, t: float, st: list, r: ContactResolution, centre_parts: int) -> None:
-        """Record a resolution whose first ``centre_parts`` impulses act at the centre."""
-        pts = []
-        for k, (p, ra, rb) in enumerate(zip(r.impulses, r.levers_a, r.levers_b)):
-            pts.append((st[0][0] + ra[0], st[0][1] + ra[1]))  # B's lever ends there too
-            for c, (sign, lever) in enumerate(((1.0, ra), (-1.0, rb))):
-                b = self.bodies[c]
-                self.change[c][0] += sign * p[0] / b.mass
-                self.change[c][1] += sign * p[1] / b.mass
-                self.change[c][2] += sign * (lever[0] * p[1] - lever[1] * p[0]) / b.inertia
-            if k < centre_parts:
-                self.centre_impulse[0] += p[0]
-                self.centre_impulse[1] += p[1]
-        cgs = ((st[0][0], st[0][1]), (st[1][0], st[1][1]))
-        self.parts.append(ContactImpulse(float(t), tuple(pts), r.impulses, r.energy_dissipated_j, r.rule, cgs))
+    def start(self, st: list, r, held: held_contact.Held) -> None:
+        """Record the impact's impulse ``r`` (:class:`sim.impact.ImpulseResult`) and hand the impact
+        to the held contacts that may follow it."""
+        self.part = ContactImpulse(float(self.time_s), (self.center,), (r.impulse,), r.energy_dissipated_j, r.rule,
+                                   ((st[0][0], st[0][1]), (st[1][0], st[1][1])))
+        self.impulse, self.energy_j, self.rule = r.impulse, r.energy_dissipated_j, r.rule
         self.post = (r.post_a, r.post_b)
+        H, imp = held_contact, held.imp
+        imp[:] = 0.0
+        imp[H.I_ACTIVE], imp[H.I_T0] = 1.0, self.time_s
+        imp[H.I_NX], imp[H.I_NY] = self.normal
+        imp[H.I_LAX:H.I_LBY + 1] = (*self.levers0[0], *self.levers0[1])
+        imp[H.I_UO:H.I_UO + 6] = (*r.post_a, *r.post_b)
+        held.agg[:] = 0.0
 
-    def centre_stays_compressed(self, extra: tuple[float, float]) -> bool:
-        """True when the centre still pushes the cars apart with ``extra`` added to its impulse."""
-        return (self.centre_impulse[0] + extra[0]) * self.normal[0] + (self.centre_impulse[1] + extra[1]) * self.normal[1] < 0.0
+    def finish(self, held: held_contact.Held, ids: tuple[str, str]) -> None:
+        """Take in the contacts held since :meth:`start` (once, when the impact's contact phase
+        ends: at the next impact or at the end of the run)."""
+        H, g = held_contact, held.agg.tolist()
+        held.imp[H.I_ACTIVE] = 0.0
+        if g[H.G_N] == 0:
+            return
+        uo = held.imp[H.I_UO:H.I_UO + 6].tolist()
+        e_n = self._restitution((tuple(uo[:3]), tuple(uo[3:])))[1]
+        dv = g[H.G_DV:H.G_DV + 6]
+        self.phase = ContactPhase(
+            start_time_s=g[H.G_T0], end_time_s=g[H.G_T1], steps=int(g[H.G_N]), impulse=(g[H.G_PX], g[H.G_PY]),
+            energy_dissipated_j=g[H.G_ENERGY], largest_gain_j=max(g[H.G_GAIN], 0.0),
+            velocity_change={ids[0]: tuple(dv[:3]), ids[1]: tuple(dv[3:])}, centre_restitution_normal=e_n,
+            centre_window_s=float(held.cfg[H.C_PULSE]))
+
+    def _restitution(self, after) -> tuple[float, float]:
+        # (e_t, e_n) at the centre's body points, where they were when the impact began
+        n, lv = self.normal, self.levers0
+        a_t = approach(after[0], lv[0], after[1], lv[1], (n[1], -n[0]))
+        a_n = approach(after[0], lv[0], after[1], lv[1], n)
+        u_t, u_n = self.u_pre
+        return (-a_t / u_t if abs(u_t) > 1e-6 else math.nan, -a_n / u_n if abs(u_n) > 1e-9 else math.nan)
 
     def event(self, ids: tuple[str, str], crush_shares: tuple[float, float], basis: str) -> ImpactEvent:
         """The finished impact; ``crush_shares`` split its dissipated energy between the cars."""
-        pre, ch = self.pre, self.change
-        u_t, u_n = self.u_pre
-        a_t, a_n = self.achieved()
-        e_n = -a_n / u_n if abs(u_n) > 1e-9 else math.nan
-        e_t = -a_t / u_t if abs(u_t) > 1e-6 else math.nan
-        total = (sum(p[0] for c in self.parts for p in c.impulses), sum(p[1] for c in self.parts for p in c.impulses))
-        energy = float(sum(c.energy_dissipated_j for c in self.parts))
+        pre = self.pre
+        change = tuple(tuple(self.post[c][k] - pre[c][k] for k in range(3)) for c in range(2))
+        e_t, e_n = self._restitution(self.post)
+        total = self.impulse
         pdof = {ids[0]: pdof_deg(total, self.angles0[0]), ids[1]: pdof_deg((-total[0], -total[1]), self.angles0[1])}
-        ees = ees_kmh(energy, (self.bodies[0].mass, self.bodies[1].mass), crush_shares)
+        ees = ees_kmh(self.energy_j, (self.bodies[0].mass, self.bodies[1].mass), crush_shares)
         return ImpactEvent(
             index=self.index, time_s=float(self.time_s), center=self.center, normal=self.normal,
             restitution_normal=self.e[0], restitution_tangential=self.e[1], impulse=total,
             pre={ids[0]: pre[0], ids[1]: pre[1]}, post={ids[0]: self.post[0], ids[1]: self.post[1]},
-            energy_dissipated_j=float(sum(c.energy_dissipated_j for c in self.parts)), source=self.source,
-            impulses=tuple(self.parts), velocity_change={ids[0]: tuple(ch[0]), ids[1]: tuple(ch[1])},
+            energy_dissipated_j=float(self.energy_j), source=self.source,
+            impulses=(self.part,), velocity_change={ids[0]: change[0], ids[1]: change[1]},
             pdof_deg=pdof, ees_kmh={ids[0]: ees[0], ids[1]: ees[1]}, ees_basis=basis,
-            achieved_restitution=(e_n, e_t))
+            achieved_restitution=(e_n, e_t), impulse_rule=self.rule, contact_phase=self.phase)
 
 
 def kernel_params(vehicles, locked, friction: float, rolling_resistance: float,
@@ -372,13 +370,17 @@ def new_recording(capacity: int) -> Recording:
 
 
 class _Run:
-    """The arrays of one simulation the kernel works on (state, rest flags, recording)."""
+    """The arrays of one simulation the kernel works on (state, rest flags, detector, held
+    contacts, recording)."""
 
-    def __init__(self, state: np.ndarray, cfg: SimConfig, rec: Recording):
+    def __init__(self, state: np.ndarray, cfg: SimConfig, rec: Recording, held: held_contact.Held):
         self.dyn = new_dynamics(state)
         self.prev = new_dynamics()
-        self.contact = np.array([1.0, 0.0, cfg.contact_threshold_m, cfg.rearm_margin_m, 0.0,
-                                 max(cfg.part_gap_m, cfg.rearm_margin_m)])
+        # see sim.kernel.advance: threshold, part gap, widest gap since the last impact, skip gap
+        self.contact = np.array([cfg.contact_threshold_m, cfg.part_gap_m, 0.0, cfg.part_gap_m])
+        self.held = held
+        held.imp[:] = 0.0
+        held.agg[:] = 0.0
         self.rec = rec
         self.idx = 0
         self.t = 0.0
@@ -389,9 +391,9 @@ class _Run:
     def state(self) -> np.ndarray:
         return self.dyn.state
 
-    def disarm(self, depth_m: float) -> None:
-        """After a contact the detector waits until the bodies dig in further or come apart."""
-        self.contact[0], self.contact[1] = 0.0, depth_m
+    def touching(self) -> None:
+        """From now on the bodies count as not parted: their contacts are held."""
+        self.contact[CT_WIDEST] = 0.0
 
 
 class World:
@@ -418,6 +420,8 @@ class World:
         self._no_recording = new_recording(1)
         n_p = self._shapes.pieces.shape[1]
         self._depths = np.zeros((n_p, n_p))
+        self._held = held_contact.new_held(config.contact_friction, config.contact_slop_m, config.pulse_s,
+                                           config.contact_iterations)
         self._build_bodies(pieces)
 
     def _recording(self, n_max: int) -> Recording:
@@ -506,14 +510,8 @@ class World:
         centre = self.first.center if first_centre is None else first_centre
         closing = -self._approach(state, centre, self.first.normal)
         source = "scenario" if self.first.center_source == "scenario" else "overlap"
-        first = self._new_impact(1, 0.0, state.tolist(), centre, self.first.normal, e1, source if first_centre is None else "fitted")
-        impacts = [] if first is None else [first]
-        if first is not None:
-            state[0, 3:], state[1, 3:] = first.post
-        if first is None:
-            notes.append("the cars' contact points are not closing at the first impact: no impulse applied, "
-                         "so this motion is no collision")
-        return self._integrate(state, wheels, impacts, e2, notes, record, detect, 0.0, cfg.max_time_s, cfg.dt_s,
+        first = (1, 0.0, state.tolist(), centre, self.first.normal, e1, source if first_centre is None else "fitted")
+        return self._integrate(state, wheels, first, e2, notes, record, detect, 0.0, cfg.max_time_s, cfg.dt_s,
                                closing)
 
     def run_after_first_impact(self, velocities, wheels, second_restitution: tuple[float, float] | None = None,
@@ -550,33 +548,44 @@ class World:
         return self._integrate(state, wheels, [], None, [], record, False, t0, t_end, dt)
 
     def _advance(self, run: _Run, dt: float, steps: int, detect: bool, coast: bool) -> int:
-        """Advance to the next event. At a contact, go back to the state before the penetrating
-        step and bisect that step until the first touch is known within ``contact_time_tol_s``;
-        the pieces' depths there are then in ``self._depths``."""
+        """Advance to the next event, holding contacts on the way. At a new impact, go back to the
+        state before the penetrating step and bisect that step until the first touch is known
+        within ``contact_time_tol_s``; the pieces' depths there are then in ``self._depths``."""
         tol = self.config.contact_time_tol_s
         if self._engine is None:
             ev, run.t, run.idx, _ = advance_to_touch(run.dyn, run.t, dt, steps, self._params, self._shapes, detect,
-                                                     coast, run.contact, run.prev, run.rec, run.idx, tol, self._depths)
+                                                     coast, run.contact, run.prev, run.rec, run.idx, tol, self._depths,
+                                                     run.held)
             return ev
         eng, sh = self._engine, self._shapes
         ev, run.t, run.idx, _ = eng.advance(run.dyn, run.t, dt, steps, self._params, sh, detect, coast, run.contact,
-                                            run.prev, run.rec, run.idx)
+                                            run.prev, run.rec, run.idx, run.held)
         if ev == EV_CONTACT:
             run.t = eng.first_touch(run.dyn, run.prev, run.t - dt, dt, tol, self._params, sh, run.contact)
             piece_depths(run.state, sh.pieces, sh.npieces, sh.nverts, self._depths)
         return ev
 
-    def _integrate(self, state, wheels, impacts, second_restitution, notes, record, detect, t0, t_end, dt,
+    def _integrate(self, state, wheels, first, second_restitution, notes, record, detect, t0, t_end, dt,
                    closing: float = math.nan, after_first: bool = False) -> Trajectory:
+        """Run to rest (or ``t_end``); ``first`` is ``[]`` or the first impact's arguments of
+        :meth:`_new_impact`, made here once the run's arrays exist."""
         cfg = self.config
         # a run to a set time must stop there, so only runs to rest may finish in closed form
         coast = cfg.coast and t_end >= t0 + cfg.max_time_s
         start = state.copy()
         n_max = int(round((t_end - t0) / dt))
-        run = _Run(state, cfg, self._recording(n_max) if record else self._no_recording)
+        run = _Run(state, cfg, self._recording(n_max) if record else self._no_recording, self._held)
         run.t = t0
         run.after_first = after_first
         self._params.locked[:] = np.array(wheels, dtype=np.bool_)
+        impacts: list[_Impact] = []
+        if first:
+            hit = self._new_impact(run, *first)
+            if hit is None:
+                notes.append("the cars' contact points are not closing at the first impact: no impulse applied, "
+                             "so this motion is no collision")
+            else:
+                impacts.append(hit)
         while True:
             steps_left = n_max - int(round((run.t - t0) / dt))
             if steps_left <= 0:
@@ -585,87 +594,47 @@ class World:
             if self._advance(run, dt, steps_left, can_detect, coast) != EV_CONTACT:
                 break
             self._resolve_contact(run, impacts, second_restitution, notes)
+        if impacts:
+            impacts[-1].finish(run.held, self.scenario.ids)
+        if run.held.agg[held_contact.G_N] > 0 and not impacts:
+            notes.append(f"contacts held for {int(run.held.agg[held_contact.G_N])} steps before the bodies parted")
         return self._trajectory(run, start, wheels, impacts, notes, record, t0, t_end, dt, closing)
 
     def _resolve_contact(self, run: _Run, impacts: list[_Impact], second_restitution, notes: list[str]) -> None:
-        """A renewed contact: part of the impact still going on, or a new impact."""
-        cfg, state = self.config, run.state
-        st = state.tolist()  # plain floats: this runs at every contact of every simulation
+        """The bodies, parted since the last impact, interpenetrate again: a new impact."""
+        st = run.state.tolist()  # plain floats for the impulse model
         pts = self._contacts(st)
         if not pts:
-            run.contact[0], run.contact[1] = 0.0, run.contact[2]
-            notes.append(f"t={run.t:.3f} s: bodies overlap but pymunk reports no contact; ignored")
+            run.touching()
+            notes.append(f"t={run.t:.3f} s: bodies overlap but pymunk reports no contact; held as a contact")
             return
-        dmin, _, normal = min(pts, key=lambda p: p[0])
+        _, _, normal = min(pts, key=lambda p: p[0])
         center = (sum(p[1][0] for p in pts) / len(pts), sum(p[1][1] for p in pts) / len(pts))
-        run.disarm(-dmin)
-        parted = run.contact[4] > cfg.part_gap_m
-        if not impacts and not parted and run.after_first:
-            # the first impact is still going on, but its impulses are not known in this run
-            r = self._plastic(st, center, normal)
-            if r is None:
-                return
-            post = (r.post_a, r.post_b)
-        elif not impacts or parted:
-            index = len(impacts) + 1 + int(run.after_first)
-            hit = self._new_impact(index, run.t, st, center, normal, second_restitution, "pymunk")
-            if hit is None:
-                return  # contact points not closing: a touch, not an impact
-            impacts.append(hit)
-            run.contact[4] = 0.0
-            post = hit.post
-        else:
-            post = self._continue_impact(impacts[-1], run.t, st, center, normal)
-            if post is None:
-                return
-        state[0, 3:], state[1, 3:] = post
-        run.dyn.rest[:] = False
+        index = len(impacts) + 1 + int(run.after_first)
+        previous = impacts[-1] if impacts else None
+        hit = self._new_impact(run, index, run.t, st, center, normal, second_restitution, "pymunk", previous)
+        if hit is None:
+            run.touching()  # contact points not closing: a touch, held, not an impact
+            return
+        impacts.append(hit)
 
-    def _new_impact(self, index, t, st, center, normal, e, source) -> _Impact | None:
-        # st: both cars' state rows as lists of floats
+    def _new_impact(self, run: _Run, index, t, st, center, normal, e, source, previous=None) -> _Impact | None:
+        """Resolve an impact by the impulse model and hand it to the held contacts; ``None`` when
+        the contact points are not closing (no impulse). ``previous`` (the impact going on) is
+        finished first."""
         a, b = self._bodies_at(st)
         va, vb = st[0][3:], st[1][3:]
-        r = solve_forward(a, va, b, vb, center, normal, e[0], e[1])
+        r = solve_forward(a, va, b, vb, center, normal, e[0], e[1], self.config.contact_friction)
         if r.u_pre[1] >= 0.0:
-            return None  # contact points not closing: a touch, not an impact
-        imp = _Impact(index, t, st, self.bodies, center, normal, e, source)
-        lever_a = (center[0] - a.cg[0], center[1] - a.cg[1])
-        lever_b = (center[0] - b.cg[0], center[1] - b.cg[1])
-        imp.add(t, st, ContactResolution((r.impulse,), (lever_a,), (lever_b,), r.post_a, r.post_b,
-                                         r.energy_dissipated_j, "restitution"), centre_parts=1)
-        return imp
-
-    def _plastic(self, st, centre, normal):
-        # one impulse at the middle of the contact: stopping its two ends separately would make
-        # the outcome jump between one and two impulses, and with it the rest poses with the step
-        # (the contact rules read only the bodies' masses and inertias: their CGs are the levers')
-        a, b = self.bodies
-        ra, rb = ((centre[0] - st[c][0], centre[1] - st[c][1]) for c in range(2))
-        return plastic_contact(a, st[0][3:], b, st[1][3:], ra, rb, normal)
-
-    def _continue_impact(self, imp: _Impact, t, st, center, normal):
-        """A contact before the bodies have parted: stop its approach without rebound; inside the
-        crash pulse, keep the impact centre at its restitution target as well."""
-        a, b = self.bodies  # masses and inertias only (see _plastic)
-        va, vb = st[0][3:], st[1][3:]
-        ra_q = (center[0] - st[0][0], center[1] - st[0][1])
-        rb_q = (center[0] - st[1][0], center[1] - st[1][1])
-        r = None
-        if t - imp.time_s <= self.config.pulse_s:
-            r = contact_keeping_centre(a, va, b, vb, imp.levers0, imp.levers(st), imp.normal,
-                                       imp.normal_change_needed(), (ra_q, rb_q), normal)
-            # the centre must not pull the cars together, nor may holding it create energy:
-            # otherwise the contact alone is resolved, without rebound
-            if r is not None and (not imp.centre_stays_compressed(r.impulses[0]) or r.energy_dissipated_j < 0.0):
-                r = None
-        centre_parts = 1
-        if r is None:
-            r = self._plastic(st, center, normal)
-            centre_parts = 0
-        if r is None:
             return None
-        imp.add(t, st, r, centre_parts)
-        return (r.post_a, r.post_b)
+        if previous is not None:
+            previous.finish(run.held, self.scenario.ids)
+        imp = _Impact(index, t, st, self.bodies, center, normal, e, source)
+        imp.start(st, r, run.held)
+        run.state[0, 3:], run.state[1, 3:] = r.post_a, r.post_b
+        run.dyn.rest[:] = False
+        run.touching()
+        return imp
 
     def _crush_shares(self, index: int) -> tuple[tuple[float, float], str]:
         """How an impact's dissipated energy is split between the cars, and why."""

@@ -15,6 +15,7 @@ import pytest
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
 from sim.kernel import EV_REST, advance  # noqa: E402
+from sim.contact import new_held  # noqa: E402
 from sim.world import kernel_params, kernel_shapes, new_dynamics, new_recording  # noqa: E402
 from sim.scenario import parse_scenario  # noqa: E402
 from sim.vehicle import Pose, Vehicle  # noqa: E402
@@ -49,7 +50,8 @@ def run_single(v: Vehicle, speed_ms: float, heading_deg: float = 0.0, travel_deg
     dyn = new_dynamics(state)
     dyn.rest[1] = True
     rec = new_recording(steps + 2)
-    ev, t, idx, _ = advance(dyn, 0.0, dt, steps, params, shapes, False, coast, np.zeros(6), new_dynamics(), rec, 0)
+    ev, t, idx, _ = advance(dyn, 0.0, dt, steps, params, shapes, False, coast, np.zeros(4), new_dynamics(), rec, 0,
+                            new_held(0.5, 0.002, 0.1))
     return rec.t[:idx], rec.s[:idx, 0], ev == EV_REST
 
 
