@@ -3,8 +3,9 @@
 An impact is an impulse (:mod:`sim.impact`) that stands for its whole crash pulse. What follows
 it while the bodies still touch is a held contact: every step in which the bodies
 interpenetrate before they have parted, each interpenetrating pair of convex pieces becomes a
-contact (its overlap's centroid, the separating-axis normal, its depth) and the contacts are
-solved together, at velocity level, by projected Gauss-Seidel:
+contact (its overlap's two ends, the separating-axis normal, its depth) and the contacts are
+solved together, at velocity level, by projected Gauss-Seidel (at both ends of each overlap, so
+that the bodies cannot turn into each other about a contact point):
 
 * no approach along each contact's normal (normal impulse >= 0, no rebound);
 * Coulomb friction along it, ``|friction| <= mu_c * normal`` (sticking inside the cone, sliding
@@ -63,13 +64,16 @@ def new_held(mu_c: float, slop_m: float, pulse_s: float, iterations: int = 12) -
 
 
 @compiled(inline="always")
-def _sat_axis(a, na, b, nb):
-    """Separating-axis test of two convex CCW polygons: ``(depth, nx, ny)`` with the axis of least
-    overlap pointing from ``a`` towards ``b`` (depth negative: the gap along it)."""
+def _sat_axis(a, na, oa, b, nb, ob):
+    """Separating-axis test of two convex CCW polygons: ``(depth, nx, ny)``, depth negative when
+    an axis separates them (the gap along it); otherwise the least overlap along an axis of an
+    outline edge (``oa``/``ob`` flag them), that axis pointing from ``a`` towards ``b``."""
     depth, bx, by = 1e30, 0.0, 0.0
+    gap = 1e30
     for pass_ in range(2):
         p = a if pass_ == 0 else b
         n = na if pass_ == 0 else nb
+        o = oa if pass_ == 0 else ob
         for i in range(n):
             j = (i + 1) % n
             ex = p[j, 0] - p[i, 0]
@@ -88,17 +92,24 @@ def _sat_axis(a, na, b, nb):
                 d = b[k, 0] * nx + b[k, 1] * ny
                 bmin = min(bmin, d)
                 bmax = max(bmax, d)
+            gap = min(gap, amax - bmin, bmax - amin)
+            if not o[i]:
+                continue
             if amax - bmin < depth:  # b lies on the +n side of a
                 depth, bx, by = amax - bmin, nx, ny
             if bmax - amin < depth:  # b lies on the -n side
                 depth, bx, by = bmax - amin, -nx, -ny
+    if gap <= 0.0 or depth == 1e30:
+        return min(gap, 0.0), 0.0, 0.0
     return depth, bx, by
 
 
 @compiled(inline="always")
-def _overlap_centroid(a, na, b, nb, buf0, buf1):
-    """Centroid of the intersection of two convex CCW polygons (Sutherland-Hodgman); ``(x, y,
-    ok)`` with ``ok`` False when it has no area."""
+def _contact_ends(a, na, b, nb, tx, ty, buf0, buf1):
+    """The two ends, along the tangent ``(tx, ty)``, of the intersection of two convex CCW
+    polygons (Sutherland-Hodgman clipping): ``(x0, y0, x1, y1, ok)``, ``ok`` False when they do
+    not intersect. Holding both ends (not one middle point) keeps the bodies from turning into
+    each other about the contact."""
     m = na
     for k in range(na):
         buf0[k, 0] = a[k, 0]
@@ -123,23 +134,17 @@ def _overlap_centroid(a, na, b, nb, buf0, buf1):
                 cnt += 1
         m = cnt
         src, dst = dst, src
-        if m < 3:
-            return 0.0, 0.0, False
-    ar, cx, cy = 0.0, 0.0, 0.0
+        if m == 0:
+            return 0.0, 0.0, 0.0, 0.0, False
+    lo, hi = 1e30, -1e30
+    x0, y0, x1, y1 = 0.0, 0.0, 0.0, 0.0
     for k in range(m):
-        l = (k + 1) % m
-        cr = src[k, 0] * src[l, 1] - src[l, 0] * src[k, 1]
-        ar += cr
-        cx += (src[k, 0] + src[l, 0]) * cr
-        cy += (src[k, 1] + src[l, 1]) * cr
-    if ar < 1e-14:
-        # a sliver: its vertices' mean is as good a point and never divides by nothing
-        sx, sy = 0.0, 0.0
-        for k in range(m):
-            sx += src[k, 0]
-            sy += src[k, 1]
-        return sx / m, sy / m, True
-    return cx / (3.0 * ar), cy / (3.0 * ar), True
+        d = src[k, 0] * tx + src[k, 1] * ty
+        if d < lo:
+            lo, x0, y0 = d, src[k, 0], src[k, 1]
+        if d > hi:
+            hi, x1, y1 = d, src[k, 0], src[k, 1]
+    return x0, y0, x1, y1, True
 
 
 @compiled(inline="always")
@@ -176,7 +181,7 @@ def hold(state, rest, t, car, shapes, held, wa, wb, cbuf, lam, vel0, buf0, buf1)
     ``MAX_CONTACTS`` contacts ``(x, y, nx, ny, depth)``, ``lam`` for their impulses, ``vel0`` for
     the velocities before the solve, ``buf0``/``buf1`` for clipping. Returns the number of
     contacts (0: nothing to hold)."""
-    pieces, npieces, nverts = shapes.pieces, shapes.npieces, shapes.nverts
+    pieces, npieces, nverts, outer = shapes.pieces, shapes.npieces, shapes.nverts, shapes.outer
     for c in range(2):
         ct, st = math.cos(state[c, 2]), math.sin(state[c, 2])
         w = wa if c == 0 else wb
@@ -191,16 +196,19 @@ def hold(state, rest, t, car, shapes, held, wa, wb, cbuf, lam, vel0, buf0, buf1)
         for q in range(npieces[1]):
             if nc >= MAX_CONTACTS:
                 break
-            d, nx, ny = _sat_axis(wa[p], nverts[0, p], wb[q], nverts[1, q])
+            d, nx, ny = _sat_axis(wa[p], nverts[0, p], outer[0, p], wb[q], nverts[1, q], outer[1, q])
             if d <= 0.0:
                 continue
-            x, y, ok = _overlap_centroid(wa[p], nverts[0, p], wb[q], nverts[1, q], buf0, buf1)
+            x0, y0, x1, y1, ok = _contact_ends(wa[p], nverts[0, p], wb[q], nverts[1, q], ny, -nx, buf0, buf1)
             if not ok:
                 continue
-            cbuf[nc, 0], cbuf[nc, 1], cbuf[nc, 2], cbuf[nc, 3], cbuf[nc, 4] = x, y, nx, ny, d
             if deepest < 0 or d > cbuf[deepest, 4]:
                 deepest = nc
+            cbuf[nc, 0], cbuf[nc, 1], cbuf[nc, 2], cbuf[nc, 3], cbuf[nc, 4] = x0, y0, nx, ny, d
             nc += 1
+            if (x1 - x0) ** 2 + (y1 - y0) ** 2 > 1e-6 and nc < MAX_CONTACTS:
+                cbuf[nc, 0], cbuf[nc, 1], cbuf[nc, 2], cbuf[nc, 3], cbuf[nc, 4] = x1, y1, nx, ny, d
+                nc += 1
     if nc == 0:
         return 0
     cfg, imp = held.cfg, held.imp

@@ -193,3 +193,31 @@ def distance_to_polygon(p: np.ndarray, poly: np.ndarray) -> float:
         f = 0.0 if ab @ ab < 1e-18 else min(max(((p - a) @ ab) / (ab @ ab), 0.0), 1.0)
         best = min(best, float(np.linalg.norm(p - a - f * ab)))
     return best
+
+
+def edge_covered(p0: np.ndarray, p1: np.ndarray, polys, tol: float = 1e-6) -> bool:
+    """True when the whole segment p0-p1 lies along edges of the polygons ``polys`` (other pieces
+    of the same body share it: it is inside the body). An edge shared only in part keeps a
+    stretch on the outline and counts as outline."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    d = p1 - p0
+    ln = float(np.hypot(*d))
+    if ln < tol:
+        return False
+    u = d / ln
+    spans = []
+    for poly in polys:
+        for i in range(len(poly)):
+            a, b = poly[i], poly[(i + 1) % len(poly)]
+            if max(abs(u[0] * (q[1] - p0[1]) - u[1] * (q[0] - p0[0])) for q in (a, b)) > tol:
+                continue  # not on the segment's line
+            ta, tb = float((a - p0) @ u), float((b - p0) @ u)
+            lo, hi = max(min(ta, tb), 0.0), min(max(ta, tb), ln)
+            if hi > lo:
+                spans.append((lo, hi))
+    reach = 0.0
+    for lo, hi in sorted(spans):
+        if lo > reach + tol:
+            return False
+        reach = max(reach, hi)
+    return reach >= ln - tol

@@ -29,9 +29,11 @@ CarParams.__doc__ = """Both cars and the road as the kernel needs them: ``car[c]
 docstring), tyre contact patches ``wpos[c, w]`` (body frame), static loads ``fz0[c, w]``, lock
 states ``locked[c, w]``, cornering stiffnesses ``calpha[c, w]``; friction, rolling resistance, the
 speed floor of the direction terms and the rest thresholds."""
-Shapes = namedtuple("Shapes", ["pieces", "npieces", "nverts", "radius"])
+Shapes = namedtuple("Shapes", ["pieces", "npieces", "nverts", "radius", "outer"])
 Shapes.__doc__ = """Both cars' convex pieces in their body frames, ``pieces[c, p, k]`` padded to one size,
-with their counts and each car's bounding radius (for a cheap far-apart test)."""
+with their counts, each car's bounding radius (for a cheap far-apart test), and ``outer[c, p, k]``:
+whether the piece's edge from vertex k is on the car's outline (not shared with another piece:
+a contact normal comes from an outline edge, or a crushed body would be pushed into itself)."""
 Dynamics = namedtuple("Dynamics", ["state", "rest", "acc"])
 Dynamics.__doc__ = """The integrated state ``state[c]`` (see the module docstring), rest flags and the
 body-frame accelerations of the last step (for load transfer); changed in place."""

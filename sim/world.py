@@ -350,12 +350,16 @@ def kernel_shapes(pieces: list[list[np.ndarray]]) -> Shapes:
     n_p = max(len(p) for p in pieces)
     arr = np.zeros((2, n_p, MAX_VERTS, 2))
     nverts = np.zeros((2, n_p), dtype=np.int64)
+    outer = np.zeros((2, n_p, MAX_VERTS), dtype=np.bool_)
     for c, plist in enumerate(pieces):
         for k, poly in enumerate(plist):
             arr[c, k, :len(poly)] = poly
             nverts[c, k] = len(poly)
+            for i in range(len(poly)):
+                others = [other for j, other in enumerate(plist) if j != k]
+                outer[c, k, i] = not geo.edge_covered(poly[i], poly[(i + 1) % len(poly)], others)
     return Shapes(pieces=arr, npieces=np.array([len(p) for p in pieces], dtype=np.int64), nverts=nverts,
-                  radius=np.array([max(np.hypot(*pt) for poly in p for pt in poly) for p in pieces]))
+                  radius=np.array([max(np.hypot(*pt) for poly in p for pt in poly) for p in pieces]), outer=outer)
 
 
 def new_dynamics(state: np.ndarray | None = None) -> Dynamics:
