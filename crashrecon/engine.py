@@ -8,8 +8,11 @@ and a sample index only, so where a sample runs does not change its result.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import signal
+import threading
 from dataclasses import dataclass
 
 
@@ -39,6 +42,26 @@ class EngineInfo:
 CONNECT_TIMEOUT_S = 10
 
 
+@contextlib.contextmanager
+def _workers_deaf_to_ctrl_c():
+    """Start worker processes with Ctrl-C ignored.
+
+    A terminal sends Ctrl-C to the whole process group: each worker would die printing its own
+    tracebacks. An ignored signal stays ignored in a child, through exec; the command itself
+    handles Ctrl-C and closes the cluster, which ends the workers. While the cluster starts (a
+    second or so) the command ignores Ctrl-C too. SIGTERM is left alone: a worker it reaches
+    ends without a word, and one left behind can still be stopped with it.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class Engine:
     """A Dask client and, by default, the local cluster behind it (a context manager)."""
 
@@ -61,9 +84,10 @@ class Engine:
                 # one thread per process: the simulation holds the GIL
                 # no dashboard, and the scheduler's HTTP server on a free port: two commands at
                 # once must not compete for Dask's default port
-                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                             dashboard_address=None, silence_logs=logging.ERROR,
-                                             scheduler_kwargs={"dashboard_address": ":0"})
+                with _workers_deaf_to_ctrl_c():
+                    self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                                 dashboard_address=None, silence_logs=logging.ERROR,
+                                                 scheduler_kwargs={"dashboard_address": ":0"})
                 self._client = Client(self._cluster)
                 self.info = EngineInfo("local", self.workers, "local")
             else:

@@ -430,3 +430,33 @@ def test_a_normal_mostly_outside_its_range_is_refused(dist, ok):
     with pytest.raises(ScenarioError) as e:
         parse_scenario(d, "d.toml")
     assert "d.toml: vehicle[0] (A).mass: a normal of mean" in str(e.value) and "outside [100, 60000]" in str(e.value)
+
+
+@pytest.mark.parametrize("command,sig", [("uncertainty", "SIGINT"), ("uncertainty", "SIGTERM"), ("validate", "SIGINT")])
+def test_a_signal_to_the_process_group_during_a_dask_run_is_one_line(tmp_path, command, sig):
+    # a terminal's Ctrl-C reaches every process of the group, the Dask workers too
+    import shutil
+    import signal
+    import time
+
+    scn = tmp_path / "t3.toml"
+    shutil.copy(os.path.join(ROOT, "scenarios", "jari_t3.toml"), scn)
+    out = tmp_path / "r.json"
+    extra = (["--samples", "100000", "--json", str(out)] if command == "uncertainty" else
+             ["--uncertainty", "100000", "--method", "forward", "--json", str(out), "--markdown", str(tmp_path / "r.md")])
+    proc = subprocess.Popen([sys.executable, "-m", "crashrecon.cli", command, str(scn), "--workers", "2", "--quiet",
+                             *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
+                            start_new_session=True)
+    try:
+        for line in proc.stdout:
+            if b"engine: Dask" in line:
+                break
+        time.sleep(3.0)
+        os.killpg(proc.pid, getattr(signal, sig))
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == (130 if sig == "SIGINT" else 143)
+    assert err.decode().count("\n") == 1 and b"nothing written" in err, err.decode()[-2000:]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t3.toml"]
