@@ -1,32 +1,31 @@
-"""Held contacts between the crushed bodies, compiled into the simulation step.
+"""Held contacts between the crushed bodies: a compliant contact compiled into the step.
 
 An impact is an impulse (:mod:`sim.impact`) that stands for its whole crash pulse. What follows
-it while the bodies still touch is a held contact: every step in which the bodies
-interpenetrate before they have parted, each interpenetrating pair of convex pieces becomes a
-contact (its overlap's two ends, the separating-axis normal, its depth) and the contacts are
-solved together, at velocity level, by projected Gauss-Seidel (at both ends of each overlap, so
-that the bodies cannot turn into each other about a contact point):
+it while the bodies still touch (they turn into each other, one pushes the other, or they slide
+along each other) is a held contact: a force, not an impulse, integrated with the tyre forces by
+the same Heun step, so it converges with the step like the rest of the motion.
 
-* no approach along each contact's normal (normal impulse >= 0, no rebound);
-* Coulomb friction along it, ``|friction| <= mu_c * normal`` (sticking inside the cone, sliding
-  on it).
+Where the bodies interpenetrate, each pair of convex pieces gives a contact manifold (the
+reference face is the outline edge of least overlap, the other piece's incident edge is clipped
+to it: up to two points, each with its depth). At each point:
 
-Every solve is checked for energy: one that would gain kinetic energy (friction bounds that
-moved during the sweeps can do that) is done again without friction. Normal impulses alone,
-from zero, each sweep step minimising the kinetic energy along one contact, cannot gain energy,
-so no held contact does. What is left of the depth beyond a small slop is then taken out by
-moving the bodies apart along the deepest contact's normal, in inverse proportion to their
-masses (positions only: no energy).
+* a critically damped normal force, ``F_n = max(0, k d - c u_n)`` with ``k = m w^2`` and
+  ``c = 2 zeta m w``, ``m`` the pair's effective mass at the point along the normal, ``w`` the
+  contact's natural frequency (``SimConfig.contact_frequency_hz``): the bodies stop approaching
+  within a few milliseconds, without rebound, at a depth of millimetres;
+* Coulomb friction between the bodies, viscous below sliding, ``|F_t| <= mu_c F_n``.
 
-Layout of :class:`Held` (float64 arrays, filled by the world, changed in place here):
+Both forces only push and only resist motion, so the contact dissipates energy, up to the
+little it stores in its spring (``1/2 k d^2``, a few joules).
 
-* ``cfg = [mu_c, slop_m, pulse_s, iterations]``;
-* ``imp``: the impact the contacts follow (see the ``I_*`` indices): active flag, its time, its
-  normal and the centre's lever arms from both CGs then, and both cars' velocities as the
-  impact's impulse and the contacts held within ``pulse_s`` of it alone make them (what the
-  centre's restitution becomes once those early contacts are counted);
-* ``agg``: the contacts held since the impact (see the ``G_*`` indices): step count, the impulse
-  sum on the first car, the energy dissipated, the largest gain of one step, both cars' velocity
+Layout of :class:`Held` (float64 arrays, filled by the world, changed in place by the kernel):
+
+* ``cfg = [mu_c, w_rad_s, zeta, margin_m, pulse_s]``;
+* ``imp``: the impact the contacts follow (see the ``I_*`` indices): active flag, its time, and
+  both cars' velocities as the impact's impulse and the contact forces within ``pulse_s`` of it
+  alone make them (what the centre's restitution becomes once those early contacts count);
+* ``agg``: the contact since the impact (see the ``G_*`` indices): steps in contact, the impulse
+  of the contact forces on the first car, the energy they dissipated, both cars' velocity
   changes, the first and last time.
 """
 
@@ -40,250 +39,181 @@ import numpy as np
 from .compiled import compiled
 
 Held = namedtuple("Held", ["cfg", "imp", "agg"])
-Held.__doc__ = """Held-contact settings, the impact the contacts follow and their sums (see the
-module docstring)."""
+Held.__doc__ = """Contact settings, the impact the contacts follow and their sums (see the module
+docstring)."""
 
-C_MU, C_SLOP, C_PULSE, C_ITER = range(4)
-I_ACTIVE, I_T0, I_NX, I_NY, I_LAX, I_LAY, I_LBX, I_LBY = range(8)
-I_UO = 8
-"""``imp[I_UO + 3 c + k]``: car c's velocity component k as the impact's impulse and the contacts
-held within ``pulse_s`` of it alone make them."""
-IMP_SIZE = 14
-G_N, G_PX, G_PY, G_ENERGY, G_GAIN = range(5)
-G_DV = 5
+C_MU, C_OMEGA, C_ZETA, C_MARGIN, C_PULSE = range(5)
+I_ACTIVE, I_T0 = range(2)
+I_UO = 2
+"""``imp[I_UO + 3 c + k]``: car c's velocity component k as the impact's impulse and the contact
+forces within ``pulse_s`` of it alone make them."""
+IMP_SIZE = 8
+G_N, G_PX, G_PY, G_ENERGY = range(4)
+G_DV = 4
 """``agg[G_DV + 3 c + k]``: car c's velocity change, component k."""
-G_T0, G_T1 = 11, 12
-AGG_SIZE = 13
-MAX_CONTACTS = 16
-CLIP_VERTS = 24
+G_T0, G_T1 = 10, 11
+AGG_SIZE = 12
+MAX_POINTS = 32
+"""Contact points a manifold of all piece pairs may hold (two per pair)."""
 
 
-def new_held(mu_c: float, slop_m: float, pulse_s: float, iterations: int = 12) -> Held:
-    """Empty held-contact arrays with these settings."""
-    return Held(np.array([mu_c, slop_m, pulse_s, float(iterations)]), np.zeros(IMP_SIZE), np.zeros(AGG_SIZE))
-
-
-@compiled(inline="always")
-def _sat_axis(a, na, oa, b, nb, ob):
-    """Separating-axis test of two convex CCW polygons: ``(depth, nx, ny)``, depth negative when
-    an axis separates them (the gap along it); otherwise the least overlap along an axis of an
-    outline edge (``oa``/``ob`` flag them), that axis pointing from ``a`` towards ``b``."""
-    depth, bx, by = 1e30, 0.0, 0.0
-    gap = 1e30
-    for pass_ in range(2):
-        p = a if pass_ == 0 else b
-        n = na if pass_ == 0 else nb
-        o = oa if pass_ == 0 else ob
-        for i in range(n):
-            j = (i + 1) % n
-            ex = p[j, 0] - p[i, 0]
-            ey = p[j, 1] - p[i, 1]
-            ln = math.sqrt(ex * ex + ey * ey)
-            if ln < 1e-12:
-                continue
-            nx, ny = ey / ln, -ex / ln
-            amin, amax = 1e30, -1e30
-            for k in range(na):
-                d = a[k, 0] * nx + a[k, 1] * ny
-                amin = min(amin, d)
-                amax = max(amax, d)
-            bmin, bmax = 1e30, -1e30
-            for k in range(nb):
-                d = b[k, 0] * nx + b[k, 1] * ny
-                bmin = min(bmin, d)
-                bmax = max(bmax, d)
-            gap = min(gap, amax - bmin, bmax - amin)
-            if not o[i]:
-                continue
-            if amax - bmin < depth:  # b lies on the +n side of a
-                depth, bx, by = amax - bmin, nx, ny
-            if bmax - amin < depth:  # b lies on the -n side
-                depth, bx, by = bmax - amin, -nx, -ny
-    if gap <= 0.0 or depth == 1e30:
-        return min(gap, 0.0), 0.0, 0.0
-    return depth, bx, by
+def new_held(mu_c: float, frequency_hz: float, zeta: float, margin_m: float, pulse_s: float) -> Held:
+    """Empty contact arrays with these settings."""
+    return Held(np.array([mu_c, 2.0 * math.pi * frequency_hz, zeta, margin_m, pulse_s]), np.zeros(IMP_SIZE),
+                np.zeros(AGG_SIZE))
 
 
 @compiled(inline="always")
-def _contact_ends(a, na, b, nb, tx, ty, buf0, buf1):
-    """The two ends, along the tangent ``(tx, ty)``, of the intersection of two convex CCW
-    polygons (Sutherland-Hodgman clipping): ``(x0, y0, x1, y1, ok)``, ``ok`` False when they do
-    not intersect. Holding both ends (not one middle point) keeps the bodies from turning into
-    each other about the contact."""
-    m = na
-    for k in range(na):
-        buf0[k, 0] = a[k, 0]
-        buf0[k, 1] = a[k, 1]
-    src, dst = buf0, buf1
-    for i in range(nb):
-        j = (i + 1) % nb
-        ex, ey = b[j, 0] - b[i, 0], b[j, 1] - b[i, 1]
-        cnt = 0
-        for k in range(m):
-            l = (k + 1) % m
-            sk = ex * (src[k, 1] - b[i, 1]) - ey * (src[k, 0] - b[i, 0])
-            sl = ex * (src[l, 1] - b[i, 1]) - ey * (src[l, 0] - b[i, 0])
-            if sk >= 0.0 and cnt < CLIP_VERTS:
-                dst[cnt, 0] = src[k, 0]
-                dst[cnt, 1] = src[k, 1]
-                cnt += 1
-            if (sk >= 0.0) != (sl >= 0.0) and cnt < CLIP_VERTS:
-                f = sk / (sk - sl)
-                dst[cnt, 0] = src[k, 0] + f * (src[l, 0] - src[k, 0])
-                dst[cnt, 1] = src[k, 1] + f * (src[l, 1] - src[k, 1])
-                cnt += 1
-        m = cnt
-        src, dst = dst, src
-        if m == 0:
-            return 0.0, 0.0, 0.0, 0.0, False
-    lo, hi = 1e30, -1e30
-    x0, y0, x1, y1 = 0.0, 0.0, 0.0, 0.0
-    for k in range(m):
-        d = src[k, 0] * tx + src[k, 1] * ty
-        if d < lo:
-            lo, x0, y0 = d, src[k, 0], src[k, 1]
-        if d > hi:
-            hi, x1, y1 = d, src[k, 0], src[k, 1]
-    return x0, y0, x1, y1, True
+def _least_separation(r, nr, orr, o, no):
+    """Over the outline edges of polygon ``r`` (flags ``orr``), the largest separation of polygon
+    ``o`` from the edge's line along its outward normal: ``(separation, edge)``; negative
+    separation is the overlap along that normal. ``edge`` is -1 when ``r`` has no outline edge."""
+    best, edge = -1e30, -1
+    for i in range(nr):
+        if not orr[i]:
+            continue
+        j = (i + 1) % nr
+        ex, ey = r[j, 0] - r[i, 0], r[j, 1] - r[i, 1]
+        ln = math.sqrt(ex * ex + ey * ey)
+        if ln < 1e-12:
+            continue
+        nx, ny = ey / ln, -ex / ln
+        sep = 1e30
+        for k in range(no):
+            sep = min(sep, (o[k, 0] - r[i, 0]) * nx + (o[k, 1] - r[i, 1]) * ny)
+        if sep > best:
+            best, edge = sep, i
+    return best, edge
 
 
 @compiled(inline="always")
-def _apply(state, car, rax, ray, rbx, rby, px, py):
-    # impulse (px, py) on the first car at lever (rax, ray), the opposite on the second
-    state[0, 3] += px / car[0, 0]
-    state[0, 4] += py / car[0, 0]
-    state[0, 5] += (rax * py - ray * px) / car[0, 1]
-    state[1, 3] -= px / car[1, 0]
-    state[1, 4] -= py / car[1, 0]
-    state[1, 5] -= (rbx * py - rby * px) / car[1, 1]
+def _manifold(a, na, oa, b, nb, ob, margin, pts, npts):
+    """Contact points of two convex CCW pieces (``a`` of the first car, ``b`` of the second) that
+    interpenetrate or lie within ``margin``: appended to ``pts`` from row ``npts`` as ``(x, y,
+    depth, nx, ny)``, the normal pointing from the first car to the second. Returns the new
+    row count."""
+    sa, ea = _least_separation(a, na, oa, b, nb)
+    sb, eb = _least_separation(b, nb, ob, a, na)
+    if ea < 0 and eb < 0:
+        return npts
+    if max(sa, sb) > margin:
+        return npts
+    # the reference face: the outline edge along which the other piece sits least deep (a's, on
+    # a near tie, so that the choice does not flip between steps)
+    if ea >= 0 and (eb < 0 or sa >= sb - 1e-9):
+        r, nr, i, o, no, flip = a, na, ea, b, nb, False
+    else:
+        r, nr, i, o, no, flip = b, nb, eb, a, na, True
+    j = (i + 1) % nr
+    v1x, v1y, v2x, v2y = r[i, 0], r[i, 1], r[j, 0], r[j, 1]
+    ln = math.sqrt((v2x - v1x) ** 2 + (v2y - v1y) ** 2)
+    tx, ty = (v2x - v1x) / ln, (v2y - v1y) / ln
+    nx, ny = ty, -tx
+    # the incident edge: the other piece's edge facing the reference face most
+    best, k0 = 1e30, 0
+    for k in range(no):
+        l = (k + 1) % no
+        ex, ey = o[l, 0] - o[k, 0], o[l, 1] - o[k, 1]
+        le = math.sqrt(ex * ex + ey * ey)
+        if le < 1e-12:
+            continue
+        d = (ey * nx - ex * ny) / le
+        if d < best:
+            best, k0 = d, k
+    k1 = (k0 + 1) % no
+    w1x, w1y, w2x, w2y = o[k0, 0], o[k0, 1], o[k1, 0], o[k1, 1]
+    # clip the incident edge to the reference face's extent along it
+    s1 = (w1x - v1x) * tx + (w1y - v1y) * ty
+    s2 = (w2x - v1x) * tx + (w2y - v1y) * ty
+    lo, hi = max(min(s1, s2), 0.0), min(max(s1, s2), ln)
+    if hi < lo or abs(s2 - s1) < 1e-12:
+        return npts
+    for s in (lo, hi):
+        f = (s - s1) / (s2 - s1)
+        px, py = w1x + f * (w2x - w1x), w1y + f * (w2y - w1y)
+        depth = -((px - v1x) * nx + (py - v1y) * ny)
+        if depth <= -margin or npts >= MAX_POINTS:
+            continue
+        # the point midway between the two surfaces, the normal from the first car to the second
+        pts[npts, 0] = px + 0.5 * depth * nx
+        pts[npts, 1] = py + 0.5 * depth * ny
+        pts[npts, 2] = depth
+        pts[npts, 3] = -nx if flip else nx
+        pts[npts, 4] = -ny if flip else ny
+        npts += 1
+        if hi - lo < 1e-9:
+            break
+    return npts
 
 
 @compiled(inline="always")
-def _kinetic(state, car):
-    e = 0.0
+def _effective_mass(car, s, px, py, nx, ny):
+    # mass the pair presents at point p along n: 1 / (relative velocity change per unit impulse)
+    k = 1.0 / car[0, 0] + 1.0 / car[1, 0]
     for c in range(2):
-        e += 0.5 * car[c, 0] * (state[c, 3] ** 2 + state[c, 4] ** 2) + 0.5 * car[c, 1] * state[c, 5] ** 2
-    return e
-
-
-@compiled(inline="always")
-def _compliance(car, rax, ray, rbx, rby, nx, ny, sax, say, sbx, sby, mx, my):
-    # change of the relative velocity along n at levers r per unit impulse on A along -m at levers s
-    return (nx * mx + ny * my) * (1.0 / car[0, 0] + 1.0 / car[1, 0]) + \
-        (rax * ny - ray * nx) * (sax * my - say * mx) / car[0, 1] + \
-        (rbx * ny - rby * nx) * (sbx * my - sby * mx) / car[1, 1]
+        rx, ry = px - s[c, 0], py - s[c, 1]
+        cr = rx * ny - ry * nx
+        k += cr * cr / car[c, 1]
+    return 1.0 / k
 
 
 @compiled
-def hold(state, rest, t, car, shapes, held, wa, wb, cbuf, lam, vel0, buf0, buf1):
-    """Hold the contacts of the interpenetrating bodies at state ``state`` (see the module
-    docstring); ``wa``/``wb`` are scratch for the placed pieces, ``cbuf`` for up to
-    ``MAX_CONTACTS`` contacts ``(x, y, nx, ny, depth)``, ``lam`` for their impulses, ``vel0`` for
-    the velocities before the solve, ``buf0``/``buf1`` for clipping. Returns the number of
-    contacts (0: nothing to hold)."""
+def contact_forces(s, car, shapes, cfg, wa, wb, pts, gf):
+    """Contact forces between the two cars at state ``s`` (see the module docstring): fills
+    ``gf[c] = (fx, fy, moment)`` per car and returns ``(points, power)``, power being the rate
+    at which the forces do work on the pair (never positive but for the springs' release).
+    ``wa``/``wb`` are scratch for the placed pieces, ``pts`` for the contact points."""
+    for c in range(2):
+        for k in range(3):
+            gf[c, k] = 0.0
     pieces, npieces, nverts, outer = shapes.pieces, shapes.npieces, shapes.nverts, shapes.outer
     for c in range(2):
-        ct, st = math.cos(state[c, 2]), math.sin(state[c, 2])
+        ct, st = math.cos(s[c, 2]), math.sin(s[c, 2])
         w = wa if c == 0 else wb
         for p in range(npieces[c]):
             for k in range(nverts[c, p]):
                 bx, by = pieces[c, p, k, 0], pieces[c, p, k, 1]
-                w[p, k, 0] = state[c, 0] + ct * bx - st * by
-                w[p, k, 1] = state[c, 1] + st * bx + ct * by
-    nc = 0
-    deepest = -1
+                w[p, k, 0] = s[c, 0] + ct * bx - st * by
+                w[p, k, 1] = s[c, 1] + st * bx + ct * by
+    mu, omega, zeta, margin = cfg[C_MU], cfg[C_OMEGA], cfg[C_ZETA], cfg[C_MARGIN]
+    power = 0.0
+    n_all = 0
     for p in range(npieces[0]):
         for q in range(npieces[1]):
-            if nc >= MAX_CONTACTS:
-                break
-            d, nx, ny = _sat_axis(wa[p], nverts[0, p], outer[0, p], wb[q], nverts[1, q], outer[1, q])
-            if d <= 0.0:
-                continue
-            x0, y0, x1, y1, ok = _contact_ends(wa[p], nverts[0, p], wb[q], nverts[1, q], ny, -nx, buf0, buf1)
-            if not ok:
-                continue
-            if deepest < 0 or d > cbuf[deepest, 4]:
-                deepest = nc
-            cbuf[nc, 0], cbuf[nc, 1], cbuf[nc, 2], cbuf[nc, 3], cbuf[nc, 4] = x0, y0, nx, ny, d
-            nc += 1
-            if (x1 - x0) ** 2 + (y1 - y0) ** 2 > 1e-6 and nc < MAX_CONTACTS:
-                cbuf[nc, 0], cbuf[nc, 1], cbuf[nc, 2], cbuf[nc, 3], cbuf[nc, 4] = x1, y1, nx, ny, d
-                nc += 1
-    if nc == 0:
-        return 0
-    cfg, imp = held.cfg, held.imp
-    mu = cfg[C_MU]
-    n_iter = int(cfg[C_ITER])
-    early = imp[I_ACTIVE] > 0.5 and t - imp[I_T0] <= cfg[C_PULSE]
-    for c in range(2):
-        for k in range(3):
-            vel0[c, k] = state[c, 3 + k]
-    e0 = _kinetic(state, car)
-    use_friction = mu > 0.0
-    while True:
-        for i in range(nc):
-            lam[i, 0] = 0.0
-            lam[i, 1] = 0.0
-        for _ in range(n_iter):
-            for i in range(nc):
-                qx, qy, nx, ny = cbuf[i, 0], cbuf[i, 1], cbuf[i, 2], cbuf[i, 3]
-                rax, ray, rbx, rby = qx - state[0, 0], qy - state[0, 1], qx - state[1, 0], qy - state[1, 1]
-                # normal: no approach
-                u_n = (state[1, 3] - state[1, 5] * rby - state[0, 3] + state[0, 5] * ray) * nx + \
-                    (state[1, 4] + state[1, 5] * rbx - state[0, 4] - state[0, 5] * rax) * ny
-                k_nn = _compliance(car, rax, ray, rbx, rby, nx, ny, rax, ray, rbx, rby, nx, ny)
-                new = max(lam[i, 0] - u_n / k_nn, 0.0)
-                dl = new - lam[i, 0]
-                lam[i, 0] = new
-                _apply(state, car, rax, ray, rbx, rby, -dl * nx, -dl * ny)
-                if use_friction:
-                    tx, ty = ny, -nx
-                    u_t = (state[1, 3] - state[1, 5] * rby - state[0, 3] + state[0, 5] * ray) * tx + \
-                        (state[1, 4] + state[1, 5] * rbx - state[0, 4] - state[0, 5] * rax) * ty
-                    k_tt = _compliance(car, rax, ray, rbx, rby, tx, ty, rax, ray, rbx, rby, tx, ty)
-                    bound = mu * lam[i, 0]
-                    new = min(max(lam[i, 1] - u_t / k_tt, -bound), bound)
-                    df = new - lam[i, 1]
-                    lam[i, 1] = new
-                    _apply(state, car, rax, ray, rbx, rby, -df * tx, -df * ty)
-        e1 = _kinetic(state, car)
-        if e1 <= e0 + 1e-9 * (1.0 + e0) or not use_friction:
-            break
-        # friction made this solve gain energy: restore and solve with normal impulses alone
-        for c in range(2):
-            for k in range(3):
-                state[c, 3 + k] = vel0[c, k]
-        use_friction = False
-    # what the solve did, for the impact's contact phase
-    g = held.agg
-    g[G_N] += 1.0
-    if g[G_N] == 1.0:
-        g[G_T0] = t
-    g[G_T1] = t
-    g[G_ENERGY] += e0 - e1
-    g[G_GAIN] = max(g[G_GAIN], e1 - e0)
-    for c in range(2):
-        moved = False
-        for k in range(3):
-            dv = state[c, 3 + k] - vel0[c, k]
-            g[G_DV + 3 * c + k] += dv
-            if early:
-                imp[I_UO + 3 * c + k] += dv
-            moved = moved or dv != 0.0
-        if moved:
-            rest[c] = False
-    for i in range(nc):
-        nx, ny = cbuf[i, 2], cbuf[i, 3]
-        g[G_PX] -= lam[i, 0] * nx + lam[i, 1] * ny
-        g[G_PY] -= lam[i, 0] * ny - lam[i, 1] * nx
-    # what is left of the depth beyond the slop: move the bodies apart along the deepest normal
-    excess = cbuf[deepest, 4] - cfg[C_SLOP]
-    if excess > 0.0:
-        ma, mb = car[0, 0], car[1, 0]
-        nx, ny = cbuf[deepest, 2], cbuf[deepest, 3]
-        fa, fb = excess * mb / (ma + mb), excess * ma / (ma + mb)
-        state[0, 0] -= fa * nx
-        state[0, 1] -= fa * ny
-        state[1, 0] += fb * nx
-        state[1, 1] += fb * ny
-    return nc
+            n0 = n_all
+            n_all = _manifold(wa[p], nverts[0, p], outer[0, p], wb[q], nverts[1, q], outer[1, q], margin, pts, n_all)
+            deep = 0
+            for i in range(n0, n_all):
+                deep += pts[i, 2] > 0.0
+            share = 1.0 / max(deep, 1)  # a face pressed at both ends is one contact, not two
+            for i in range(n0, n_all):
+                depth = pts[i, 2]
+                if depth <= 0.0:
+                    continue
+                px, py, nx, ny = pts[i, 0], pts[i, 1], pts[i, 3], pts[i, 4]
+                tx, ty = ny, -nx
+                rax, ray, rbx, rby = px - s[0, 0], py - s[0, 1], px - s[1, 0], py - s[1, 1]
+                ux = (s[1, 3] - s[1, 5] * rby) - (s[0, 3] - s[0, 5] * ray)
+                uy = (s[1, 4] + s[1, 5] * rbx) - (s[0, 4] + s[0, 5] * rax)
+                u_n, u_t = ux * nx + uy * ny, ux * tx + uy * ty
+                m_n = _effective_mass(car, s, px, py, nx, ny)
+                f_n = share * m_n * omega * (omega * depth - 2.0 * zeta * u_n)
+                if f_n <= 0.0:
+                    continue
+                m_t = _effective_mass(car, s, px, py, tx, ty)
+                f_t = -share * 2.0 * zeta * m_t * omega * u_t
+                lim = mu * f_n
+                if f_t > lim:
+                    f_t = lim
+                elif f_t < -lim:
+                    f_t = -lim
+                # force on the second car; the first gets the opposite
+                fx, fy = f_n * nx + f_t * tx, f_n * ny + f_t * ty
+                gf[1, 0] += fx
+                gf[1, 1] += fy
+                gf[1, 2] += rbx * fy - rby * fx
+                gf[0, 0] -= fx
+                gf[0, 1] -= fy
+                gf[0, 2] -= rax * fy - ray * fx
+                power += fx * ux + fy * uy
+    return n_all, power

@@ -17,7 +17,8 @@ from collections import namedtuple
 import numpy as np
 
 from .compiled import compiled
-from .contact import CLIP_VERTS, MAX_CONTACTS, hold
+from .contact import (C_MARGIN, C_PULSE, G_DV, G_ENERGY, G_N, G_PX, G_PY, G_T0, G_T1, I_ACTIVE, I_T0, I_UO, MAX_POINTS,
+                      contact_forces)
 from .tyre import wheel_force
 
 EV_REST, EV_CONTACT, EV_LIMIT = 0, 1, 2
@@ -112,7 +113,11 @@ def _settle(state, acc, rest, c):
 
 
 @compiled(inline="always")
-def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new):
+def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new, touching, shapes, hcfg, w, gf):
+    # tyre forces, and with ``touching`` the contact forces between the bodies (into ``gf``)
+    n_pts, power = 0, 0.0
+    if touching:
+        n_pts, power = contact_forces(s, p.car, shapes, hcfg, w.wa, w.wb, w.pts, gf)
     for c in range(2):
         if rest[c]:
             for k in range(6):
@@ -132,8 +137,13 @@ def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new):
         ds[c, 3] = fx / p.car[c, M]
         ds[c, 4] = fy / p.car[c, M]
         ds[c, 5] = mz / p.car[c, INERTIA]
+        if n_pts > 0:
+            ds[c, 3] += gf[c, 0] / p.car[c, M]
+            ds[c, 4] += gf[c, 1] / p.car[c, M]
+            ds[c, 5] += gf[c, 2] / p.car[c, INERTIA]
         acc_new[c, 0] = axb
         acc_new[c, 1] = ayb
+    return n_pts, power
 
 
 @compiled(inline="always")
@@ -367,7 +377,7 @@ def _coast(state, rest, acc, prev, car, shapes, work, detect, t, dt, out_t, out_
     return t + last, idx
 
 
-CT_THRESHOLD, CT_PART_GAP, CT_WIDEST, CT_SKIP_GAP = range(4)
+CT_THRESHOLD, CT_PART_GAP, CT_WIDEST, CT_SKIP_GAP, CT_TOUCHING = range(5)
 """Indices into the detector array ``contact`` (see :func:`advance`)."""
 
 
@@ -381,10 +391,11 @@ def contact_fired(d, contact):
 
 
 @compiled(inline="always")
-def contact_held(d, contact):
-    """True when the penetration ``d`` after a step is a contact to hold: the bodies
-    interpenetrate and have not parted since the last impact."""
-    return d > 0.0 and contact[CT_WIDEST] <= contact[CT_PART_GAP]
+def contact_held(d, contact, margin):
+    """True when, after a step with penetration ``d``, the next step must include the contact
+    forces: the bodies interpenetrate or nearly so (within ``margin``) and have not parted since
+    the last impact."""
+    return d > -margin and contact[CT_WIDEST] <= contact[CT_PART_GAP]
 
 
 SKIP_MAX_STEPS = 50
@@ -421,40 +432,60 @@ def _steps_apart(state, gap, dt, a_max, radius):
     return min(n, SKIP_MAX_STEPS)
 
 
-Work = namedtuple("Work", ["ds1", "ds2", "mid", "f_tmp", "sl_tmp", "acc1", "acc2", "wa", "wb",
-                           "cbuf", "lam", "vel0", "buf0", "buf1"])
+Work = namedtuple("Work", ["ds1", "ds2", "mid", "f_tmp", "sl_tmp", "acc1", "acc2", "wa", "wb", "pts", "gf1", "gf2"])
 Work.__doc__ = """Scratch arrays of the integration: both stages' derivatives, the midpoint state, the
 second stage's wheel forces, accelerations, both cars' pieces placed in the ground frame, and
-the held contacts' (:func:`sim.contact.hold`)."""
+the contact points and both stages' contact forces (:func:`sim.contact.contact_forces`)."""
 
 
 @compiled
 def new_work(shapes):
-    """Scratch arrays for :func:`_heun_step`, :func:`penetration` and :func:`sim.contact.hold`."""
+    """Scratch arrays for :func:`_heun_step` and :func:`penetration` with these shapes."""
     n_p, n_v = shapes.pieces.shape[1], shapes.pieces.shape[2]
     return Work(np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 4, 2)),
                 np.zeros((2, 4), dtype=np.bool_), np.zeros((2, 2)), np.zeros((2, 2)),
-                np.zeros((n_p, n_v, 2)), np.zeros((n_p, n_v, 2)), np.zeros((MAX_CONTACTS, 5)),
-                np.zeros((MAX_CONTACTS, 2)), np.zeros((2, 3)), np.zeros((CLIP_VERTS, 2)),
-                np.zeros((CLIP_VERTS, 2)))
-
-
-@compiled
-def hold_contacts(state, rest, t, p, shapes, held, work):
-    """:func:`sim.contact.hold` with this step's scratch arrays."""
-    return hold(state, rest, t, p.car, shapes, held, work.wa, work.wb, work.cbuf, work.lam, work.vel0,
-                work.buf0, work.buf1)
+                np.zeros((n_p, n_v, 2)), np.zeros((n_p, n_v, 2)), np.zeros((MAX_POINTS, 5)), np.zeros((2, 3)),
+                np.zeros((2, 3)))
 
 
 @compiled(inline="always")
-def _heun_step(state, rest, acc, p, dt, w, forces, slide):
+def _book_contact(rest, car, t, dt, w, power, held):
+    # what this step's contact forces did (Heun's average of both stages), for the impact's
+    # contact phase and, early on, its centre's restitution
+    g, imp = held.agg, held.imp
+    g[G_N] += 1.0
+    if g[G_N] == 1.0:
+        g[G_T0] = t
+    g[G_T1] = t + dt
+    g[G_ENERGY] -= power * dt
+    g[G_PX] += 0.5 * dt * (w.gf1[0, 0] + w.gf2[0, 0])
+    g[G_PY] += 0.5 * dt * (w.gf1[0, 1] + w.gf2[0, 1])
+    early = imp[I_ACTIVE] > 0.5 and t - imp[I_T0] <= held.cfg[C_PULSE]
+    for c in range(2):
+        if rest[c]:
+            continue
+        for k in range(3):
+            dv = 0.5 * dt * (w.gf1[c, k] + w.gf2[c, k]) / (car[c, INERTIA] if k == 2 else car[c, M])
+            g[G_DV + 3 * c + k] += dv
+            if early:
+                imp[I_UO + 3 * c + k] += dv
+
+
+@compiled(inline="always")
+def _heun_step(state, rest, acc, p, dt, w, forces, slide, touching, shapes, hcfg):
     """One Heun step of both cars in place; ``forces`` and ``slide`` get the wheel forces and
-    sliding flags at the start of the step. A car the step brings to rest is settled."""
-    _deriv(state, rest, p, acc, dt, w.ds1, forces, slide, w.acc1)
+    sliding flags at the start of the step. A car the step brings to rest is settled. With
+    ``touching`` the contact forces act too; returns ``(contact points, power)`` of both stages
+    (points summed, power averaged)."""
+    n1, pw1 = _deriv(state, rest, p, acc, dt, w.ds1, forces, slide, w.acc1, touching, shapes, hcfg, w, w.gf1)
     for c in range(2):
         for k in range(6):
             w.mid[c, k] = state[c, k] + dt * w.ds1[c, k]
-    _deriv(w.mid, rest, p, acc, dt, w.ds2, w.f_tmp, w.sl_tmp, w.acc2)
+    n2, pw2 = _deriv(w.mid, rest, p, acc, dt, w.ds2, w.f_tmp, w.sl_tmp, w.acc2, touching, shapes, hcfg, w, w.gf2)
+    if n1 == 0:
+        w.gf1[:, :] = 0.0
+    if n2 == 0:
+        w.gf2[:, :] = 0.0
     for c in range(2):
         if rest[c]:
             continue
@@ -475,6 +506,7 @@ def _heun_step(state, rest, acc, p, dt, w, forces, slide):
         if held or (state[c, 3] ** 2 + state[c, 4] ** 2 < p.v_stop * p.v_stop
                     and abs(state[c, 5]) < p.w_stop):
             _settle(state, acc, rest, c)
+    return n1 + n2, 0.5 * (pw1 + pw2)
 
 
 @compiled
@@ -482,15 +514,16 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
     """Advance both cars from ``dyn`` (:class:`Dynamics`) at ``t0`` by steps of ``dt`` until an
     event, with car parameters ``p`` (:class:`CarParams`) and ``shapes`` (:class:`Shapes`).
 
-    ``dyn`` is updated in place. ``contact`` is ``[threshold, part_gap, widest_gap, skip_gap]``
-    (the ``CT_*`` indices): ``widest_gap`` tracks the largest gap since the last impact (the
-    caller resets it at each impact). Once it is wider than ``part_gap`` the bodies have parted,
-    and a penetration beyond ``threshold`` is a new impact: the event. Before that, every step
-    in which the bodies interpenetrate is a contact held here, in the step
-    (:func:`sim.contact.hold` with ``held``, :class:`sim.contact.Held`). Once the gap is wider
-    than ``skip_gap`` (the bodies have parted, whatever comes), the test is skipped for as many
-    steps as they provably need to close half of it: the separating-axis test is most of a
-    step's cost.
+    ``dyn`` is updated in place. ``contact`` is ``[threshold, part_gap, widest_gap, skip_gap,
+    touching]`` (the ``CT_*`` indices): ``widest_gap`` tracks the largest gap since the last impact
+    (the caller resets it at each impact). Once it is wider than ``part_gap`` the bodies have
+    parted, and a penetration beyond ``threshold`` is a new impact: the event. Before that, while
+    the bodies touch or nearly do (``touching``, updated after every step), the contact forces
+    of :mod:`sim.contact` act in the step (settings and sums in ``held``,
+    :class:`sim.contact.Held`); a car at rest that the other presses on is woken. Once the gap
+    is wider than ``skip_gap`` (the bodies have parted, whatever comes), the test is skipped for
+    as many steps as they provably need to close half of it: the separating-axis test is most
+    of a step's cost.
     Each step's starting state is recorded in ``rec`` (:class:`Recording`) at ``idx``. Returns
     ``(event, time, next_idx, steps_taken)``; for a contact the state is the one after the
     penetrating step and ``prev`` (:class:`Dynamics`) holds the one before it (to locate the
@@ -528,7 +561,13 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
             out_t[idx] = t
             out_s[idx] = state
             idx += 1
-        _heun_step(state, rest, acc, p, dt, work, out_f[k], out_sl[k])
+        touching = detect and contact[CT_TOUCHING] > 0.5
+        if touching and rest[0] != rest[1]:
+            rest[0] = False  # the moving car may be pressing on the one at rest
+            rest[1] = False
+        n_pts, power = _heun_step(state, rest, acc, p, dt, work, out_f[k], out_sl[k], touching, shapes, held.cfg)
+        if n_pts > 0:
+            _book_contact(rest, p.car, t, dt, work, power, held)
         t += dt
         if detect and skip > 0:
             skip -= 1
@@ -536,9 +575,8 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
             d = penetration(state, pieces, shapes.npieces, shapes.nverts, radius, work.wa, work.wb)
             if contact_fired(d, contact):
                 return EV_CONTACT, t, idx, step + 1
-            if contact_held(d, contact):
-                hold_contacts(state, rest, t, p, shapes, held, work)
-            elif -d > contact[CT_SKIP_GAP]:
+            contact[CT_TOUCHING] = 1.0 if contact_held(d, contact, held.cfg[C_MARGIN]) else 0.0
+            if -d > contact[CT_SKIP_GAP]:
                 skip = _steps_apart(state, -d, dt, a_max, radius)
         # yaw rates first, here: the call below passes many arrays and would cost every step
         if coast and (rest[0] or abs(state[0, 5]) <= STRAIGHT_YAW_RAD_S) and \
@@ -549,7 +587,7 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
 
 
 @compiled
-def _probe(trial, prev, h, p, shapes, contact, probe_contact, work, forces, slide):
+def _probe(trial, prev, h, p, shapes, contact, probe_contact, work, forces, slide, probe_cfg):
     # one step of length h from prev (detector as it is now): does it interpenetrate?
     trial.state[:, :] = prev.state
     trial.rest[:] = prev.rest
@@ -557,7 +595,8 @@ def _probe(trial, prev, h, p, shapes, contact, probe_contact, work, forces, slid
     if trial.rest[0] and trial.rest[1]:
         return False
     probe_contact[:] = contact
-    _heun_step(trial.state, trial.rest, trial.acc, p, h, work, forces, slide)
+    # a new impact is sought only once the bodies have parted: no contact forces in the probe
+    _heun_step(trial.state, trial.rest, trial.acc, p, h, work, forces, slide, False, shapes, probe_cfg)
     d = penetration(trial.state, shapes.pieces, shapes.npieces, shapes.nverts, shapes.radius, work.wa, work.wb)
     return contact_fired(d, probe_contact)
 
@@ -573,15 +612,16 @@ def first_touch(dyn, prev, t_prev, h_max, tol, p, shapes, contact):
     forces = np.empty((2, 4, 2))
     slide = np.empty((2, 4), dtype=np.bool_)
     probe_contact = np.empty_like(contact)
+    probe_cfg = np.zeros(5)
     lo, hi = 0.0, h_max
     while hi - lo > tol:
         h = 0.5 * (lo + hi)
-        if _probe(trial, prev, h, p, shapes, contact, probe_contact, work, forces, slide):
+        if _probe(trial, prev, h, p, shapes, contact, probe_contact, work, forces, slide, probe_cfg):
             hi = h
         else:
             lo = h
     if hi < h_max:
-        _probe(trial, prev, hi, p, shapes, contact, probe_contact, work, forces, slide)
+        _probe(trial, prev, hi, p, shapes, contact, probe_contact, work, forces, slide, probe_cfg)
         dyn.state[:, :] = trial.state
         dyn.rest[:] = trial.rest
         dyn.acc[:, :] = trial.acc

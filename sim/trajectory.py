@@ -56,8 +56,8 @@ class ContactPhase:
     impulse: tuple[float, float]
     """Sum of the contact impulses on the first car, N s (ground frame)."""
     energy_dissipated_j: float
-    largest_gain_j: float
-    """Largest kinetic energy one step's contact solve created, J (0 by construction)."""
+    """Work the contact forces took out of the pair, J (all but the little their springs still
+    hold; negative only if the springs gave back more than the damping and friction took)."""
     velocity_change: dict[str, tuple[float, float, float]]
     """Change of (vx, vy, yaw_rate) per car made by the contact impulses alone."""
     centre_restitution_normal: float = math.nan
@@ -69,7 +69,7 @@ class ContactPhase:
         """JSON form."""
         return {"start_time_s": round(self.start_time_s, 6), "end_time_s": round(self.end_time_s, 6),
                 "steps": self.steps, "impulse_ns": list(self.impulse),
-                "energy_dissipated_j": round(self.energy_dissipated_j, 3), "largest_gain_j": self.largest_gain_j,
+                "energy_dissipated_j": round(self.energy_dissipated_j, 3),
                 "velocity_change": {k: list(v) for k, v in self.velocity_change.items()},
                 "centre_restitution_normal": _finite_or_none(self.centre_restitution_normal),
                 "centre_window_s": self.centre_window_s}
@@ -79,7 +79,7 @@ class ContactPhase:
         """Inverse of :meth:`to_dict`."""
         crn = d.get("centre_restitution_normal")
         return cls(float(d["start_time_s"]), float(d["end_time_s"]), int(d["steps"]), tuple(d["impulse_ns"]),
-                   float(d["energy_dissipated_j"]), float(d["largest_gain_j"]),
+                   float(d["energy_dissipated_j"]),
                    {k: tuple(v) for k, v in d["velocity_change"].items()},
                    math.nan if crn is None else float(crn), float(d.get("centre_window_s", 0.1)))
 

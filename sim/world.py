@@ -31,7 +31,7 @@ from . import geometry as geo
 from . import contact as held_contact
 from .impact import Body2D, approach, solve_forward, unit_vector
 from .pymunk_engine import PymunkEngine, check_engine
-from .kernel import (CT_PART_GAP, CT_WIDEST, EV_CONTACT, CarParams, Dynamics, Recording, Shapes, advance_to_touch,
+from .kernel import (CT_TOUCHING, CT_WIDEST, EV_CONTACT, CarParams, Dynamics, Recording, Shapes, advance_to_touch,
                      piece_depths)
 from .scenario import Scenario
 from .trajectory import ContactImpulse, ContactPhase, ImpactEvent, Trajectory, ees_kmh, pdof_deg
@@ -78,10 +78,16 @@ class SimConfig:
     contact_friction: float = 0.5
     """Coulomb friction between the car bodies (sheet metal on sheet metal, crushed: about
     0.3-0.7): it bounds every impulse's tangential part, at impacts and in held contacts."""
-    contact_slop_m: float = 0.002
-    """Depth a held contact may keep; beyond it the bodies are moved apart (positions only)."""
-    contact_iterations: int = 12
-    """Gauss-Seidel sweeps per held-contact solve."""
+    contact_frequency_hz: float = 20.0
+    """Natural frequency of the held contact (:mod:`sim.contact`): its stiffness is the pair's
+    effective mass times (2 pi f)^2, so it stops an approach within about 1/(2 pi f) = 8 ms and
+    holds a push of a car's whole tyre friction at 2-5 mm. Well above the motion's own
+    frequencies, well below 1/dt."""
+    contact_damping_ratio: float = 1.0
+    """Critical damping: the held contact adds no rebound."""
+    contact_margin_m: float = 0.01
+    """The contact forces are evaluated once the bodies come this close (they act only where
+    the bodies interpenetrate)."""
     max_impacts: int = 6
     engine: str = "kernel"
     """What integrates the motion: "kernel" (the compiled Heun integrator) or "pymunk" (pymunk's
@@ -285,8 +291,6 @@ class _Impact:
         H, imp = held_contact, held.imp
         imp[:] = 0.0
         imp[H.I_ACTIVE], imp[H.I_T0] = 1.0, self.time_s
-        imp[H.I_NX], imp[H.I_NY] = self.normal
-        imp[H.I_LAX:H.I_LBY + 1] = (*self.levers0[0], *self.levers0[1])
         imp[H.I_UO:H.I_UO + 6] = (*r.post_a, *r.post_b)
         held.agg[:] = 0.0
 
@@ -302,7 +306,7 @@ class _Impact:
         dv = g[H.G_DV:H.G_DV + 6]
         self.phase = ContactPhase(
             start_time_s=g[H.G_T0], end_time_s=g[H.G_T1], steps=int(g[H.G_N]), impulse=(g[H.G_PX], g[H.G_PY]),
-            energy_dissipated_j=g[H.G_ENERGY], largest_gain_j=max(g[H.G_GAIN], 0.0),
+            energy_dissipated_j=g[H.G_ENERGY],
             velocity_change={ids[0]: tuple(dv[:3]), ids[1]: tuple(dv[3:])}, centre_restitution_normal=e_n,
             centre_window_s=float(held.cfg[H.C_PULSE]))
 
@@ -380,8 +384,9 @@ class _Run:
     def __init__(self, state: np.ndarray, cfg: SimConfig, rec: Recording, held: held_contact.Held):
         self.dyn = new_dynamics(state)
         self.prev = new_dynamics()
-        # see sim.kernel.advance: threshold, part gap, widest gap since the last impact, skip gap
-        self.contact = np.array([cfg.contact_threshold_m, cfg.part_gap_m, 0.0, cfg.part_gap_m])
+        # see sim.kernel.advance: threshold, part gap, widest gap since the last impact, skip gap,
+        # touching
+        self.contact = np.array([cfg.contact_threshold_m, cfg.part_gap_m, 0.0, cfg.part_gap_m, 0.0])
         self.held = held
         held.imp[:] = 0.0
         held.agg[:] = 0.0
@@ -396,8 +401,9 @@ class _Run:
         return self.dyn.state
 
     def touching(self) -> None:
-        """From now on the bodies count as not parted: their contacts are held."""
+        """From now on the bodies count as touching, not parted: their contacts are held."""
         self.contact[CT_WIDEST] = 0.0
+        self.contact[CT_TOUCHING] = 1.0
 
 
 class World:
@@ -424,8 +430,8 @@ class World:
         self._no_recording = new_recording(1)
         n_p = self._shapes.pieces.shape[1]
         self._depths = np.zeros((n_p, n_p))
-        self._held = held_contact.new_held(config.contact_friction, config.contact_slop_m, config.pulse_s,
-                                           config.contact_iterations)
+        self._held = held_contact.new_held(config.contact_friction, config.contact_frequency_hz,
+                                           config.contact_damping_ratio, config.contact_margin_m, config.pulse_s)
         self._build_bodies(pieces)
 
     def _recording(self, n_max: int) -> Recording:
@@ -581,6 +587,8 @@ class World:
         run = _Run(state, cfg, self._recording(n_max) if record else self._no_recording, self._held)
         run.t = t0
         run.after_first = after_first
+        if after_first:
+            run.touching()  # the run starts at the impact poses, where the crushed bodies meet
         self._params.locked[:] = np.array(wheels, dtype=np.bool_)
         impacts: list[_Impact] = []
         if first:
