@@ -40,6 +40,7 @@ class EngineInfo:
 
 
 CONNECT_TIMEOUT_S = 10
+LOST_CLOSE_TIMEOUT_S = 2
 
 
 @contextlib.contextmanager
@@ -60,6 +61,24 @@ def _workers_deaf_to_ctrl_c():
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def _quiet_dask_logs() -> None:
+    """Dask logs a lost connection to a scheduler with tracebacks, from several loggers; the
+    command says it once, in one line (see :meth:`Engine.map`)."""
+    names = [n for n in logging.root.manager.loggerDict if n.startswith("distributed.")]
+    for name in ("distributed", *names):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
+def _lost_cluster_errors() -> tuple[type[BaseException], ...]:
+    """What a future raises when the scheduler or the connection to it goes away (a sample's own
+    failure arrives as that sample's exception, not as one of these)."""
+    from concurrent.futures import CancelledError  # noqa: PLC0415
+
+    from distributed.comm.core import CommClosedError  # noqa: PLC0415
+
+    return (CancelledError, CommClosedError, OSError, TimeoutError)
 
 
 class Engine:
@@ -91,6 +110,7 @@ class Engine:
                 self._client = Client(self._cluster)
                 self.info = EngineInfo("local", self.workers, "local")
             else:
+                _quiet_dask_logs()
                 self._client = Client(self.address, timeout=CONNECT_TIMEOUT_S)
                 n = len(self._client.scheduler_info().get("workers", {}))
                 if n == 0:
@@ -110,24 +130,44 @@ class Engine:
 
         import uuid  # noqa: PLC0415
 
-        [plan] = self._client.scatter([shared], broadcast=True)
-        run = uuid.uuid4().hex[:8]  # keys unique to this call: a later study must not reuse a result
-        futures = [self._client.submit(fn, plan, item, key=f"task-{run}-{i}", pure=False) for i, item in enumerate(items)]
-        order = {f.key: i for i, f in enumerate(futures)}
-        out = [None] * len(futures)
+        futures = []
         try:
+            [plan] = self._client.scatter([shared], broadcast=True)
+            run = uuid.uuid4().hex[:8]  # keys unique to this call: a later study must not reuse a result
+            futures = [self._client.submit(fn, plan, item, key=f"task-{run}-{i}", pure=False)
+                       for i, item in enumerate(items)]
+            order = {f.key: i for i, f in enumerate(futures)}
+            out = [None] * len(futures)
             for fut in as_completed(futures):
                 res = fut.result()
                 out[order[fut.key]] = res
                 if on_result is not None:
                     on_result(res)
+        except Exception as e:
+            if not (isinstance(e, _lost_cluster_errors()) or self._client.status != "running"):
+                raise  # a sample's own failure
+            raise EngineError(f"lost {self._where()} while it ran the work (stopped, or the network "
+                              "to it is down)") from None
         finally:
-            for f in futures:
-                f.cancel()
+            self._cancel(futures)
         return out
+
+    def _where(self) -> str:
+        return f"the Dask scheduler at {self.address}" if self.address else "the local Dask cluster"
+
+    def _cancel(self, futures) -> None:
+        # with the scheduler gone there is nothing left to cancel, and asking would only wait
+        if not futures or self._client.status != "running":
+            return
+        try:
+            self._client.cancel(futures)
+        except Exception:  # noqa: BLE001 - the first error is the one to report
+            pass
 
     def close(self) -> None:
         """Close the client and, if this engine started it, the cluster."""
+        if self._client is not None and self._client.status != "running":
+            self._abandon_client()
         for thing in (self._client, self._cluster):
             if thing is not None:
                 try:
@@ -135,6 +175,16 @@ class Engine:
                 except Exception:  # noqa: BLE001 - closing must not hide the real error
                     pass
         self._client = self._cluster = None
+
+    def _abandon_client(self) -> None:
+        # a client whose scheduler is gone would wait for it to come back, on close and again
+        # when it is collected at exit (printing that it timed out); it has nothing to close
+        try:
+            self._client.close(timeout=LOST_CLOSE_TIMEOUT_S)
+        except Exception:  # noqa: BLE001
+            pass
+        self._client.status = "closed"
+        self._client = None
 
     def __exit__(self, *exc) -> bool:
         self.close()

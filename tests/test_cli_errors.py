@@ -460,3 +460,40 @@ def test_a_signal_to_the_process_group_during_a_dask_run_is_one_line(tmp_path, c
     assert proc.returncode == (130 if sig == "SIGINT" else 143)
     assert err.decode().count("\n") == 1 and b"nothing written" in err, err.decode()[-2000:]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t3.toml"]
+
+
+def test_losing_the_dask_scheduler_is_one_line_naming_it(tmp_path):
+    import shutil
+    import signal
+    import socket
+    import time
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    dask = os.path.join(os.path.dirname(sys.executable), "dask")
+    quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                 **quiet)
+    worker = subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--no-dashboard"], **quiet)
+    scn = tmp_path / "t3.toml"
+    shutil.copy(os.path.join(ROOT, "scenarios", "jari_t3.toml"), scn)
+    proc = subprocess.Popen([sys.executable, "-m", "crashrecon.cli", "uncertainty", str(scn), "--samples", "100000",
+                             "--scheduler", address, "--quiet", "--json", str(tmp_path / "u.json")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    try:
+        for line in proc.stdout:
+            if b"engine: Dask" in line:
+                break
+        time.sleep(1.0)
+        os.killpg(scheduler.pid, signal.SIGKILL)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        for p in (proc, scheduler, worker):
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL) if p is not proc else p.kill()
+    err = err.decode()
+    assert proc.returncode == 2 and err.count("\n") == 1, err[-2000:]
+    assert f"lost the Dask scheduler at {address}" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t3.toml"]
