@@ -18,15 +18,25 @@ to it: up to two points, each with its depth). At each point:
 Both forces only push and only resist motion, so the contact dissipates energy, up to the
 little it stores in its spring (``1/2 k d^2``, a few joules).
 
+A contact that begins fast (the bodies turning into each other right after an impulse, at up
+to several m/s) would sink centimetres into the spring before it stops. So where a contact
+point (touching, or within the margin) approaches faster than ``catch_ms`` the contact is first
+caught by an impulse
+(:func:`catch`): the approach stopped at every point at once, no rebound, friction within the
+cone, solved by projected Gauss-Seidel from zero. Normal impulses alone, each sweep step
+minimising the kinetic energy along one point, cannot gain energy; a solve whose friction
+would (friction bounds move during the sweeps) is done again without friction. So no catch
+gains energy either.
+
 Layout of :class:`Held` (float64 arrays, filled by the world, changed in place by the kernel):
 
-* ``cfg = [mu_c, w_rad_s, zeta, margin_m, pulse_s]``;
+* ``cfg = [mu_c, w_rad_s, zeta, margin_m, pulse_s, substeps, catch_ms, iterations]``;
 * ``imp``: the impact the contacts follow (see the ``I_*`` indices): active flag, its time, and
   both cars' velocities as the impact's impulse and the contact forces within ``pulse_s`` of it
   alone make them (what the centre's restitution becomes once those early contacts count);
 * ``agg``: the contact since the impact (see the ``G_*`` indices): steps in contact, the impulse
-  of the contact forces on the first car, the energy they dissipated, both cars' velocity
-  changes, the first and last time.
+  of the contact forces and catches on the first car, the energy they dissipated, both cars'
+  velocity changes, the first and last time, the number of catches.
 """
 
 from __future__ import annotations
@@ -42,7 +52,7 @@ Held = namedtuple("Held", ["cfg", "imp", "agg"])
 Held.__doc__ = """Contact settings, the impact the contacts follow and their sums (see the module
 docstring)."""
 
-C_MU, C_OMEGA, C_ZETA, C_MARGIN, C_PULSE = range(5)
+C_MU, C_OMEGA, C_ZETA, C_MARGIN, C_PULSE, C_SUBSTEPS, C_CATCH, C_ITER = range(8)
 I_ACTIVE, I_T0 = range(2)
 I_UO = 2
 """``imp[I_UO + 3 c + k]``: car c's velocity component k as the impact's impulse and the contact
@@ -51,16 +61,19 @@ IMP_SIZE = 8
 G_N, G_PX, G_PY, G_ENERGY = range(4)
 G_DV = 4
 """``agg[G_DV + 3 c + k]``: car c's velocity change, component k."""
-G_T0, G_T1 = 10, 11
-AGG_SIZE = 12
+G_T0, G_T1, G_CATCHES = 10, 11, 12
+AGG_SIZE = 13
 MAX_POINTS = 32
 """Contact points a manifold of all piece pairs may hold (two per pair)."""
 
 
-def new_held(mu_c: float, frequency_hz: float, zeta: float, margin_m: float, pulse_s: float) -> Held:
-    """Empty contact arrays with these settings."""
-    return Held(np.array([mu_c, 2.0 * math.pi * frequency_hz, zeta, margin_m, pulse_s]), np.zeros(IMP_SIZE),
-                np.zeros(AGG_SIZE))
+def new_held(mu_c: float, frequency_hz: float, zeta: float, margin_m: float, pulse_s: float,
+             substeps: int = 1, catch_ms: float = 0.1, iterations: int = 10) -> Held:
+    """Empty contact arrays with these settings (``substeps``: Heun steps per step while the
+    bodies touch; ``catch_ms``: approach speed from which a contact is caught by an impulse;
+    ``iterations``: Gauss-Seidel sweeps of that impulse)."""
+    return Held(np.array([mu_c, 2.0 * math.pi * frequency_hz, zeta, margin_m, pulse_s, float(substeps), catch_ms,
+                          float(iterations)]), np.zeros(IMP_SIZE), np.zeros(AGG_SIZE))
 
 
 @compiled(inline="always")
@@ -217,3 +230,114 @@ def contact_forces(s, car, shapes, cfg, wa, wb, pts, gf):
                 gf[0, 2] -= rax * fy - ray * fx
                 power += fx * ux + fy * uy
     return n_all, power
+
+
+@compiled(inline="always")
+def _kinetic(state, car):
+    e = 0.0
+    for c in range(2):
+        e += 0.5 * car[c, 0] * (state[c, 3] ** 2 + state[c, 4] ** 2) + 0.5 * car[c, 1] * state[c, 5] ** 2
+    return e
+
+
+@compiled(inline="always")
+def _apply(state, car, rax, ray, rbx, rby, px, py):
+    # impulse (px, py) on the first car at lever (rax, ray), the opposite on the second
+    state[0, 3] += px / car[0, 0]
+    state[0, 4] += py / car[0, 0]
+    state[0, 5] += (rax * py - ray * px) / car[0, 1]
+    state[1, 3] -= px / car[1, 0]
+    state[1, 4] -= py / car[1, 0]
+    state[1, 5] -= (rbx * py - rby * px) / car[1, 1]
+
+
+@compiled(inline="always")
+def _rel(state, rax, ray, rbx, rby, nx, ny):
+    # velocity of B's body point minus A's along n
+    return (state[1, 3] - state[1, 5] * rby - state[0, 3] + state[0, 5] * ray) * nx + \
+        (state[1, 4] + state[1, 5] * rbx - state[0, 4] - state[0, 5] * rax) * ny
+
+
+@compiled
+def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
+    """Catch a fast contact by an impulse (see the module docstring) at state ``state``, in
+    place; its figures go to ``held.agg``. Returns True when there was one. ``wa``/``wb``,
+    ``pts``, ``lam`` and ``vel0`` are scratch."""
+    pieces, npieces, nverts, outer = shapes.pieces, shapes.npieces, shapes.nverts, shapes.outer
+    for c in range(2):
+        ct, st = math.cos(state[c, 2]), math.sin(state[c, 2])
+        w = wa if c == 0 else wb
+        for p in range(npieces[c]):
+            for k in range(nverts[c, p]):
+                bx, by = pieces[c, p, k, 0], pieces[c, p, k, 1]
+                w[p, k, 0] = state[c, 0] + ct * bx - st * by
+                w[p, k, 1] = state[c, 1] + st * bx + ct * by
+    cfg = held.cfg
+    n = 0
+    for p in range(npieces[0]):
+        for q in range(npieces[1]):
+            n = _manifold(wa[p], nverts[0, p], outer[0, p], wb[q], nverts[1, q], outer[1, q], cfg[C_MARGIN], pts, n)
+    # points within the margin count too: a point closing fast reaches the other body within
+    # the step, and is better stopped just before it than centimetres inside
+    fast = False
+    for i in range(n):
+        rax, ray = pts[i, 0] - state[0, 0], pts[i, 1] - state[0, 1]
+        rbx, rby = pts[i, 0] - state[1, 0], pts[i, 1] - state[1, 1]
+        if _rel(state, rax, ray, rbx, rby, pts[i, 3], pts[i, 4]) < -cfg[C_CATCH]:
+            fast = True
+    if not fast:
+        return False
+    for c in range(2):
+        for k in range(3):
+            vel0[c, k] = state[c, 3 + k]
+    e0 = _kinetic(state, car)
+    mu = cfg[C_MU]
+    use_friction = mu > 0.0
+    while True:
+        for i in range(n):
+            lam[i, 0] = 0.0
+            lam[i, 1] = 0.0
+        for _ in range(int(cfg[C_ITER])):
+            for i in range(n):
+                nx, ny = pts[i, 3], pts[i, 4]
+                rax, ray = pts[i, 0] - state[0, 0], pts[i, 1] - state[0, 1]
+                rbx, rby = pts[i, 0] - state[1, 0], pts[i, 1] - state[1, 1]
+                m_n = _effective_mass(car, state, pts[i, 0], pts[i, 1], nx, ny)
+                new = max(lam[i, 0] - m_n * _rel(state, rax, ray, rbx, rby, nx, ny), 0.0)
+                dl = new - lam[i, 0]
+                lam[i, 0] = new
+                _apply(state, car, rax, ray, rbx, rby, -dl * nx, -dl * ny)
+                if use_friction:
+                    tx, ty = ny, -nx
+                    m_t = _effective_mass(car, state, pts[i, 0], pts[i, 1], tx, ty)
+                    bound = mu * lam[i, 0]
+                    new = min(max(lam[i, 1] - m_t * _rel(state, rax, ray, rbx, rby, tx, ty), -bound), bound)
+                    df = new - lam[i, 1]
+                    lam[i, 1] = new
+                    _apply(state, car, rax, ray, rbx, rby, -df * tx, -df * ty)
+        e1 = _kinetic(state, car)
+        if e1 <= e0 + 1e-9 * (1.0 + e0) or not use_friction:
+            break
+        for c in range(2):
+            for k in range(3):
+                state[c, 3 + k] = vel0[c, k]
+        use_friction = False
+    g, imp = held.agg, held.imp
+    early = imp[I_ACTIVE] > 0.5 and t - imp[I_T0] <= cfg[C_PULSE]
+    if g[G_N] + g[G_CATCHES] == 0.0:
+        g[G_T0] = t
+    g[G_CATCHES] += 1.0
+    g[G_T1] = max(g[G_T1], t)
+    g[G_ENERGY] += e0 - e1
+    for i in range(n):
+        nx, ny = pts[i, 3], pts[i, 4]
+        g[G_PX] -= lam[i, 0] * nx + lam[i, 1] * ny
+        g[G_PY] -= lam[i, 0] * ny - lam[i, 1] * nx
+    for c in range(2):
+        for k in range(3):
+            dv = state[c, 3 + k] - vel0[c, k]
+            g[G_DV + 3 * c + k] += dv
+            if early:
+                imp[I_UO + 3 * c + k] += dv
+        rest[c] = False
+    return True

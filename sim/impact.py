@@ -205,23 +205,7 @@ def paper_backward_impulse(a: Body2D, va_post, b: Body2D, vb_post, center, norma
     return float(p_tau), float(p_eta)
 
 
-# ---------------------------------------------------------------- contacts inside one impact
-#
-# The impulse model stands for the whole crash pulse. When the crushed bodies touch again
-# elsewhere before they have parted, that contact is part of the same impact: it may stop the
-# bodies from interpenetrating, but it must not add rebound.
-
-
-def normal_compliance(a: Body2D, b: Body2D, at, n_at, frm, n_frm) -> float:
-    """Change of the relative velocity (B's point minus A's) along ``n_at`` at the contact with
-    lever arms ``at = (r_a, r_b)``, per unit impulse on A along ``-n_frm`` at the contact
-    ``frm`` (B receives the opposite). Plain floats: it runs at every contact of every search
-    step."""
-    out = 0.0
-    for body, r_at, r_frm in ((a, at[0], frm[0]), (b, at[1], frm[1])):
-        out += (n_at[0] * n_frm[0] + n_at[1] * n_frm[1]) / body.mass + \
-            (r_at[0] * n_at[1] - r_at[1] * n_at[0]) * (r_frm[0] * n_frm[1] - r_frm[1] * n_frm[0]) / body.inertia
-    return out
+# ---------------------------------------------------------------- small helpers on plain floats
 
 
 def approach(va, ra, vb, rb, n) -> float:
@@ -241,71 +225,3 @@ def unit_vector(n) -> tuple[float, float]:
 def relative_velocity(va, ra, vb, rb) -> np.ndarray:
     """Velocity of B's body point at lever ``rb`` minus A's at lever ``ra`` (ground frame)."""
     return contact_velocity(vb, rb) - contact_velocity(va, ra)
-
-
-@dataclass(frozen=True)
-class ContactResolution:
-    """Impulses applied inside an impact: ``impulses[i]`` on A at lever arms ``levers_a[i]`` (B:
-    the opposite impulse at ``levers_b[i]``), and both cars' velocities after them."""
-
-    impulses: tuple[tuple[float, float], ...]
-    levers_a: tuple[tuple[float, float], ...]
-    levers_b: tuple[tuple[float, float], ...]
-    post_a: tuple[float, float, float]
-    post_b: tuple[float, float, float]
-    energy_dissipated_j: float
-    rule: str
-    """"plastic" (the contact's approach stopped, nothing else) or "centre kept" (the same, with
-    the impact centre's relative velocity held at its restitution target)."""
-
-
-def _apply_all(a: Body2D, va, b: Body2D, vb, impulses, levers_a, levers_b, rule) -> ContactResolution:
-    pa, pb = tuple(map(float, va)), tuple(map(float, vb))
-    for p, ra, rb in zip(impulses, levers_a, levers_b):
-        pa = apply_impulse(a, pa, ra, p)
-        pb = apply_impulse(b, pb, rb, (-p[0], -p[1]))
-    lost = kinetic_energy(a, va) + kinetic_energy(b, vb) - kinetic_energy(a, pa) - kinetic_energy(b, pb)
-    as_t = lambda vs: tuple((float(v[0]), float(v[1])) for v in vs)  # noqa: E731
-    return ContactResolution(as_t(impulses), as_t(levers_a), as_t(levers_b), pa, pb, float(lost), rule)
-
-
-def plastic_contact(a: Body2D, va, b: Body2D, vb, ra, rb, normal) -> ContactResolution | None:
-    """A frictionless impulse along ``normal`` (A to B) that stops the contact points' approach
-    without rebound; ``None`` when they are not approaching."""
-    n = unit_vector(normal)
-    u_n = approach(va, ra, vb, rb, n)
-    if u_n >= 0.0:
-        return None
-    lam = -u_n / normal_compliance(a, b, (ra, rb), n, (ra, rb), n)
-    return _apply_all(a, va, b, vb, [(-lam * n[0], -lam * n[1])], [ra], [rb], "plastic")
-
-
-def contact_keeping_centre(a: Body2D, va, b: Body2D, vb, centre_at, centre_from, normal_k, du_centre_n: float,
-                           contact, normal_q) -> ContactResolution | None:
-    """Stop the approach at a new contact q (plastic, frictionless) while the impulses change
-    the normal relative velocity at the impact centre k by exactly ``du_centre_n``.
-
-    Unknowns: a normal impulse correction at k and the normal impulse at q; conditions: the
-    normal change at k and no normal approach at q. The impulse then acts on a line between k
-    and q, as a crush pulse spread over the contact would; nothing tangential is added, so no
-    friction is called for. Lever arms are ``(r_a, r_b)`` pairs: ``centre_at`` where k's
-    velocity is measured, ``centre_from`` where its impulse acts (the centre's body points now),
-    ``contact`` at q. ``None`` when that needs a pull at q (q would part anyway) or the system is
-    singular.
-    """
-    nk, nq = unit_vector(normal_k), unit_vector(normal_q)
-    u_q = approach(va, contact[0], vb, contact[1], nq)
-    # impulse on A: -mu * nk at k and -lam * nq at q; [[m11, m12], [m21, m22]] (mu, lam) = rhs
-    m11 = normal_compliance(a, b, centre_at, nk, centre_from, nk)
-    m12 = normal_compliance(a, b, centre_at, nk, contact, nq)
-    m21 = normal_compliance(a, b, contact, nq, centre_from, nk)
-    m22 = normal_compliance(a, b, contact, nq, contact, nq)
-    det = m11 * m22 - m12 * m21
-    if abs(det) < 1e-12 * abs(m11 * m22) or not math.isfinite(det):
-        return None
-    mu = (du_centre_n * m22 - m12 * -u_q) / det
-    lam = (m11 * -u_q - m21 * du_centre_n) / det
-    if lam < 0.0:
-        return None
-    return _apply_all(a, va, b, vb, [(-mu * nk[0], -mu * nk[1]), (-lam * nq[0], -lam * nq[1])],
-                      [centre_from[0], contact[0]], [centre_from[1], contact[1]], "centre kept")

@@ -17,8 +17,8 @@ from collections import namedtuple
 import numpy as np
 
 from .compiled import compiled
-from .contact import (C_MARGIN, C_PULSE, G_DV, G_ENERGY, G_N, G_PX, G_PY, G_T0, G_T1, I_ACTIVE, I_T0, I_UO, MAX_POINTS,
-                      contact_forces)
+from .contact import (C_MARGIN, C_PULSE, C_SUBSTEPS, G_CATCHES, G_DV, G_ENERGY, G_N, G_PX, G_PY, G_T0, G_T1, I_ACTIVE,
+                      I_T0, I_UO, MAX_POINTS, catch, contact_forces)
 from .tyre import wheel_force
 
 EV_REST, EV_CONTACT, EV_LIMIT = 0, 1, 2
@@ -432,7 +432,8 @@ def _steps_apart(state, gap, dt, a_max, radius):
     return min(n, SKIP_MAX_STEPS)
 
 
-Work = namedtuple("Work", ["ds1", "ds2", "mid", "f_tmp", "sl_tmp", "acc1", "acc2", "wa", "wb", "pts", "gf1", "gf2"])
+Work = namedtuple("Work", ["ds1", "ds2", "mid", "f_tmp", "sl_tmp", "acc1", "acc2", "wa", "wb", "pts", "gf1", "gf2",
+                           "lam", "vel0"])
 Work.__doc__ = """Scratch arrays of the integration: both stages' derivatives, the midpoint state, the
 second stage's wheel forces, accelerations, both cars' pieces placed in the ground frame, and
 the contact points and both stages' contact forces (:func:`sim.contact.contact_forces`)."""
@@ -445,7 +446,7 @@ def new_work(shapes):
     return Work(np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 6)), np.zeros((2, 4, 2)),
                 np.zeros((2, 4), dtype=np.bool_), np.zeros((2, 2)), np.zeros((2, 2)),
                 np.zeros((n_p, n_v, 2)), np.zeros((n_p, n_v, 2)), np.zeros((MAX_POINTS, 5)), np.zeros((2, 3)),
-                np.zeros((2, 3)))
+                np.zeros((2, 3)), np.zeros((MAX_POINTS, 2)), np.zeros((2, 3)))
 
 
 @compiled(inline="always")
@@ -453,9 +454,9 @@ def _book_contact(rest, car, t, dt, w, power, held):
     # what this step's contact forces did (Heun's average of both stages), for the impact's
     # contact phase and, early on, its centre's restitution
     g, imp = held.agg, held.imp
-    g[G_N] += 1.0
-    if g[G_N] == 1.0:
+    if g[G_N] + g[G_CATCHES] == 0.0:
         g[G_T0] = t
+    g[G_N] += 1.0
     g[G_T1] = t + dt
     g[G_ENERGY] -= power * dt
     g[G_PX] += 0.5 * dt * (w.gf1[0, 0] + w.gf2[0, 0])
@@ -565,9 +566,18 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
         if touching and rest[0] != rest[1]:
             rest[0] = False  # the moving car may be pressing on the one at rest
             rest[1] = False
-        n_pts, power = _heun_step(state, rest, acc, p, dt, work, out_f[k], out_sl[k], touching, shapes, held.cfg)
-        if n_pts > 0:
-            _book_contact(rest, p.car, t, dt, work, power, held)
+        if touching:
+            # the contact is stiff (see sim.contact): shorter steps while it acts
+            n_sub = int(held.cfg[C_SUBSTEPS])
+            h = dt / n_sub
+            for j in range(n_sub):
+                catch(state, rest, t + j * h, p.car, shapes, held, work.wa, work.wb, work.pts, work.lam, work.vel0)
+                n_pts, power = _heun_step(state, rest, acc, p, h, work, out_f[k] if j == 0 else work.f_tmp,
+                                          out_sl[k] if j == 0 else work.sl_tmp, True, shapes, held.cfg)
+                if n_pts > 0:
+                    _book_contact(rest, p.car, t + j * h, h, work, power, held)
+        else:
+            _heun_step(state, rest, acc, p, dt, work, out_f[k], out_sl[k], False, shapes, held.cfg)
         t += dt
         if detect and skip > 0:
             skip -= 1

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pymunk
 
-from .contact import C_MARGIN, contact_forces, new_held
+from .contact import C_MARGIN, catch, contact_forces, new_held
 from .kernel import (CT_TOUCHING, EV_CONTACT, EV_LIMIT, EV_REST, INERTIA, M, Dynamics, Recording, _book_contact,
                      _car_forces, _settle, contact_fired, contact_held, new_work, penetration)
 
@@ -32,6 +32,7 @@ class PymunkEngine:
             self.space.add(body)
             self.bodies.append(body)
         self._f = np.zeros((2, 4, 2))
+        self.t = 0.0
         self._probe_held = new_held(0.0, 1.0, 1.0, 0.0, 0.0)
         self._sl = np.zeros((2, 4), dtype=np.bool_)
 
@@ -40,6 +41,7 @@ class PymunkEngine:
         forces) at the start of the step; returns the contact power (0 without contact)."""
         n_pts, power = 0, 0.0
         if touching:
+            catch(state, rest, self.t, p.car, shapes, held, work.wa, work.wb, work.pts, work.lam, work.vel0)
             n_pts, power = contact_forces(state, p.car, shapes, held.cfg, work.wa, work.wb, work.pts, work.gf1)
             work.gf2[:, :] = work.gf1
         for c, body in enumerate(self.bodies):
@@ -92,6 +94,7 @@ class PymunkEngine:
             touching = detect and contact[CT_TOUCHING] > 0.5
             if touching and rest[0] != rest[1]:
                 rest[:] = False  # the moving car may be pressing on the one at rest
+            self.t = t
             n_pts, power = self._step(state, rest, acc, p, dt, rec.f[k] if idx < cap else self._f,
                                       rec.sl[k] if idx < cap else self._sl, touching, shapes, held, work)
             if n_pts > 0:

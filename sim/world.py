@@ -85,6 +85,12 @@ class SimConfig:
     frequencies, well below 1/dt."""
     contact_damping_ratio: float = 1.0
     """Critical damping: the held contact adds no rebound."""
+    contact_substeps: int = 2
+    """Heun steps per step while the bodies touch: at 4 ms the contact's 20 Hz would otherwise
+    cost about 5 cm of a rest position against a fine step."""
+    contact_catch_ms: float = 0.1
+    """A contact point approaching faster than this is first caught by an impulse (no rebound,
+    friction within the cone): the spring alone would let a fast contact sink centimetres."""
     contact_margin_m: float = 0.01
     """The contact forces are evaluated once the bodies come this close (they act only where
     the bodies interpenetrate)."""
@@ -431,7 +437,8 @@ class World:
         n_p = self._shapes.pieces.shape[1]
         self._depths = np.zeros((n_p, n_p))
         self._held = held_contact.new_held(config.contact_friction, config.contact_frequency_hz,
-                                           config.contact_damping_ratio, config.contact_margin_m, config.pulse_s)
+                                           config.contact_damping_ratio, config.contact_margin_m, config.pulse_s,
+                                           config.contact_substeps, config.contact_catch_ms)
         self._build_bodies(pieces)
 
     def _recording(self, n_max: int) -> Recording:

@@ -51,7 +51,7 @@ def run_single(v: Vehicle, speed_ms: float, heading_deg: float = 0.0, travel_deg
     dyn.rest[1] = True
     rec = new_recording(steps + 2)
     ev, t, idx, _ = advance(dyn, 0.0, dt, steps, params, shapes, False, coast, np.zeros(4), new_dynamics(), rec, 0,
-                            new_held(0.5, 0.002, 0.1))
+                            new_held(0.5, 20.0, 1.0, 0.01, 0.1))
     return rec.t[:idx], rec.s[:idx, 0], ev == EV_REST
 
 

@@ -1,19 +1,22 @@
-"""Contacts inside one impact: they stop interpenetration but add no rebound, and the impact
-reports what its impulses did."""
+"""Contacts that hold: crushed bodies never pass into each other, a contact that persists pushes
+and rubs without rebound, and an impact's own figures stay its impulse's."""
 
+import dataclasses
 import math
-import re
 import os
+import re
 
 import numpy as np
 import pytest
 
-from sim.impact import Body2D, contact_keeping_centre, kinetic_energy, plastic_contact, relative_velocity
-from sim.scenario import load_scenario
+from sim.contact import contact_forces, new_held
+from sim.geometry import area, intersect_convex, to_world
+from sim.kernel import penetration
+from sim.scenario import load_scenario, parse_scenario
 from sim.units import ms_to_kmh
-from sim.world import WHEEL_PRESETS, simulate
+from sim.world import WHEEL_PRESETS, SimConfig, World, kernel_shapes, simulate
 
-from conftest import SCENARIOS
+from conftest import SCENARIOS, scenario_dict
 
 TESTS = ["t1", "t2", "t3", "t4", "t5"]
 
@@ -22,20 +25,31 @@ def jari(name):
     return load_scenario(os.path.join(SCENARIOS, f"jari_{name}.toml"))
 
 
-def at_test_speeds(name, wheels_a):
+def at_test_speeds(name, wheels_a, e=(0.10, 0.0), wheels_b="locked"):
     scn = jari(name)
     speeds = {v.id: v.measured_speed_kmh for v in scn.vehicles}
-    tr = simulate(scn, speeds, {"A": WHEEL_PRESETS[wheels_a], "B": WHEEL_PRESETS["locked"]},
-                  restitution=(0.10, 0.0), second_restitution=(0.10, 0.0))
+    tr = simulate(scn, speeds, {"A": WHEEL_PRESETS[wheels_a], "B": WHEEL_PRESETS[wheels_b]},
+                  restitution=e, second_restitution=e)
     return scn, tr
 
 
+def depths(tr):
+    """Signed penetration of the crushed bodies at every recorded sample (positive: inside)."""
+    sh = kernel_shapes([list(p) for p in tr.outlines])
+    buf = np.zeros((sh.pieces.shape[1], sh.pieces.shape[2], 2))
+    return np.array([penetration(s, sh.pieces, sh.npieces, sh.nverts, sh.radius, buf, buf.copy()) for s in tr.states])
+
+
+def overlap_m2(tr, s):
+    return sum(area(o) for pa in tr.outlines[0] for pb in tr.outlines[1]
+               if len(o := intersect_convex(to_world(pa, *s[0, :3]), to_world(pb, *s[1, :3]))) >= 3)
+
+
 def achieved_normal_restitution(scn, e):
-    """From the impact's pre-impact velocities and the velocity changes of its impulses, at the
-    body points that were at its centre when it began (worked out here, not read from the event)."""
-    tau = np.array([e.normal[1], -e.normal[0]])
+    """From the impact's pre-impact velocities and its velocity changes, at the body points that
+    were at its centre (worked out here, not read from the event)."""
     eta = np.array(e.normal)
-    cg = [np.array((v.impact.x, v.impact.y)) for v in scn.vehicles]
+    cg = [np.array((v.impact.x, v.impact.y)) if e.index == 1 else None for v in scn.vehicles]
     u = []
     for vel in (e.pre, {k: tuple(np.add(e.pre[k], e.velocity_change[k])) for k in e.pre}):
         pts = []
@@ -44,99 +58,106 @@ def achieved_normal_restitution(scn, e):
             vx, vy, w = vel[vid]
             pts.append(np.array([vx - w * r[1], vy + w * r[0]]))
         u.append(pts[1] - pts[0])
-    return -float(u[1] @ eta) / float(u[0] @ eta), float(u[0] @ tau)
+    return -float(u[1] @ eta) / float(u[0] @ eta)
 
 
-@pytest.mark.parametrize("wheels_a", ["locked", "front"])
+def test_all_rolling_t2_never_overlaps_more_than_a_centimetre():
+    # the case where car A drove 1.65 m into B and out the other side
+    _, tr = at_test_speeds("t2", "free", (0.0, -1.0), "free")
+    assert all(tr.at_rest)
+    assert depths(tr)[1:].max() < 0.01
+    assert max(overlap_m2(tr, s) for s in tr.states[1:]) < 0.03
+    ph = tr.impact(1).contact_phase
+    assert ph is not None and ph.end_time_s - ph.start_time_s > 1.0  # the cars pushed each other a while
+
+
+def test_a_free_rolling_car_catching_a_locked_one_rests_against_it_not_inside(rear_end):
+    # A rolls freely into B, which is locked: A pushes B until both stop
+    tr = simulate(rear_end, {"A": 50.0, "B": 20.0}, {"A": WHEEL_PRESETS["free"], "B": WHEEL_PRESETS["locked"]},
+                  restitution=(0.1, 0.0), second_restitution=(0.1, 0.0))
+    assert all(tr.at_rest)
+    d = depths(tr)
+    assert d[1:].max() < 0.01  # never more than a centimetre inside, at any sample
+    assert -0.02 < d[-1] < 0.01  # and at rest it is in contact: not inside, not apart
+    ph = tr.impact(1).contact_phase
+    assert ph is not None and ph.energy_dissipated_j > 0.0
+    # the push is a force between the cars: momentum passes from A to B, none is made
+    m = {v.id: v.mass for v in rear_end.vehicles}
+    dp = [m["A"] * ph.velocity_change["A"][k] + m["B"] * ph.velocity_change["B"][k] for k in range(2)]
+    assert dp == pytest.approx([0.0, 0.0], abs=1e-6 * m["A"])
+    assert ph.velocity_change["A"][0] == pytest.approx(ph.impulse[0] / m["A"], rel=1e-9)
+    assert ph.velocity_change["B"][0] > 0.5  # B was pushed along
+
+
+@pytest.mark.parametrize("e_t", [-1.0, -0.5, 0.0])
 @pytest.mark.parametrize("name", TESTS)
-def test_first_impact_achieves_the_restitution_that_was_input(name, wheels_a):
-    scn, tr = at_test_speeds(name, wheels_a)
+def test_the_first_impact_achieves_its_normal_restitution_at_its_centre(name, e_t):
+    scn, tr = at_test_speeds(name, "front", (0.10, e_t))
     e = tr.impact(1)
-    e_n, _ = achieved_normal_restitution(scn, e)
-    assert e_n == pytest.approx(0.10, abs=0.05)
-    assert e.achieved_restitution[0] == pytest.approx(e_n, abs=1e-9)
-    # contacts before the bodies parted belong to this impact and gained no energy
-    assert not any(c.energy_gain for c in e.impulses)
+    assert achieved_normal_restitution(scn, e) == pytest.approx(0.10, abs=0.02)
+    assert e.achieved_restitution[0] == pytest.approx(achieved_normal_restitution(scn, e), abs=1e-9)
+    assert e.energy_dissipated_j > 0.0 and not e.energy_gain
+    # the tangential target is met unless the contact slid at its friction limit
+    if e.impulse_rule == "restitution" and math.isfinite(e.achieved_restitution[1]):
+        assert e.achieved_restitution[1] == pytest.approx(e_t, abs=1e-6)
+    p_n = -(e.impulse[0] * e.normal[0] + e.impulse[1] * e.normal[1])
+    p_t = abs(e.impulse[0] * e.normal[1] - e.impulse[1] * e.normal[0])
+    assert p_t <= SimConfig().contact_friction * p_n + 1e-6
 
 
 @pytest.mark.parametrize("name", TESTS)
-def test_an_impact_of_several_impulses_conserves_momentum_and_reports_their_sum(name):
+def test_an_impact_conserves_momentum_and_its_contact_phase_does_too(name):
     scn, tr = at_test_speeds(name, "front")
     m = {v.id: v.mass for v in scn.vehicles}
-    inertia = {v.id: v.yaw_inertia for v in scn.vehicles}
     a, b = scn.ids
     for e in tr.impacts:
-        total = np.sum([p for c in e.impulses for p in c.impulses], axis=0)
-        assert e.impulse == pytest.approx(tuple(total), abs=1e-6)
-        # delta-V is |sum P| / m, whatever the tyres did between the impulses
-        assert e.delta_v_kmh(a) == pytest.approx(ms_to_kmh(np.hypot(*total) / m[a]), rel=1e-9)
-        assert e.delta_v_kmh(b) == pytest.approx(ms_to_kmh(np.hypot(*total) / m[b]), rel=1e-9)
-        # linear momentum of the pair is unchanged by the impulses
+        assert e.contacts == 1
+        assert e.delta_v_kmh(a) == pytest.approx(ms_to_kmh(np.hypot(*e.impulse) / m[a]), rel=1e-9)
         dp = [m[a] * e.velocity_change[a][k] + m[b] * e.velocity_change[b][k] for k in range(2)]
-        assert dp == pytest.approx([0.0, 0.0], abs=1e-6 * np.hypot(*total))
-        # and so is angular momentum: each impulse acts at one point on both cars, and the
-        # yaw-rate changes carry exactly its moments about the CGs where the cars were
-        for i, (vid, sign) in enumerate(((a, 1.0), (b, -1.0))):
-            moment = sum(sign * ((pt[0] - c.cgs[i][0]) * p[1] - (pt[1] - c.cgs[i][1]) * p[0])
-                         for c in e.impulses for pt, p in zip(c.points, c.impulses))
-            assert inertia[vid] * e.velocity_change[vid][2] == pytest.approx(moment, rel=1e-9, abs=1e-9)
-        assert e.energy_dissipated_j == pytest.approx(sum(c.energy_dissipated_j for c in e.impulses), rel=1e-12)
-        assert e.duration_s >= 0.0 and (e.end_time_s is None or e.end_time_s >= e.time_s)
+        assert dp == pytest.approx([0.0, 0.0], abs=1e-6 * np.hypot(*e.impulse))
+        ph = e.contact_phase
+        if ph is not None:
+            dp = [m[a] * ph.velocity_change[a][k] + m[b] * ph.velocity_change[b][k] for k in range(2)]
+            assert dp == pytest.approx([0.0, 0.0], abs=1e-6 * max(1.0, np.hypot(*ph.impulse)))
+            assert e.time_s <= ph.start_time_s <= ph.end_time_s
 
 
-def angular_momentum(a, va, b, vb):
-    """Of both cars about the origin."""
-    return sum(bd.mass * (bd.cg[0] * v[1] - bd.cg[1] * v[0]) + bd.inertia * v[2] for bd, v in ((a, va), (b, vb)))
+def test_contact_forces_are_equal_opposite_bounded_by_friction_and_only_push():
+    scn = jari("t3")
+    w = World(scn)
+    sh = w._shapes
+    s = np.array([[v.impact.x, v.impact.y, v.impact.heading_rad, 0.0, 0.0, 0.0] for v in scn.vehicles])
+    s[0, 0] += 0.01  # A 1 cm further into B
+    s[0, 3:] = (1.0, 0.3, 0.4)  # closing and sliding
+    held = new_held(0.5, 20.0, 1.0, 0.01, 0.1)
+    buf = np.zeros((sh.pieces.shape[1], sh.pieces.shape[2], 2))
+    gf = np.zeros((2, 3))
+    n, power = contact_forces(s, w._params.car, sh, held.cfg, buf, buf.copy(), np.zeros((32, 5)), gf)
+    assert n > 0
+    assert gf[0, :2] == pytest.approx(-gf[1, :2], abs=1e-9)
+    # angular momentum about the origin: the forces act at one point on both cars
+    torque = sum(s[c, 0] * gf[c, 1] - s[c, 1] * gf[c, 0] + gf[c, 2] for c in range(2))
+    assert torque == pytest.approx(0.0, abs=1e-6 * np.hypot(*gf[0, :2]))
+    # on B the force points from A into B's side (+x here), and friction is within mu
+    f_n, f_t = gf[1, 0], abs(gf[1, 1])
+    assert f_n > 0.0 and f_t <= 0.5 * f_n + 1e-9
+    assert power < 0.0  # closing and sliding: the contact takes energy out
+    # apart, nothing
+    s[0, 0] -= 0.1
+    n, _ = contact_forces(s, w._params.car, sh, held.cfg, buf, buf.copy(), np.zeros((32, 5)), gf)
+    assert not gf.any()
 
 
-def test_a_plastic_contact_stops_the_approach_and_conserves_momenta():
-    a, b = Body2D(1200.0, 2000.0, (0.0, 0.0)), Body2D(1000.0, 1500.0, (3.0, 1.0))
-    va, vb = (8.0, 1.0, 0.5), (-2.0, 0.5, -1.0)
-    point, n = np.array([1.6, 0.7]), np.array([0.9, 0.3]) / math.hypot(0.9, 0.3)
-    ra, rb = point - a.cg, point - b.cg
-    r = plastic_contact(a, va, b, vb, ra, rb, n)
-    assert relative_velocity(r.post_a, ra, r.post_b, rb) @ n == pytest.approx(0.0, abs=1e-12)
-    p = a.mass * np.array(r.post_a[:2]) + b.mass * np.array(r.post_b[:2])
-    assert p == pytest.approx(a.mass * np.array(va[:2]) + b.mass * np.array(vb[:2]), rel=1e-12)
-    assert angular_momentum(a, r.post_a, b, r.post_b) == pytest.approx(angular_momentum(a, va, b, vb), rel=1e-12)
-
-    assert angular_momentum(a, r.post_a, b, r.post_b) == pytest.approx(angular_momentum(a, va, b, vb), rel=1e-12)
-    assert r.energy_dissipated_j > 0.0
-    assert kinetic_energy(a, r.post_a) + kinetic_energy(b, r.post_b) < kinetic_energy(a, va) + kinetic_energy(b, vb)
-    # contact points already parting get nothing
-    assert plastic_contact(a, r.post_a, b, r.post_b, ra, rb, n) is None or \
-        plastic_contact(a, r.post_a, b, r.post_b, ra, rb, n).impulses[0] == pytest.approx((0.0, 0.0), abs=1e-9)
-
-
-def test_a_contact_inside_the_pulse_holds_the_centre_and_stops_its_own_approach():
-    a, b = Body2D(1200.0, 2000.0, (0.0, 0.0)), Body2D(1000.0, 1500.0, (2.5, 1.8))
-    va, vb = (3.0, 0.2, 1.5), (1.0, -1.0, -0.5)
-    k, nk = np.array([1.2, 0.9]), np.array([0.0, 1.0])
-    q, nq = np.array([0.4, 1.0]), np.array([0.2, 1.0]) / math.hypot(0.2, 1.0)
-    lk = (k - a.cg, k - b.cg)
-    lq = (q - a.cg, q - b.cg)
-    du = 0.3  # the normal change still owed at the centre
-    before = relative_velocity(va, *[lk[0]], vb, lk[1]) @ nk
-    r = contact_keeping_centre(a, va, b, vb, lk, lk, nk, du, lq, nq)
-    assert r is not None and r.rule == "centre kept"
-    assert relative_velocity(r.post_a, lq[0], r.post_b, lq[1]) @ nq == pytest.approx(0.0, abs=1e-12)
-    assert relative_velocity(r.post_a, lk[0], r.post_b, lk[1]) @ nk == pytest.approx(before + du, abs=1e-12)
-    # both impulses act along their normals only: nothing tangential is added
-    for p, n in zip(r.impulses, (nk, nq)):
-        assert abs(p[0] * n[1] - p[1] * n[0]) < 1e-9
-    p = a.mass * np.array(r.post_a[:2]) + b.mass * np.array(r.post_b[:2])
-    assert p == pytest.approx(a.mass * np.array(va[:2]) + b.mass * np.array(vb[:2]), rel=1e-12)
-    assert angular_momentum(a, r.post_a, b, r.post_b) == pytest.approx(angular_momentum(a, va, b, vb), rel=1e-12)
-
-
-def test_the_report_gives_the_achieved_restitution_and_no_negative_zero(capsys):
+def test_the_report_gives_the_impulse_and_its_contact_phase_and_no_negative_zero(capsys):
     from crashrecon.cli import main
     path = os.path.join(SCENARIOS, "jari_t3.toml")
     assert main(["simulate", path, "--speed", "A=49.7", "--speed", "B=16.3", "--wheels", "A=locked",
                  "--wheels", "B=locked", "--restitution", "0.1,0", "--second-restitution", "0.1,0"]) == 0
     out = capsys.readouterr().out
-    line = next(ln for ln in out.splitlines() if ln.startswith("impact 1"))
-    assert "achieved at its centre e_n 0.10" in line and "impulses" in line
+    lines = out.splitlines()
+    i = next(k for k, ln in enumerate(lines) if ln.startswith("impact 1"))
+    assert "achieved at its centre e_n 0.10" in lines[i]
+    assert any(ln.strip().startswith("then in contact t=0.000-") and "steps held" in ln for ln in lines[i + 1:i + 3])
     assert not re.search(r"-0\.0+(?![0-9])", out)  # no negative zero
 
 
@@ -157,3 +178,35 @@ def test_pdof_and_ees_of_a_rear_end_and_a_t_bone(rear_end):
     # equal crush areas at equal stiffness: the energy splits in inverse proportion to mass
     ratio = (e.ees_kmh["A"] / e.ees_kmh["B"]) ** 2
     assert ratio == pytest.approx(scn.vehicles[1].mass / scn.vehicles[0].mass, rel=1e-6)
+
+
+def test_separating_cars_are_finished_in_closed_form(rear_end):
+    # B pulls away from A, both rolling: stepped to rest they need tens of seconds; the closed
+    # form must finish them (it used to refuse whenever their paths came within their radii)
+    fast = dataclasses.replace(rear_end)
+    tr = simulate(fast, {"A": 40.0, "B": 10.0}, {"A": WHEEL_PRESETS["free"], "B": WHEEL_PRESETS["free"]},
+                  restitution=(0.3, 0.0))
+    stepped = simulate(fast, {"A": 40.0, "B": 10.0}, {"A": WHEEL_PRESETS["free"], "B": WHEEL_PRESETS["free"]},
+                       restitution=(0.3, 0.0), config=SimConfig(coast=False, max_time_s=120.0))
+    assert all(tr.at_rest) and all(stepped.at_rest)
+    assert tr.duration_s > 30.0  # followed past the step limit, not cut at it
+    for c in range(2):
+        a, b = tr.rest_pose(c), stepped.rest_pose(c)
+        assert math.hypot(a.x - b.x, a.y - b.y) < 0.01 and abs(a.heading_deg - b.heading_deg) < 0.01
+
+
+def test_a_car_spinning_out_from_a_tiny_yaw_rate_is_stepped_not_finished_straight():
+    # rear wheels locked, fronts rolling: running straight is unstable, and a yaw rate of 5e-4
+    # rad/s grows into a spin. Finishing it as straight put it metres and tens of degrees off.
+    doc = scenario_dict()
+    doc["vehicle"][1]["impact"]["x"] = 40.0  # B far ahead: A runs alone
+    doc["vehicle"][1]["rest"]["x"] = 50.0
+    scn = parse_scenario(doc, "alone")
+    w = World(scn)
+    wheels = (WHEEL_PRESETS["rear"], WHEEL_PRESETS["locked"])
+    vel = ((20.0, 0.0, 5e-4), (0.0, 0.0, 0.0))
+    coasted = w.run_out(np.array([[0.0, 0.0, 0.0], [40.0, 0.0, 0.0]]), vel, wheels)
+    stepped = World(scn, SimConfig(coast=False)).run_out(np.array([[0.0, 0.0, 0.0], [40.0, 0.0, 0.0]]), vel, wheels)
+    a, b = coasted.rest_pose(0), stepped.rest_pose(0)
+    assert abs(b.heading_deg) > 10.0  # it does spin out
+    assert math.hypot(a.x - b.x, a.y - b.y) < 0.01 and abs(a.heading_deg - b.heading_deg) < 0.1
