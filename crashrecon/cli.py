@@ -507,11 +507,17 @@ def _render_study(args, doc: dict) -> int:
     if args.gif or args.mp4 or args.report:
         raise UsageError(f"{args.result}: an uncertainty study has no trajectory to animate or report; "
                          "use --png for its chart (uncertainty --report writes the page)")
+    vehicles = doc.get("vehicles")
+    if not isinstance(vehicles, dict) or len(vehicles) != 2:
+        raise UsageError(f"{args.result}: damaged result file: vehicles must hold the two cars of the study")
     try:
         with Outputs() as out:
             write_uncertainty_chart(doc, out.stage(args.png))
-    except (KeyError, TypeError, IndexError) as e:
-        raise UsageError(f"{args.result}: not a complete uncertainty study (missing {e})") from None
+    except KeyError as e:
+        raise UsageError(f"{args.result}: damaged result file: not a complete uncertainty study (missing {e})") from None
+    except (TypeError, IndexError, ValueError, AttributeError, OverflowError) as e:
+        # a value of the wrong kind where the chart reads a number, a list or a table
+        raise UsageError(f"{args.result}: damaged result file: {' '.join(str(e).split())[:160]}") from None
     print(f"wrote {args.png}")
     return 0
 

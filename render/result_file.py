@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from sim.textfile import TextFileError, read_text
-from sim.trajectory import Trajectory
+from sim.trajectory import VX, VY, X, Y, Trajectory
 from sim.vehicle import Pose
 
 from . import RenderError
@@ -75,6 +75,25 @@ MAX_DURATION_S = 3600.0
 minutes at most; hours mean a damaged or foreign file (and pictures of it would never finish)."""
 
 
+MAX_COORDINATE_M = 1e5
+"""Farthest a car can be from the origin: scenario poses lie within 10 km of it and a car slides a
+few hundred metres at most; a larger number is damage (it would draw an empty plate)."""
+MAX_SPEED_MS = 1000.0
+"""Fastest a car can move: the speeds given are at most 300 km/h (83 m/s)."""
+MAX_BODY_M = 50.0
+"""Largest body coordinate (outlines and wheels are in the body frame; a car is at most 25 m)."""
+
+
+def _beyond(values: np.ndarray, limit: float) -> float | None:
+    """The largest magnitude in ``values`` when it exceeds ``limit``, else ``None``."""
+    top = float(np.max(np.abs(values))) if values.size else 0.0
+    return top if top > limit else None
+
+
+def _body_sized(points: np.ndarray) -> bool:
+    return bool(np.all(np.isfinite(points))) and _beyond(points, MAX_BODY_M) is None
+
+
 def check_trajectory(tr: Trajectory) -> str | None:
     """What makes ``tr`` unusable for drawing, or ``None`` when it is fine."""
     if len(tr.ids) != 2 or not all(isinstance(i, str) for i in tr.ids) or tr.ids[0] == tr.ids[1]:
@@ -89,6 +108,14 @@ def check_trajectory(tr: Trajectory) -> str | None:
                 "(a car is followed to rest for at most 30 s, then in closed form)")
     if not np.all(np.isfinite(tr.states)):
         return "states must be finite"
+    if tr.states.ndim != 3 or tr.states.shape[1:] != (2, 6) or tr.states.shape[0] != n:
+        return "states must hold one row of 6 numbers per car for every sample"
+    far = _beyond(tr.states[..., [X, Y]], MAX_COORDINATE_M)
+    if far is not None:
+        return f"a car's position reaches {far:.3g} m, beyond the {MAX_COORDINATE_M:g} m a scene can span"
+    fast = _beyond(tr.states[..., [VX, VY]], MAX_SPEED_MS)
+    if fast is not None:
+        return f"a car's velocity reaches {fast:.3g} m/s, beyond the {MAX_SPEED_MS:g} m/s a car can have"
     for name, group in (("outlines", tr.outlines), ("original_outlines", tr.original_outlines),
                         ("wheel_positions", tr.wheel_positions), ("wheels_locked", tr.wheels_locked)):
         if len(group) != 2:
@@ -97,18 +124,20 @@ def check_trajectory(tr: Trajectory) -> str | None:
         if len(tr.outlines[c]) < 1:
             return f"outlines[{c}] is empty"
         for p in tr.outlines[c]:
-            if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3 or not np.all(np.isfinite(p)):
-                return f"outlines[{c}] must be polygons of at least 3 finite (x, y) points"
+            if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3 or not _body_sized(p):
+                return f"outlines[{c}] must be polygons of at least 3 finite (x, y) points on the body"
         o = tr.original_outlines[c]
-        if o.ndim != 2 or o.shape[1] != 2 or o.shape[0] < 3 or not np.all(np.isfinite(o)):
-            return f"original_outlines[{c}] must be a polygon of finite (x, y) points"
-        if tr.wheel_positions[c].shape != (4, 2) or not np.all(np.isfinite(tr.wheel_positions[c])):
-            return f"wheel_positions[{c}] must be 4 finite (x, y) points"
+        if o.ndim != 2 or o.shape[1] != 2 or o.shape[0] < 3 or not _body_sized(o):
+            return f"original_outlines[{c}] must be a polygon of finite (x, y) points on the body"
+        if tr.wheel_positions[c].shape != (4, 2) or not _body_sized(tr.wheel_positions[c]):
+            return f"wheel_positions[{c}] must be 4 finite (x, y) points on the body"
         if len(tr.wheels_locked[c]) != 4:
             return f"wheels_locked[{c}] must have 4 entries"
     for e in tr.impacts:
         if len(e.center) != 2 or not all(_number(v) is not None for v in e.center):
             return f"impact {e.index}: center must be finite (x, y)"
+        if _beyond(np.asarray(e.center, float), MAX_COORDINATE_M) is not None:
+            return f"impact {e.index}: center lies beyond the {MAX_COORDINATE_M:g} m a scene can span"
         for vid, v in (*e.pre.items(), *e.post.items()):
             if len(v) != 3 or not all(_number(x) is not None for x in v):
                 return f"impact {e.index}: velocities of {vid} must be 3 finite numbers"

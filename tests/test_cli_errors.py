@@ -497,3 +497,93 @@ def test_losing_the_dask_scheduler_is_one_line_naming_it(tmp_path):
     assert proc.returncode == 2 and err.count("\n") == 1, err[-2000:]
     assert f"lost the Dask scheduler at {address}" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t3.toml"]
+
+
+def _result_file(tmp_path, capsys):
+    res = tmp_path / "r.json"
+    assert _simulate(_ok_scenario(tmp_path), "--json", str(res)) == 0
+    capsys.readouterr()
+    return res, json.loads(res.read_text())
+
+
+@pytest.mark.parametrize("damage", [
+    lambda d: d["trajectory"]["states"][-1][0].__setitem__(0, 1e300),
+    lambda d: d["trajectory"]["states"][0][1].__setitem__(4, -1e12),
+    lambda d: d["trajectory"]["original_outlines"][0][0].__setitem__(1, 1e300),
+    lambda d: d["trajectory"]["wheel_positions"][1][2].__setitem__(0, 5e6),
+])
+def test_a_result_with_impossible_numbers_is_a_damaged_file(tmp_path, capsys, damage):
+    res, d = _result_file(tmp_path, capsys)
+    damage(d)
+    res.write_text(json.dumps(d))
+    rc = main(["render", str(res), "--png", str(tmp_path / "p.png")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "r.json: damaged trajectory" in err
+    assert not (tmp_path / "p.png").exists()
+
+
+def _study_doc():
+    from search.uncertainty import FORMAT
+
+    row = {"median": 40.0, "p05": 38.0, "p95": 42.0, "mean": 40.0, "sd": 1.0}
+    return {"format": FORMAT, "scenario": "s", "samples": 4, "seed": 1, "converged_samples": 2,
+            "vehicles": {vid: {"speed_kmh": dict(row), "nominal_speed_kmh": 40.0, "measured_speed_kmh": None}
+                         for vid in ("A", "B")},
+            "sensitivity": {"A": [{"input": "road.friction", "rank_correlation": 0.5}], "B": []},
+            "sample_results": [{"modes": [{"inside": True, "speeds_kmh": [40.0, 41.0]}]}] * 2}
+
+
+@pytest.mark.parametrize("damage", [
+    lambda d: d["vehicles"]["A"]["speed_kmh"].__setitem__("median", "x"),
+    lambda d: d["vehicles"]["B"].__setitem__("nominal_speed_kmh", [1, 2]),
+    lambda d: d["sensitivity"]["A"][0].__setitem__("rank_correlation", "strong"),
+    lambda d: d.__setitem__("vehicles", {}),
+    lambda d: d["sample_results"][0].__setitem__("modes", 7),
+])
+def test_render_of_a_damaged_study_is_one_line(tmp_path, capsys, damage):
+    d = _study_doc()
+    png = tmp_path / "ok.png"
+    (tmp_path / "s.json").write_text(json.dumps(d))
+    assert main(["render", str(tmp_path / "s.json"), "--png", str(png)]) == 0 and png.exists()
+    damage(d)
+    (tmp_path / "s.json").write_text(json.dumps(d))
+    capsys.readouterr()
+    rc = main(["render", str(tmp_path / "s.json"), "--png", str(tmp_path / "bad.png")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "s.json: damaged result file" in err
+    assert not (tmp_path / "bad.png").exists()
+
+
+def test_random_damage_to_a_result_file_renders_or_is_one_line(tmp_path, capsys):
+    # every leaf of a result file replaced by a value of a wrong kind, a hundred times
+    import random
+
+    res, base = _result_file(tmp_path, capsys)
+    rng = random.Random(19)
+    junk = ["x", -1.0, 1e300, -1e300, None, True, [], {}, [1.0, 2.0, 3.0], 0]
+
+    def leaves(d, prefix=()):
+        if isinstance(d, dict):
+            keys = list(d)
+        else:  # the ends of a long list of samples stand for all of it
+            keys = list(range(len(d))) if len(d) < 8 else [0, 1, -2, -1]
+        for k in keys:
+            v = d[k]
+            if isinstance(v, (dict, list)) and v:
+                yield from leaves(v, prefix + (k,))
+            else:
+                yield prefix + (k,)
+
+    paths = list(leaves(base))
+    for n in range(100):
+        d = json.loads(json.dumps(base))
+        p = rng.choice(paths)
+        target = d
+        for k in p[:-1]:
+            target = target[k]
+        target[p[-1]] = rng.choice(junk)
+        res.write_text(json.dumps(d))
+        png = tmp_path / f"p{n}.png"
+        rc = main(["render", str(res), "--png", str(png)])
+        err = capsys.readouterr().err
+        assert (rc == 0 and png.exists()) or (rc == 2 and err.count("\n") == 1 and not png.exists()), (p, err)
