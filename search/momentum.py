@@ -299,8 +299,9 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
         e1, fit, traj, r = _check(scn, world, vel, use, centre, opts, counter)
         if r is not None:
             runs.append(optimizer_record("forward check: restitution polished", r, use.wheels))
-        # a given sideslip is evidence, not a fitted motion: it makes nothing implausible
-        plausible = any(slip) or not motion_warnings(scn, motions, "momentum")
+        # a given sideslip is evidence, not a fitted motion: it makes nothing implausible; a car
+        # that moved backwards along its heading is no answer, given sideslip or not
+        plausible = not _backwards(scn, use) and (any(slip) or not motion_warnings(scn, motions, "momentum"))
         trials.append(WheelTrial(use.wheels, fit.objective, fit.inside, "full", use.speeds_kmh, plausible))
         checked.append((use, fit, traj, motions, e1, centre_used))
         if progress is not None:
@@ -322,7 +323,11 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
         verdict = "ambiguous"
         notes.append(f"ambiguous: {unchecked} more combinations balance momentum but were not checked forward, so "
                      "one fitting combination does not make the answer unique")
-    notes += verdict_notes(scn, verdict, trials, fit)
+    backwards = _backwards(scn, use)
+    if backwards:
+        notes.append(_backwards_note(backwards))
+    # the shared words for "implausible" speak of sideslip and spin; here the reason is given above
+    notes += [n for n in verdict_notes(scn, verdict, trials, fit) if not (backwards and n.startswith("implausible"))]
     ranking = [{"wheels": {scn.ids[c]: list(s.wheels[c]) for c in range(2)}, "speeds_kmh": list(s.speeds_kmh),
                 "runout_cost": s.runout_cost, "line_gap_m": s.line_gap_m, "score": s.score} for s in ranked[:16]]
     stages = {"momentum": _solution_dict(use, centre_used), "lock_state_ranking": ranking,
@@ -351,6 +356,17 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
                      "dt_s": opts.config.dt_s, "crush": opts.config.crush},
         notes=tuple(notes), stages=stages, optimizer_runs=tuple(runs),
     )
+
+
+def _backwards(scn: Scenario, sol: MomentumSolution) -> list[tuple[str, float]]:
+    """The cars whose pre-impact speed along their direction of travel comes out below zero."""
+    return [(v.id, sol.speeds_kmh[c]) for c, v in enumerate(scn.vehicles) if sol.speeds_kmh[c] < 0.0]
+
+
+def _backwards_note(backwards: list[tuple[str, float]]) -> str:
+    cars = ", ".join(f"{vid} at {kmh:.1f} km/h" for vid, kmh in backwards)
+    return (f"a speed below zero is no answer: momentum puts {cars} moving backwards along the heading before "
+            "the impact; check the headings, the rest poses and the lock states")
 
 
 def _solution_notes(scn: Scenario, s: MomentumSolution, e_used, centre_used: str) -> list[str]:
