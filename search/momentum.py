@@ -39,7 +39,7 @@ from sim.world import Motion, World, initial_velocity
 
 from .common import SearchOptions, check_can_start, optimizer_record, verdict_notes
 from .evidence import evaluate, motion_warnings
-from .result import Reconstruction, WheelTrial, fitting_trials, verdict_of
+from .result import Reconstruction, WheelTrial, answer_key, fitting_trials, verdict_of
 from .runout import Inversion, invert_alone, pose_cost
 
 PARALLEL_SIN = math.sin(math.radians(10.0))
@@ -308,8 +308,8 @@ def reconstruct_momentum(scn: Scenario, opts: SearchOptions = SearchOptions(),
             progress.update(counter[0] - before)
     verdict = verdict_of(trials)
     unchecked = len(balanced) - len(to_check)
-    order = sorted(range(len(checked)), key=lambda i: (not (trials[i].inside and trials[i].plausible),
-                                                       checked[i][1].objective))
+    order = sorted(range(len(checked)), key=lambda i: answer_key(trials[i].inside, trials[i].plausible,
+                                                                  checked[i][1].objective))
     use, fit, traj, motions, e1, centre_used = checked[order[0]]
     notes = list(traj.notes) + ([] if any(slip) else motion_warnings(scn, motions, "momentum"))
     if any(slip):

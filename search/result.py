@@ -59,6 +59,13 @@ def verdict_of(trials) -> str:
     return "ambiguous" if len(plausible) > 1 else "converged"
 
 
+def answer_key(inside: bool, plausible: bool, objective: float) -> tuple[int, float]:
+    """How a method picks its headline answer among its candidates, smallest first, so that the
+    answer is the one the verdict speaks of (:func:`verdict_of`): a plausible fit, then a fit
+    with a flagged motion (the implausible verdict), then the smallest objective (nothing fits)."""
+    return (0 if inside and plausible else 1 if inside else 2, objective)
+
+
 @dataclass(frozen=True, eq=False)
 class Reconstruction:
     """Everything a caller needs from a reconstruction, whichever method made it."""

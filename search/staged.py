@@ -27,7 +27,7 @@ from sim.world import Motion, World, initial_velocity
 from .evidence import evaluate, motion_warnings
 from .common import SearchOptions, check_can_start, optimizer_record, verdict_notes
 from .locks import wheel_options
-from .result import Reconstruction, WheelTrial, verdict_of
+from .result import Reconstruction, WheelTrial, answer_key, verdict_of
 from .runout import guesses, pose_cost
 from .second_impact import estimate_second_impact
 
@@ -140,8 +140,7 @@ def reconstruct_staged(scn: Scenario, opts: SearchOptions = SearchOptions(),
         sp = tuple(out["motions"][v.id].speed_kmh for v in scn.vehicles)
         out["plausible"] = not motion_warnings(scn, out["motions"], "staged")
         trials.append(WheelTrial(combo, out["fit"].objective, out["fit"].inside, "full", sp, out["plausible"]))
-        # a plausible motion that fits beats any other; then the smaller objective
-        key = (not (out["fit"].inside and out["plausible"]), out["fit"].objective)
+        key = answer_key(out["fit"].inside, out["plausible"], out["fit"].objective)
         if best is None or key < best_key:
             best, best_key = out, key
     notes = list(best["notes"]) + list(best["trajectory"].notes)
