@@ -92,8 +92,6 @@ def _pair(text: str, flag: str) -> tuple[float, float]:
 
 def _check_outputs(args, inputs: tuple[str, ...] = (), max_duration_s: float | None = None) -> None:
     # every output setting is checked before any work, so a bad one leaves nothing written
-    from render.animation import MAX_FRAMES  # noqa: PLC0415
-
     if getattr(args, "fps", None) is not None and not 1 <= args.fps <= 120:
         raise UsageError(f"--fps {args.fps}: must lie between 1 and 120")
     sf = getattr(args, "speed_factor", None)
@@ -103,11 +101,8 @@ def _check_outputs(args, inputs: tuple[str, ...] = (), max_duration_s: float | N
         path = getattr(args, flag, None)
         if path is not None and Path(path).suffix.lower() != f".{flag}":
             raise UsageError(f"--{flag} {path}: the file name must end in .{flag}")
-    if (getattr(args, "gif", None) or getattr(args, "mp4", None)) and max_duration_s is not None:
-        frames = max_duration_s * args.speed_factor * args.fps
-        if frames > MAX_FRAMES:
-            raise UsageError(f"--fps {args.fps} --speed-factor {sf:g}: up to {frames:.0f} frames for "
-                             f"{max_duration_s:g} s of motion, more than {MAX_FRAMES}; lower --fps or --speed-factor")
+    if max_duration_s is not None:
+        _check_frames(args, max_duration_s)
     report_path = getattr(args, "report", None)
     if report_path is not None and Path(report_path).suffix.lower() not in (".html", ".htm"):
         raise UsageError(f"--report {report_path}: the file name must end in .html")
@@ -116,6 +111,20 @@ def _check_outputs(args, inputs: tuple[str, ...] = (), max_duration_s: float | N
         check_paths(flags, inputs)
     except OutputError as e:
         raise UsageError(str(e)) from None
+
+
+def _check_frames(args, duration_s: float) -> None:
+    """Refuse an animation longer than the frame cap, judged on the motion's real duration (known
+    up front for a saved result, after the run for a simulation), before anything is written."""
+    from render.animation import MAX_FRAMES, frame_count  # noqa: PLC0415
+
+    animated = [f"--{f} {getattr(args, f)}" for f in ("gif", "mp4", "report") if getattr(args, f, None)]
+    if not animated:
+        return
+    n = frame_count(duration_s, args.fps, args.speed_factor)
+    if n > MAX_FRAMES:
+        raise UsageError(f"{animated[0]}: {n} frames for the {duration_s:.2f} s of motion at --fps {args.fps} and "
+                         f"--speed-factor {args.speed_factor:g}, more than {MAX_FRAMES}; lower --fps or --speed-factor")
 
 
 def _warn(*sources) -> None:
@@ -183,7 +192,7 @@ def _write_report(args, out: Outputs, doc: dict, traj, measured, title: str, spe
 def cmd_simulate(args) -> int:
     """Forward simulation from given pre-impact speeds."""
     scn = load_scenario(args.scenario)
-    _check_outputs(args, (args.scenario,), SimConfig().max_time_s)
+    _check_outputs(args, (args.scenario,))
     speeds = _per_car(args.speed, "--speed", scn, _number(*SPEED_KMH, "km/h"))
     missing = [v for v in scn.ids if v not in speeds]
     if missing:
@@ -203,6 +212,7 @@ def cmd_simulate(args) -> int:
     vel = tuple(initial_velocity(v, Motion(speeds[v.id], headings.get(v.id), yaw.get(v.id, 0.0)))
                 for v in scn.vehicles)
     traj = world.run(vel, locks, e1, e2)
+    _check_frames(args, traj.duration_s)
     assumptions = simulation_assumptions(scn, world, locks, wheels, e1, e2, headings, yaw)
     print(f"{scn.name}: forward simulation, {scn.source}")
     for line in assumption_lines(assumptions):
@@ -238,7 +248,7 @@ def _scenario_for_search(args) -> Scenario:
     from search import SearchError, check_can_start  # noqa: PLC0415
 
     scn = load_scenario(args.scenario)
-    _check_outputs(args, (args.scenario,), SimConfig().max_time_s)
+    _check_outputs(args, (args.scenario,))
     try:
         check_can_start(scn)
     except SearchError as e:
@@ -267,6 +277,7 @@ def cmd_reconstruct(args) -> int:
     _warn(scn, World(scn, opts.config).first)  # the impact poses must touch before anything starts
     with _progress(args, f"{scn.name} {args.method}") as bar:
         r = reconstruct(scn, args.method, opts, wheels, progress=bar)
+    _check_frames(args, r.trajectory.duration_s)
     for line in report.format_reconstruction(r):
         print(line)
     with Outputs() as out:
@@ -771,7 +782,7 @@ def main(argv: list[str] | None = None) -> int:
 def _run(args) -> int:
     try:
         return args.func(args)
-    except (ScenarioError, SimulationError, UsageError) as e:
+    except (ScenarioError, SimulationError, UsageError, OutputError) as e:
         print(f"crashrecon {args.command}: error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except Exception as e:  # the one-line promise holds for anything the checks missed, too

@@ -97,11 +97,33 @@ class Outputs:
 
     def __exit__(self, exc_type, exc, tb) -> bool:
         if exc_type is None:
-            for tmp, final in self._staged:
-                os.replace(tmp, final)
-        else:
-            self.discard()
+            try:
+                for tmp, final in self._staged:
+                    os.replace(tmp, final)
+            except OSError as e:
+                self.discard()
+                raise OutputError(self._in_user_terms(e)) from None
+            return False
+        self.discard()
+        if isinstance(exc, OSError) or (isinstance(exc, Exception) and self._names_a_stage(exc)):
+            raise OutputError(self._in_user_terms(exc)) from None
         return False
+
+    def _names_a_stage(self, exc: BaseException) -> bool:
+        text = str(exc)
+        return any(tmp.name in text for tmp, _ in self._staged)
+
+    def _in_user_terms(self, exc: BaseException) -> str:
+        """The failure, naming the user's path in place of its temporary file (a disk that
+        fills up fails on the temporary file, which the user never asked for)."""
+        if isinstance(exc, OSError):
+            final = next((f for t, f in self._staged if exc.filename in (str(t), t)), None)
+            final = final or (self._staged[-1][1] if self._staged else None)
+            return f"{final}: cannot write: {exc.strerror or exc}; nothing written"
+        text = " ".join(str(exc).split())
+        for tmp, final in self._staged:
+            text = text.replace(str(tmp), str(final)).replace(tmp.name, final.name)
+        return text
 
     def discard(self) -> None:
         """Remove every temporary file written so far."""

@@ -587,3 +587,35 @@ def test_random_damage_to_a_result_file_renders_or_is_one_line(tmp_path, capsys)
         rc = main(["render", str(res), "--png", str(png)])
         err = capsys.readouterr().err
         assert (rc == 0 and png.exists()) or (rc == 2 and err.count("\n") == 1 and not png.exists()), (p, err)
+
+
+def test_the_frame_cap_is_judged_on_the_real_duration(tmp_path, capsys):
+    scn = _ok_scenario(tmp_path)
+    gif = tmp_path / "slow.gif"
+    # 30 s of motion at 250 frames a second would be 7500 frames; this crash lasts a few seconds
+    rc = _simulate(scn, "--json", str(tmp_path / "r.json"), "--gif", str(gif), "--speed-factor", "10", "--fps", "25")
+    d = json.loads((tmp_path / "r.json").read_text())
+    duration = d["trajectory"]["t"][-1]
+    assert duration * 250 < 3000 and rc == 0 and gif.exists()
+    capsys.readouterr()
+    rc = _simulate(scn, "--gif", str(tmp_path / "long.gif"), "--speed-factor", "50", "--fps", "120")
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and f"--gif {tmp_path / 'long.gif'}: " in err and "s of motion" in err
+    assert not (tmp_path / "long.gif").exists()
+
+
+def test_a_full_disk_names_the_users_path_not_a_temporary_file(tmp_path):
+    import resource
+
+    scn = _ok_scenario(tmp_path)
+
+    def small_files():  # what a full disk does to a write, without filling one
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+
+    out = tmp_path / "r.json"
+    res = subprocess.run([sys.executable, "-m", "crashrecon.cli", "simulate", str(scn), "--speed", "A=50",
+                          "--speed", "B=20", "--json", str(out), "--png", str(tmp_path / "r.png")],
+                         capture_output=True, text=True, cwd=ROOT, preexec_fn=small_files)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr[-2000:]
+    assert f"{out}: cannot write: File too large" in res.stderr and ".part" not in res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.toml"]
