@@ -178,13 +178,14 @@ def _page_pictures(args, traj, measured, title: str, speeds, evidence: dict) -> 
         return plate.read_bytes(), gif.read_bytes()
 
 
-def _write_report(args, out: Outputs, doc: dict, traj, measured, title: str, speeds) -> list[str]:
-    """The self-contained HTML page, with the plate and the animation embedded."""
+def _write_report(args, out: Outputs, doc: dict, traj, measured, title: str, speeds, evidence: dict) -> list[str]:
+    """The self-contained HTML page, with the plate (the same evidence as ``--png``) and the
+    animation embedded."""
     if not getattr(args, "report", None):
         return []
     from . import html_report  # noqa: PLC0415
 
-    plate, gif = _page_pictures(args, traj, measured, title, speeds, {})
+    plate, gif = _page_pictures(args, traj, measured, title, speeds, evidence)
     report.write_text(out.stage(args.report), html_report.build(report.finite(doc), plate, gif))
     return [f"wrote {args.report}"]
 
@@ -229,7 +230,8 @@ def cmd_simulate(args) -> int:
         if args.json:
             report.write_json(out.stage(args.json), doc)
         said += _write_media(args, out, traj, scn, speeds, f"{scn.name} (simulation)")
-        said += _write_report(args, out, doc, traj, _measured(scn), f"{scn.name} (simulation)", speeds)
+        said += _write_report(args, out, doc, traj, _measured(scn), f"{scn.name} (simulation)", speeds,
+                              _evidence(scn))
     for line in said:
         print(line)
     return 0
@@ -285,9 +287,9 @@ def cmd_reconstruct(args) -> int:
         doc = report.reconstruction_dict(r) if (args.json or args.report) else None
         if args.json:
             report.write_json(out.stage(args.json), doc)
-        label = f"{scn.name} ({r.method} reconstruction)"
+        label = f"{scn.name} ({r.method} reconstruction, {r.verdict.replace('_', ' ')})"
         said += _write_media(args, out, r.trajectory, scn, r.speeds_kmh, label)
-        said += _write_report(args, out, doc, r.trajectory, _measured(scn), label, r.speeds_kmh)
+        said += _write_report(args, out, doc, r.trajectory, _measured(scn), label, r.speeds_kmh, _evidence(scn))
     for line in said:
         print(line)
     return 0
@@ -370,7 +372,7 @@ def _write_study_report(args, out: Outputs, doc: dict, result, chart: bytes) -> 
     from . import html_report  # noqa: PLC0415
 
     r = result.nominal
-    title = f"{r.scenario.name} (nominal forward reconstruction)"
+    title = f"{r.scenario.name} (nominal forward reconstruction, {r.verdict.replace('_', ' ')})"
     plate, gif = _page_pictures(args, r.trajectory, _measured(r.scenario), title, r.speeds_kmh, _evidence(r.scenario))
     page = html_report.build_uncertainty(report.finite(doc), chart, report.finite(report.reconstruction_dict(r)),
                                          plate, gif)
@@ -492,23 +494,33 @@ def cmd_render(args) -> int:
     _check_outputs(args, (args.result,), data.trajectory.duration_s)
     measured = {k: v for k, v in data.measured_rest.items() if v is not None}
     progress = None if not args.quiet else False
+    title = _title_with_verdict(data.title, doc.get("verdict"))
     said = []
     with Outputs() as out:
         for path in (args.gif, args.mp4):
             if path:
-                n = write_animation_safe(data.trajectory, out.stage(path), args, measured, data.title, progress)
+                n = write_animation_safe(data.trajectory, out.stage(path), args, measured, title, progress)
                 said.append(f"wrote {path} ({n} frames, {args.fps} fps, speed factor {args.speed_factor:g})")
         if args.png:
             from render import write_plate  # noqa: PLC0415
-            write_plate(data.trajectory, out.stage(args.png), measured_rest=measured, title=data.title,
+            write_plate(data.trajectory, out.stage(args.png), measured_rest=measured, title=title,
                         speeds_kmh=data.speeds_kmh, marks=data.marks,
                         measured_second_impact=data.measured_second_impact)
             said.append(f"wrote {args.png}")
         if args.report:
-            said += _write_report(args, out, doc, data.trajectory, measured, data.title, data.speeds_kmh)
+            said += _write_report(args, out, doc, data.trajectory, measured, title, data.speeds_kmh,
+                                  {"marks": data.marks, "measured_second_impact": data.measured_second_impact})
     for line in said:
         print(line)
     return 0
+
+
+def _title_with_verdict(title: str, verdict) -> str:
+    """A reconstruction's picture title says its verdict: a plate of a search that found no fit
+    must not look like one of a fit."""
+    if not (isinstance(verdict, str) and verdict and title.endswith(" reconstruction)")):
+        return title
+    return f"{title[:-1]}, {verdict.replace('_', ' ')})"
 
 
 def _render_study(args, doc: dict) -> int:

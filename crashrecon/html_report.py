@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import base64
 import html
+import math
 
 from sim.vehicle import lock_bits
 
@@ -30,9 +31,12 @@ def _e(v) -> str:
     return html.escape(str(v))
 
 
-def _num(v, digits: int = 1, key: str | None = None) -> str:
-    text = num_text(v, digits)
+def _num(v, digits: int = 1, key: str | None = None, scale: float | None = None) -> str:
+    """A number cell; ``key`` names the JSON value it shows, ``scale`` what that value is
+    multiplied by for the page (J shown as kJ: 0.001)."""
+    text = num_text(None if v is None or scale is None else v * scale, digits) if scale else num_text(v, digits)
     attr = f' data-key="{_e(key)}"' if key else ""
+    attr += f' data-scale="{scale:g}"' if scale else ""
     return f'<td class="num"{attr}>{text}</td>'
 
 
@@ -68,7 +72,7 @@ def build(doc: dict, plate_png: bytes | None = None, animation_gif: bytes | None
     title = f"{name}: {method} reconstruction" if method else f"{name}: forward simulation"
     out = _head(title) + [f"<p>Scenario file: {_e(doc.get('scenario_file', '-'))}</p>"]
     if method:
-        out.append(f'<p class="verdict" data-key="verdict">{_e(doc.get("verdict", "-"))}</p>')
+        out.append(verdict_paragraph(doc))
     out += _result_body(doc, plate_png, animation_gif)
     out.append("</body></html>")
     return "\n".join(x for x in out if x)
@@ -116,7 +120,8 @@ def build_uncertainty(doc: dict, chart_png: bytes | None, nominal_doc: dict, pla
     notes = doc.get("notes") or []
     if notes:
         out.append("<h2>What the ranges mean</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
-    out.append(f"<h2>Nominal reconstruction ({_e(nominal_doc.get('verdict', '-'))})</h2>")
+    out.append("<h2>Nominal reconstruction</h2>")
+    out.append(verdict_paragraph(nominal_doc))
     out += _result_body(nominal_doc, plate_png, animation_gif)
     out.append("</body></html>")
     return "\n".join(x for x in out if x)
@@ -131,7 +136,8 @@ def _speeds(doc: dict) -> str:
         bits = lock_bits(v.get("wheels_locked", []))
         src = " (inferred)" if v.get("wheels_inferred") else ""
         rows.append(_row([f"<td>{_e(vid)}</td>", _num(v.get("pre_impact_speed_kmh"), 1, f"vehicles.{vid}.pre_impact_speed_kmh"),
-                          f'<td data-key="vehicles.{_e(vid)}.speed_interval_kmh">{_e(ivs)}</td>',
+                          (f'<td data-key="vehicles.{_e(vid)}.speed_interval_kmh">{_e(ivs)}</td>'
+                           if "speed_interval_kmh" in v else "<td>-</td>"),
                           _num(v.get("measured_speed_kmh"), 1, f"vehicles.{vid}.measured_speed_kmh"),
                           f"<td>{bits}{src}</td>"]))
     return "\n".join(rows) + "</table>"
@@ -153,25 +159,43 @@ def _impacts(doc: dict) -> str:
                       _num((e.get("pdof_deg") or {}).get(i), 0, f"impacts.{k}.pdof_deg.{i}"),
                       _num((e.get("ees_kmh") or {}).get(i), 1, f"impacts.{k}.ees_kmh.{i}")]
         ach = (e.get("achieved_restitution") or {}).get("normal")
-        cells += [_num(e["energy_dissipated_j"] / 1000.0, 1, f"impacts.{k}.energy_dissipated_kj"),
+        cells += [_num(e.get("energy_dissipated_j"), 1, f"impacts.{k}.energy_dissipated_j", scale=0.001),
                   _num(ach, 2, f"impacts.{k}.achieved_restitution.normal")]
         rows.append(_row(cells))
     basis = impacts[0].get("ees_basis")
     note = f"<p>EES: the dissipated energy split by {_e(basis)}.</p>" if basis else ""
-    return "\n".join(rows) + "</table>" + note
+    return "\n".join(rows) + "</table>" + note + _second_impact_evidence(doc)
+
+
+def _second_impact_evidence(doc: dict) -> str:
+    """How far the measured second-impact centre lies from the simulated one (the plate draws both)."""
+    k = doc.get("measured_second_impact")
+    if not (isinstance(k, list) and len(k) == 2):
+        return ""
+    where = (f'<span data-key="measured_second_impact">{num_text(k[0], 2)}, {num_text(k[1], 2)}</span>')
+    second = next((i for i, e in enumerate(doc.get("impacts", [])) if e.get("index") == 2), None)
+    if second is None:
+        return f"<p>Measured second-impact centre ({where}) m; the simulation has no second impact.</p>"
+    c = doc["impacts"][second]["center"]
+    gap = math.dist(c, k)
+    return (f"<p>Measured second-impact centre ({where}) m: {num_text(gap, 2)} m from the simulated one "
+            f'(<span data-key="impacts.{second}.center">{num_text(c[0], 2)}, {num_text(c[1], 2)}</span>) m.</p>')
 
 
 def _rest(doc: dict) -> str:
-    rows = ["<h2>Rest poses</h2><table><tr><th>car</th><th>simulated x, y m, heading deg</th>"
-            "<th>measured</th><th>error x m</th><th>error y m</th><th>error heading deg</th></tr>"]
+    rows = ["<h2>Rest poses</h2><table><tr><th>car</th><th>simulated x m</th><th>y m</th><th>heading deg</th>"
+            "<th>measured x m</th><th>y m</th><th>heading deg</th>"
+            "<th>error x m</th><th>error y m</th><th>error heading deg</th></tr>"]
     for vid, v in doc.get("vehicles", {}).items():
-        s, m, err = v.get("rest"), v.get("measured_rest"), v.get("rest_error")
-        sim = "-" if not s else f"{num_text(s['x'], 2)}, {num_text(s['y'], 2)}, {num_text(s['heading_deg'], 1)}"
-        meas = "-" if not m else f"{num_text(m['x'], 2)}, {num_text(m['y'], 2)}, {num_text(m['heading_deg'], 1)}"
-        cells = [f"<td>{_e(vid)}</td>", f"<td>{sim}</td>", f"<td>{meas}</td>"]
+        cells = [f"<td>{_e(vid)}</td>"]
+        for pose in ("rest", "measured_rest"):
+            p = v.get(pose)
+            cells += [_num(None if not p else p[k], d, f"vehicles.{vid}.{pose}.{k}" if p else None)
+                      for k, d in (("x", 2), ("y", 2), ("heading_deg", 1))]
+        err = v.get("rest_error")
         for k, d in (("x", 2), ("y", 2), ("heading_deg", 1)):
             val = None if not err else err[k]
-            cell = _num(val, d, f"vehicles.{vid}.rest_error.{k}")
+            cell = _num(val, d, f"vehicles.{vid}.rest_error.{k}" if err else None)
             if err and not err["inside_tolerance"][k]:
                 cell = cell.replace('class="num"', 'class="num out"')
             cells.append(cell)
@@ -184,20 +208,136 @@ def _rest(doc: dict) -> str:
 
 def _assumptions(doc: dict) -> str:
     a = doc.get("assumptions") or {}
-    items = []
-    for key in ("dt_s", "crush", "engine", "friction", "rolling_resistance"):
-        if key in a:
-            items.append(f"<li>{_e(key)}: {_e(a[key])}</li>")
-    fi = a.get("first_impact")
-    if isinstance(fi, dict):
-        items.append(f"<li>first impact: centre {_e(fi.get('center'))} from {_e(fi.get('center_source'))}, plane "
-                     f"{_e(fi.get('plane_angle_deg'))} deg from {_e(fi.get('plane_source'))}, overlap "
-                     f"{_e(fi.get('overlap_area_m2'))} m^2</li>")
-    r = a.get("restitution")
-    if r:
-        items.append(f"<li>restitution: {_e(r)}</li>")
-    for key in ("unknowns", "bounds", "fixed_restitution", "wheel_candidates", "start", "fit_impact_centre",
-                "pre_impact_velocity", "lock_states"):
-        if key in a:
-            items.append(f"<li>{_e(key)}: {_e(a[key])}</li>")
+    items = [f"<li>{_e(label)}: {_e(text)}</li>" for label, text in assumption_items(a)]
     return "<h2>Assumptions</h2><ul>" + "".join(items) + "</ul>" if items else ""
+
+
+LABELS = {
+    "dt_s": "time step", "contact_time_tol_s": "first touch of later contacts bisected to", "engine": "engine",
+    "crush": "overlap of the first impact taken as crush", "friction": "road friction",
+    "rolling_resistance": "rolling resistance", "cornering_stiffness_per_n_per_rad": "cornering stiffness",
+    "first_impact": "first impact", "later_impacts": "later impacts", "restitution": "restitution",
+    "wheels_locked": "wheels locked (LF RF LR RR)", "pre_impact_velocity": "pre-impact velocity",
+    "unknowns": "unknowns", "bounds": "bounds of the unknowns", "fixed_restitution": "restitution held fixed",
+    "wheel_candidates": "lock states tried", "start": "search start", "fit_impact_centre": "impact centre fitted",
+    "lock_states": "lock states", "sideslip_deg": "sideslip (deg)", "mark_sigma_m": "mark distance worth one tolerance",
+}
+"""What each assumption is called on the page; a key not listed is shown with its underscores as spaces."""
+
+UNITS = {"dt_s": (1000.0, "ms"), "contact_time_tol_s": (1e6, "us"), "mark_sigma_m": (1.0, "m"),
+         "cornering_stiffness_per_n_per_rad": (1.0, "/rad x wheel load")}
+
+
+def assumption_items(a: dict) -> list[tuple[str, str]]:
+    """``(label, text)`` per assumption: rounded numbers with units, no raw dicts or lists."""
+    out = []
+    for key, value in a.items():
+        label = LABELS.get(key, key.replace("_", " "))
+        if key in UNITS and isinstance(value, (int, float)) and not isinstance(value, bool):
+            factor, unit = UNITS[key]
+            out.append((label, f"{value * factor:g} {unit}"))
+        elif key == "first_impact" and isinstance(value, dict):
+            out.append((label, _first_impact_text(value)))
+        elif key in ("restitution", "later_impacts") and isinstance(value, dict):
+            out.append((label, _restitution_text(value)))
+        elif key == "wheels_locked" and isinstance(value, dict):
+            out.append((label, "; ".join(f"{vid} {lock_bits(w.get('LF_RF_LR_RR', []))} ({w.get('source', '-')})"
+                                         for vid, w in value.items() if isinstance(w, dict))))
+        elif key == "bounds" and isinstance(value, dict):
+            out.append((label, "; ".join(f"{k} {_plain(lo)} to {_plain(hi)}" for k, (lo, hi) in value.items())))
+        else:
+            out.append((label, _plain(value)))
+    return [(label, text) for label, text in out if text != ""]
+
+
+def _first_impact_text(fi: dict) -> str:
+    centre = fi.get("center") or [None, None]
+    parts = [f"centre ({num_text(centre[0], 2)}, {num_text(centre[1], 2)}) m from {fi.get('center_source', '-')}",
+             f"plane {num_text(fi.get('plane_angle_deg'), 1)} deg from {fi.get('plane_source', '-')}",
+             f"overlap {num_text(fi.get('overlap_area_m2'), 2)} m^2"]
+    lost = fi.get("crush_lost_m2")
+    if isinstance(lost, dict):
+        parts.append("crush " + ", ".join(f"{vid} {num_text(x, 2)} m^2" for vid, x in lost.items()))
+    if isinstance(fi.get("restitution"), dict):
+        parts.append("restitution " + _one_restitution(fi["restitution"]))
+    return "; ".join(parts)
+
+
+def _restitution_text(r: dict) -> str:
+    if "e_n" in r or "restitution" in r:
+        return _one_restitution(r.get("restitution", r))
+    names = {"first": "first impact", "later": "later impacts"}
+    return "; ".join(f"{names.get(k, k)} {_one_restitution(v)}" for k, v in r.items() if isinstance(v, dict))
+
+
+def _one_restitution(r: dict) -> str:
+    text = f"e_n {num_text(r.get('e_n'), 3)}, e_t {num_text(r.get('e_t'), 3)}"
+    return text + (f" ({r['source']})" if r.get("source") else "")
+
+
+def _plain(value) -> str:
+    """Any JSON value as words: numbers to 4 significant digits, yes/no, lists and tables joined."""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, float)):
+        return f"{value:.4g}"
+    if isinstance(value, dict):
+        nested = any(isinstance(v, dict) for v in value.values())
+        return ("; " if nested else ", ").join(_keyed(k, v) for k, v in value.items()) or "none"
+    if isinstance(value, (list, tuple)):
+        return ", ".join(_plain(v) for v in value) or "none"
+    return "-" if value is None else str(value)
+
+
+KEY_UNITS = (("_rad_s", "rad/s"), ("_kmh", "km/h"), ("_deg", "deg"), ("_m2", "m^2"), ("_ms", "m/s"), ("_m", "m"),
+             ("_s", "s"))
+"""Unit suffixes of the JSON's keys, longest first, and how the page writes them."""
+
+
+def _keyed(key: str, value) -> str:
+    """``heading_of_travel_deg: 90`` as ``heading of travel 90 deg``."""
+    for suffix, unit in KEY_UNITS:
+        if key.endswith(suffix) and isinstance(value, (int, float)) and not isinstance(value, bool):
+            return f"{key[:-len(suffix)].replace('_', ' ')} {_plain(value)} {unit}"
+    return f"{key.replace('_', ' ')} {_plain(value)}"
+
+
+VERDICT_LABELS = {"converged": "Converged", "ambiguous": "Ambiguous", "implausible": "Implausible",
+                  "not_converged": "Not converged"}
+
+
+def verdict_paragraph(doc: dict) -> str:
+    """The verdict in words a reader takes in at once, the verdict word carrying its key."""
+    verdict = doc.get("verdict", "-")
+    label = VERDICT_LABELS.get(verdict, str(verdict))
+    return (f'<p class="verdict verdict-{_e(verdict)}"><span data-key="verdict">{_e(label)}</span>: '
+            f"{_e(verdict_reason(doc))}</p>")
+
+
+def verdict_reason(doc: dict) -> str:
+    """Why the verdict is what it is, in one sentence."""
+    verdict = doc.get("verdict")
+    if verdict == "converged":
+        return "one lock-state combination reproduces every rest coordinate inside the tolerance"
+    if verdict == "ambiguous":
+        return ("more than one lock-state combination reproduces the rest poses; each car's speed interval "
+                "covers them all")
+    if verdict == "implausible":
+        return ("the rest poses fit only with a pre-impact motion this crash cannot have had (see the notes); "
+                "these speeds are no answer")
+    misses = _misses(doc)
+    what = "; ".join(misses) if misses else "the simulated motion does not reproduce the evidence"
+    return f"{what}; these speeds do not reproduce the evidence"
+
+
+def _misses(doc: dict) -> list[str]:
+    tol = doc.get("tolerance") or {}
+    names = {"x": ("rest x", "m", 2), "y": ("rest y", "m", 2), "heading_deg": ("rest heading", "deg", 1)}
+    out = []
+    for vid, v in (doc.get("vehicles") or {}).items():
+        err = v.get("rest_error") or {}
+        inside = err.get("inside_tolerance") or {}
+        for k, (name, unit, d) in names.items():
+            if inside.get(k) is False and isinstance(err.get(k), (int, float)) and isinstance(tol.get(k), (int, float)):
+                out.append(f"car {vid}'s {name} is {abs(err[k]) - tol[k]:.{d}f} {unit} outside the tolerance")
+    return out

@@ -6,6 +6,10 @@ import re
 
 from crashrecon.cli import main
 
+import pytest
+
+from crashrecon.html_report import VERDICT_LABELS
+
 from conftest import SCENARIOS, Page
 
 
@@ -16,8 +20,27 @@ def lookup(doc, key):
     return node
 
 
+class KeyedPage(Page):
+    """A report page's data-key cells with their data-scale (what the JSON value is multiplied by
+    for the page)."""
+
+    def __init__(self):
+        super().__init__()
+        self.scales = {}
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if "data-key" in a and "data-scale" in a:
+            self.scales[a["data-key"]] = float(a["data-scale"])
+        super().handle_starttag(tag, attrs)
+
+
+PAIRS = ("speed_interval_kmh", ".center", "measured_second_impact")
+"""Keys whose cell shows two numbers as "x, y" or "lo - hi"."""
+
+
 def check_page(page_path, json_path):
-    page = Page()
+    page = KeyedPage()
     page.feed(page_path.read_text())
     doc = json.loads(json_path.read_text())
     assert not page.links  # nothing to fetch: it reads offline
@@ -25,24 +48,33 @@ def check_page(page_path, json_path):
     assert any(s.startswith("data:image/gif;base64,") for s in page.images)
     assert page.values
     for key, text in page.values.items():
-        if key.endswith(("speed_interval_kmh", ".center")) or key == "verdict":
+        want = lookup(doc, key)  # every key names a value the JSON holds
+        if key == "verdict":
+            assert text == VERDICT_LABELS[want]
             continue
         if key == "tolerance":
-            t = doc["tolerance"]
-            assert text.startswith(f"Tolerance: {t['x']:g} m, {t['y']:g} m, {t['heading_deg']:g} deg")
+            assert text.startswith(f"Tolerance: {want['x']:g} m, {want['y']:g} m, {want['heading_deg']:g} deg")
             continue
-        if key.endswith("energy_dissipated_kj"):
-            want = lookup(doc, key.replace("_kj", "_j")) / 1000.0
-        else:
-            want = lookup(doc, key)
+        if key.endswith(PAIRS):
+            if want is not None:
+                sep = " - " if key.endswith("speed_interval_kmh") else ", "
+                assert [float(x) for x in text.split(sep)] == pytest.approx(want, abs=0.006), key
+            continue
         if want is None:
             assert text == "-"
             continue
+        want *= page.scales.get(key, 1.0)
         digits = len(text.split(".")[1]) if "." in text else 0
         assert float(text) == round(want, digits) or abs(float(text) - want) <= 0.5 * 10 ** -digits + 1e-9, key
     # speeds to 0.1 km/h, as in the terminal report
     for vid, v in doc["vehicles"].items():
         assert page.values[f"vehicles.{vid}.pre_impact_speed_kmh"] == f"{v['pre_impact_speed_kmh']:.1f}"
+        for pose in ("rest", "measured_rest"):
+            if v[pose] is not None:
+                assert {f"vehicles.{vid}.{pose}.{k}" for k in ("x", "y", "heading_deg")} <= set(page.values)
+    assumptions = page_path.read_text().split("<h2>Assumptions</h2>")[1].split("</ul>")[0]
+    assert "{" not in assumptions and "&#x27;" not in assumptions and "True" not in assumptions
+    assert not re.search(r"\d\.\d{5,}", assumptions)  # rounded, not raw floats
     return page, doc
 
 
@@ -64,9 +96,33 @@ def test_a_reconstruction_report_gives_the_verdict_and_intervals(tmp_path):
                "--quiet", "--json", str(tmp_path / "r.json"), "--report", str(tmp_path / "r.html")])
     assert rc == 0
     page, doc = check_page(tmp_path / "r.html", tmp_path / "r.json")
-    assert page.values["verdict"] == doc["verdict"]
+    head = (tmp_path / "r.html").read_text().split("<h2>")[0]
+    assert f'class="verdict verdict-{doc["verdict"]}"' in head  # the verdict heads the page, in words
+    if doc["verdict"] == "not_converged":
+        assert "outside the tolerance; these speeds do not reproduce the evidence" in head
     for vid, v in doc["vehicles"].items():
         iv = v["speed_interval_kmh"]
         text = page.values[f"vehicles.{vid}.speed_interval_kmh"]
         assert text == ("-" if not iv else f"{iv[0]:.1f} - {iv[1]:.1f}")
     assert not re.search(r"-0\.0+(?![0-9])", (tmp_path / "r.html").read_text().split("<h2>Pictures")[0])
+
+
+def test_the_pages_plate_is_the_png_plate_and_the_page_gives_the_second_impact_gap(tmp_path):
+    import base64
+
+    scn = os.path.join(SCENARIOS, "jari_t3.toml")
+    rc = main(["simulate", scn, "--speed", "A=49.7", "--speed", "B=16.3", "--wheels", "A=locked", "--wheels",
+               "B=locked", "--json", str(tmp_path / "s.json"), "--png", str(tmp_path / "s.png"),
+               "--report", str(tmp_path / "s.html")])
+    assert rc == 0
+    page, doc = check_page(tmp_path / "s.html", tmp_path / "s.json")
+    plate = next(s for s in page.images if s.startswith("data:image/png;base64,"))
+    assert base64.b64decode(plate.split(",", 1)[1]) == (tmp_path / "s.png").read_bytes()
+    second = next((e for e in doc["impacts"] if e["index"] == 2), None)
+    text = (tmp_path / "s.html").read_text()
+    if second is not None:
+        import math
+        gap = math.dist(second["center"], doc["measured_second_impact"])
+        assert f"{gap:.2f} m from the simulated one" in text
+    else:
+        assert "the simulation has no second impact" in text
