@@ -48,11 +48,15 @@ import numpy as np
 
 from .compiled import compiled
 
-Held = namedtuple("Held", ["cfg", "imp", "agg"])
-Held.__doc__ = """Contact settings, the impact the contacts follow and their sums (see the module
-docstring)."""
+Held = namedtuple("Held", ["cfg", "imp", "agg", "zones", "nzones", "spots", "nspots", "strike"])
+Held.__doc__ = """Contact settings, the impact the contacts follow and their sums, the impact zones
+and a strike found (see the module docstring)."""
 
-C_MU, C_OMEGA, C_ZETA, C_MARGIN, C_PULSE, C_SUBSTEPS, C_CATCH, C_ITER = range(8)
+C_MU, C_OMEGA, C_ZETA, C_MARGIN, C_PULSE, C_SUBSTEPS, C_CATCH, C_ITER, C_ZONE = range(9)
+MAX_ZONE = 16
+"""Vertices of a car's first impact zone: its crush (the overlap, a convex polygon in the car's
+body frame). ``spots[c, k]``: the centre of each later impact in car c's body frame."""
+MAX_SPOTS = 8
 I_ACTIVE, I_T0 = range(2)
 I_UO = 2
 """``imp[I_UO + 3 c + k]``: car c's velocity component k as the impact's impulse and the contact
@@ -68,12 +72,15 @@ MAX_POINTS = 32
 
 
 def new_held(mu_c: float, frequency_hz: float, zeta: float, margin_m: float, pulse_s: float,
-             substeps: int = 1, catch_ms: float = 0.1, iterations: int = 10) -> Held:
+             substeps: int = 1, catch_ms: float = 0.1, iterations: int = 10, zone_m: float = 0.3) -> Held:
     """Empty contact arrays with these settings (``substeps``: Heun steps per step while the
     bodies touch; ``catch_ms``: approach speed from which a contact is caught by an impulse;
-    ``iterations``: Gauss-Seidel sweeps of that impulse)."""
+    ``iterations``: Gauss-Seidel sweeps of that impulse; ``zone_m``: how far from the impact
+    zones a fast contact is a new impact)."""
     return Held(np.array([mu_c, 2.0 * math.pi * frequency_hz, zeta, margin_m, pulse_s, float(substeps), catch_ms,
-                          float(iterations)]), np.zeros(IMP_SIZE), np.zeros(AGG_SIZE))
+                          float(iterations), zone_m]), np.zeros(IMP_SIZE), np.zeros(AGG_SIZE),
+                np.zeros((2, MAX_ZONE, 2)), np.zeros(2, dtype=np.int64), np.zeros((2, MAX_SPOTS, 2)),
+                np.zeros(1, dtype=np.int64), np.zeros(4))
 
 
 @compiled(inline="always")
@@ -258,11 +265,59 @@ def _rel(state, rax, ray, rbx, rby, nx, ny):
         (state[1, 4] + state[1, 5] * rbx - state[0, 4] - state[0, 5] * rax) * ny
 
 
+NOTHING, CAUGHT, STRIKE = 0, 1, 2
+"""What :func:`catch` found: no fast contact, one it caught, or a strike (a new impact)."""
+
+
+@compiled(inline="always")
+def _in_zones(state, px, py, held, zone_m):
+    # is the point within zone_m of an impact zone on both cars (body frames)? A strike away
+    # from them on either car is a new impact: other body points meet
+    for c in range(2):
+        ct, st = math.cos(state[c, 2]), math.sin(state[c, 2])
+        dx, dy = px - state[c, 0], py - state[c, 1]
+        bx, by = ct * dx + st * dy, -st * dx + ct * dy
+        n = held.nzones[c]
+        best = 1e30
+        for k in range(held.nspots[0]):
+            best = min(best, math.sqrt((bx - held.spots[c, k, 0]) ** 2 + (by - held.spots[c, k, 1]) ** 2))
+        for k in range(n):
+            # distance to each zone point and to each edge of the zone outline (closed)
+            ax, ay = held.zones[c, k, 0], held.zones[c, k, 1]
+            qx, qy = held.zones[c, (k + 1) % n, 0], held.zones[c, (k + 1) % n, 1]
+            ex, ey = qx - ax, qy - ay
+            ll = ex * ex + ey * ey
+            f = 0.0 if ll < 1e-18 else min(1.0, max(0.0, ((bx - ax) * ex + (by - ay) * ey) / ll))
+            best = min(best, math.sqrt((bx - ax - f * ex) ** 2 + (by - ay - f * ey) ** 2))
+        if best > zone_m and not _inside(held.zones[c], n, bx, by):
+            return False
+    return True
+
+
+@compiled(inline="always")
+def _inside(poly, n, x, y):
+    # point in a convex polygon, either orientation (at least three points)
+    if n < 3:
+        return False
+    sign = 0.0
+    for k in range(n):
+        l = (k + 1) % n
+        cr = (poly[l, 0] - poly[k, 0]) * (y - poly[k, 1]) - (poly[l, 1] - poly[k, 1]) * (x - poly[k, 0])
+        if cr != 0.0:
+            if sign == 0.0:
+                sign = cr
+            elif sign * cr < 0.0:
+                return False
+    return True
+
+
 @compiled
 def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
     """Catch a fast contact by an impulse (see the module docstring) at state ``state``, in
-    place; its figures go to ``held.agg``. Returns True when there was one. ``wa``/``wb``,
-    ``pts``, ``lam`` and ``vel0`` are scratch."""
+    place; its figures go to ``held.agg``. Returns ``CAUGHT`` when it did, ``STRIKE`` when the
+    fast contact is away from the impact zones (a new impact: its point and normal are then in
+    ``held.strike``, nothing is changed), else ``NOTHING``. ``wa``/``wb``, ``pts``, ``lam`` and
+    ``vel0`` are scratch."""
     pieces, npieces, nverts, outer = shapes.pieces, shapes.npieces, shapes.nverts, shapes.outer
     for c in range(2):
         ct, st = math.cos(state[c, 2]), math.sin(state[c, 2])
@@ -285,8 +340,12 @@ def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
         rbx, rby = pts[i, 0] - state[1, 0], pts[i, 1] - state[1, 1]
         if _rel(state, rax, ray, rbx, rby, pts[i, 3], pts[i, 4]) < -cfg[C_CATCH]:
             fast = True
+            if not _in_zones(state, pts[i, 0], pts[i, 1], held, cfg[C_ZONE]):
+                # other body points strike: a new impact, for the impulse model
+                held.strike[0], held.strike[1], held.strike[2], held.strike[3] = pts[i, 0], pts[i, 1], pts[i, 3], pts[i, 4]
+                return STRIKE
     if not fast:
-        return False
+        return NOTHING
     for c in range(2):
         for k in range(3):
             vel0[c, k] = state[c, 3 + k]
@@ -340,4 +399,4 @@ def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
             if early:
                 imp[I_UO + 3 * c + k] += dv
         rest[c] = False
-    return True
+    return CAUGHT

@@ -18,11 +18,13 @@ import numpy as np
 
 from .compiled import compiled
 from .contact import (C_MARGIN, C_PULSE, C_SUBSTEPS, G_CATCHES, G_DV, G_ENERGY, G_N, G_PX, G_PY, G_T0, G_T1, I_ACTIVE,
-                      I_T0, I_UO, MAX_POINTS, catch, contact_forces)
+                      I_T0, I_UO, MAX_POINTS, STRIKE, catch, contact_forces)
 from .tyre import wheel_force
 
-EV_REST, EV_CONTACT, EV_LIMIT = 0, 1, 2
-"""Event codes returned by :func:`advance`."""
+EV_REST, EV_CONTACT, EV_LIMIT, EV_STRIKE = 0, 1, 2, 3
+"""Event codes returned by :func:`advance`: both cars at rest, a new impact after the bodies
+parted, the time limit, a new impact while they touch (a strike away from the impact zones:
+``held.strike`` holds its point and normal)."""
 
 CarParams = namedtuple("CarParams", ["car", "wpos", "fz0", "locked", "calpha", "mu", "f_roll", "v_eps",
                                      "v_stop", "w_stop"])
@@ -450,7 +452,7 @@ def new_work(shapes):
 
 
 @compiled(inline="always")
-def _book_contact(rest, car, t, dt, w, power, held):
+def _book_contact(car, t, dt, w, power, held):
     # what this step's contact forces did (Heun's average of both stages), for the impact's
     # contact phase and, early on, its centre's restitution
     g, imp = held.agg, held.imp
@@ -463,8 +465,8 @@ def _book_contact(rest, car, t, dt, w, power, held):
     g[G_PY] += 0.5 * dt * (w.gf1[0, 1] + w.gf2[0, 1])
     early = imp[I_ACTIVE] > 0.5 and t - imp[I_T0] <= held.cfg[C_PULSE]
     for c in range(2):
-        if rest[c]:
-            continue
+        # from the forces, for both cars: a car the tyres held at rest in this step passed its
+        # share to the road, but the contact's own figures balance
         for k in range(3):
             dv = 0.5 * dt * (w.gf1[c, k] + w.gf2[c, k]) / (car[c, INERTIA] if k == 2 else car[c, M])
             g[G_DV + 3 * c + k] += dv
@@ -571,11 +573,15 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
             n_sub = int(held.cfg[C_SUBSTEPS])
             h = dt / n_sub
             for j in range(n_sub):
-                catch(state, rest, t + j * h, p.car, shapes, held, work.wa, work.wb, work.pts, work.lam, work.vel0)
+                if catch(state, rest, t + j * h, p.car, shapes, held, work.wa, work.wb, work.pts, work.lam,
+                         work.vel0) == STRIKE:
+                    if j == 0:
+                        idx -= 1  # the sample at t is taken again after the strike's impulse
+                    return EV_STRIKE, t + j * h, idx, step
                 n_pts, power = _heun_step(state, rest, acc, p, h, work, out_f[k] if j == 0 else work.f_tmp,
                                           out_sl[k] if j == 0 else work.sl_tmp, True, shapes, held.cfg)
                 if n_pts > 0:
-                    _book_contact(rest, p.car, t + j * h, h, work, power, held)
+                    _book_contact(p.car, t + j * h, h, work, power, held)
         else:
             _heun_step(state, rest, acc, p, dt, work, out_f[k], out_sl[k], False, shapes, held.cfg)
         t += dt

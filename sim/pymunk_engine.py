@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 import pymunk
 
-from .contact import C_MARGIN, catch, contact_forces, new_held
-from .kernel import (CT_TOUCHING, EV_CONTACT, EV_LIMIT, EV_REST, INERTIA, M, Dynamics, Recording, _book_contact,
+from .contact import C_MARGIN, STRIKE, catch, contact_forces, new_held
+from .kernel import (CT_TOUCHING, EV_CONTACT, EV_LIMIT, EV_REST, EV_STRIKE, INERTIA, M, Dynamics, Recording, _book_contact,
                      _car_forces, _settle, contact_fired, contact_held, new_work, penetration)
 
 
@@ -32,7 +32,6 @@ class PymunkEngine:
             self.space.add(body)
             self.bodies.append(body)
         self._f = np.zeros((2, 4, 2))
-        self.t = 0.0
         self._probe_held = new_held(0.0, 1.0, 1.0, 0.0, 0.0)
         self._sl = np.zeros((2, 4), dtype=np.bool_)
 
@@ -41,7 +40,6 @@ class PymunkEngine:
         forces) at the start of the step; returns the contact power (0 without contact)."""
         n_pts, power = 0, 0.0
         if touching:
-            catch(state, rest, self.t, p.car, shapes, held, work.wa, work.wb, work.pts, work.lam, work.vel0)
             n_pts, power = contact_forces(state, p.car, shapes, held.cfg, work.wa, work.wb, work.pts, work.gf1)
             work.gf2[:, :] = work.gf1
         for c, body in enumerate(self.bodies):
@@ -94,11 +92,13 @@ class PymunkEngine:
             touching = detect and contact[CT_TOUCHING] > 0.5
             if touching and rest[0] != rest[1]:
                 rest[:] = False  # the moving car may be pressing on the one at rest
-            self.t = t
+            if touching and catch(state, rest, t, p.car, shapes, held, work.wa, work.wb, work.pts, work.lam,
+                                  work.vel0) == STRIKE:
+                return EV_STRIKE, t, idx, step  # the sample at t is taken again after the strike
             n_pts, power = self._step(state, rest, acc, p, dt, rec.f[k] if idx < cap else self._f,
                                       rec.sl[k] if idx < cap else self._sl, touching, shapes, held, work)
             if n_pts > 0:
-                _book_contact(rest, p.car, t, dt, work, power, held)
+                _book_contact(p.car, t, dt, work, power, held)
             if idx < cap:
                 idx += 1
             t += dt

@@ -31,7 +31,7 @@ from . import geometry as geo
 from . import contact as held_contact
 from .impact import Body2D, approach, solve_forward, unit_vector
 from .pymunk_engine import PymunkEngine, check_engine
-from .kernel import (CT_TOUCHING, CT_WIDEST, EV_CONTACT, CarParams, Dynamics, Recording, Shapes, advance_to_touch,
+from .kernel import (CT_TOUCHING, CT_WIDEST, EV_CONTACT, EV_STRIKE, CarParams, Dynamics, Recording, Shapes, advance_to_touch,
                      piece_depths)
 from .scenario import Scenario
 from .trajectory import ContactImpulse, ContactPhase, ImpactEvent, Trajectory, ees_kmh, pdof_deg
@@ -88,9 +88,13 @@ class SimConfig:
     contact_substeps: int = 2
     """Heun steps per step while the bodies touch: at 4 ms the contact's 20 Hz would otherwise
     cost about 5 cm of a rest position against a fine step."""
-    contact_catch_ms: float = 0.1
+    contact_catch_ms: float = 1.0
     """A contact point approaching faster than this is first caught by an impulse (no rebound,
     friction within the cone): the spring alone would let a fast contact sink centimetres."""
+    impact_zone_m: float = 0.3
+    """A fast contact while the bodies touch belongs to an impact when it lies within this of the
+    impact's zone on both cars (the first impact's crush, a later impact's centre); elsewhere
+    on either car other body points strike: a new impact."""
     contact_margin_m: float = 0.01
     """The contact forces are evaluated once the bodies come this close (they act only where
     the bodies interpenetrate)."""
@@ -396,6 +400,7 @@ class _Run:
         self.held = held
         held.imp[:] = 0.0
         held.agg[:] = 0.0
+        held.nspots[0] = 0
         self.rec = rec
         self.idx = 0
         self.t = 0.0
@@ -438,8 +443,18 @@ class World:
         self._depths = np.zeros((n_p, n_p))
         self._held = held_contact.new_held(config.contact_friction, config.contact_frequency_hz,
                                            config.contact_damping_ratio, config.contact_margin_m, config.pulse_s,
-                                           config.contact_substeps, config.contact_catch_ms)
+                                           config.contact_substeps, config.contact_catch_ms,
+                                           zone_m=config.impact_zone_m)
+        self._set_first_zone()
         self._build_bodies(pieces)
+
+    def _set_first_zone(self) -> None:
+        # the first impact's crush, in each car's body frame: a fast contact there belongs to it
+        ov = np.array(self.first.overlap)[:held_contact.MAX_ZONE]
+        for c, v in enumerate(self.scenario.vehicles):
+            zone = geo.to_body(ov, v.impact.x, v.impact.y, v.impact.heading_rad) if len(ov) else ov
+            self._held.zones[c, :len(zone)] = zone
+            self._held.nzones[c] = len(zone)
 
     def _recording(self, n_max: int) -> Recording:
         # a step, or a contact's partial step, records one sample: at most two per step. The
@@ -610,9 +625,13 @@ class World:
             if steps_left <= 0:
                 break
             can_detect = detect and len(impacts) < cfg.max_impacts
-            if self._advance(run, dt, steps_left, can_detect, coast) != EV_CONTACT:
+            ev = self._advance(run, dt, steps_left, can_detect, coast)
+            if ev == EV_CONTACT:
+                self._resolve_contact(run, impacts, second_restitution, notes)
+            elif ev == EV_STRIKE:
+                self._resolve_strike(run, impacts, second_restitution)
+            else:
                 break
-            self._resolve_contact(run, impacts, second_restitution, notes)
         if impacts:
             impacts[-1].finish(run.held, self.scenario.ids)
         if run.held.agg[held_contact.G_N] > 0 and not impacts:
@@ -637,6 +656,18 @@ class World:
             return
         impacts.append(hit)
 
+    def _resolve_strike(self, run: _Run, impacts: list[_Impact], second_restitution) -> None:
+        """While the bodies touch, other body points strike each other fast: a new impact at the
+        point the held contact found (pymunk's contacts would mix it with the touching ones)."""
+        st = run.state.tolist()
+        x, y, nx, ny = run.held.strike.tolist()
+        index = len(impacts) + 1 + int(run.after_first)
+        hit = self._new_impact(run, index, run.t, st, (x, y), (nx, ny), second_restitution, "strike",
+                               impacts[-1] if impacts else None)
+        if hit is None:  # cannot be: the strike was found closing; a guard against a loop
+            raise SimulationError(f"t={run.t:.4f} s: a strike whose contact points are not closing")
+        impacts.append(hit)
+
     def _new_impact(self, run: _Run, index, t, st, center, normal, e, source, previous=None) -> _Impact | None:
         """Resolve an impact by the impulse model and hand it to the held contacts; ``None`` when
         the contact points are not closing (no impulse). ``previous`` (the impact going on) is
@@ -650,10 +681,22 @@ class World:
             previous.finish(run.held, self.scenario.ids)
         imp = _Impact(index, t, st, self.bodies, center, normal, e, source)
         imp.start(st, r, run.held)
+        if index > 1:
+            self._add_spot(run.held, st, center)
         run.state[0, 3:], run.state[1, 3:] = r.post_a, r.post_b
         run.dyn.rest[:] = False
         run.touching()
         return imp
+
+    @staticmethod
+    def _add_spot(held: held_contact.Held, st: list, center) -> None:
+        # a later impact's centre joins the impact zones, in both cars' body frames
+        k = int(held.nspots[0])
+        if k >= held_contact.MAX_SPOTS:
+            return
+        for c in range(2):
+            held.spots[c, k] = geo.to_body(np.array([center]), st[c][0], st[c][1], st[c][2])[0]
+        held.nspots[0] = k + 1
 
     def _crush_shares(self, index: int) -> tuple[tuple[float, float], str]:
         """How an impact's dissipated energy is split between the cars, and why."""

@@ -12,11 +12,11 @@ import pytest
 from sim.contact import contact_forces, new_held
 from sim.geometry import area, intersect_convex, to_world
 from sim.kernel import penetration
-from sim.scenario import load_scenario, parse_scenario
+from sim.scenario import load_scenario
 from sim.units import ms_to_kmh
 from sim.world import WHEEL_PRESETS, SimConfig, World, kernel_shapes, simulate
 
-from conftest import SCENARIOS, scenario_dict
+from conftest import SCENARIOS
 
 TESTS = ["t1", "t2", "t3", "t4", "t5"]
 
@@ -72,15 +72,16 @@ def test_all_rolling_t2_never_overlaps_more_than_a_centimetre():
 
 
 def test_a_free_rolling_car_catching_a_locked_one_rests_against_it_not_inside(rear_end):
-    # A rolls freely into B, which is locked: A pushes B until both stop
+    # A rolls freely into B, which is locked: they part, A catches B again and pushes it until
+    # both stop
     tr = simulate(rear_end, {"A": 50.0, "B": 20.0}, {"A": WHEEL_PRESETS["free"], "B": WHEEL_PRESETS["locked"]},
                   restitution=(0.1, 0.0), second_restitution=(0.1, 0.0))
     assert all(tr.at_rest)
     d = depths(tr)
     assert d[1:].max() < 0.01  # never more than a centimetre inside, at any sample
     assert -0.02 < d[-1] < 0.01  # and at rest it is in contact: not inside, not apart
-    ph = tr.impact(1).contact_phase
-    assert ph is not None and ph.energy_dissipated_j > 0.0
+    ph = tr.impacts[-1].contact_phase
+    assert ph is not None and ph.energy_dissipated_j > 0.0 and ph.end_time_s > ph.start_time_s + 0.5
     # the push is a force between the cars: momentum passes from A to B, none is made
     m = {v.id: v.mass for v in rear_end.vehicles}
     dp = [m["A"] * ph.velocity_change["A"][k] + m["B"] * ph.velocity_change["B"][k] for k in range(2)]
@@ -195,18 +196,14 @@ def test_separating_cars_are_finished_in_closed_form(rear_end):
         assert math.hypot(a.x - b.x, a.y - b.y) < 0.01 and abs(a.heading_deg - b.heading_deg) < 0.01
 
 
-def test_a_car_spinning_out_from_a_tiny_yaw_rate_is_stepped_not_finished_straight():
+def test_a_car_spinning_out_from_a_tiny_yaw_rate_is_stepped_not_finished_straight(rear_end):
     # rear wheels locked, fronts rolling: running straight is unstable, and a yaw rate of 5e-4
     # rad/s grows into a spin. Finishing it as straight put it metres and tens of degrees off.
-    doc = scenario_dict()
-    doc["vehicle"][1]["impact"]["x"] = 40.0  # B far ahead: A runs alone
-    doc["vehicle"][1]["rest"]["x"] = 50.0
-    scn = parse_scenario(doc, "alone")
-    w = World(scn)
     wheels = (WHEEL_PRESETS["rear"], WHEEL_PRESETS["locked"])
+    poses = np.array([[0.0, 0.0, 0.0], [60.0, 0.0, 0.0]])  # B parked far ahead: A runs alone
     vel = ((20.0, 0.0, 5e-4), (0.0, 0.0, 0.0))
-    coasted = w.run_out(np.array([[0.0, 0.0, 0.0], [40.0, 0.0, 0.0]]), vel, wheels)
-    stepped = World(scn, SimConfig(coast=False)).run_out(np.array([[0.0, 0.0, 0.0], [40.0, 0.0, 0.0]]), vel, wheels)
+    coasted = World(rear_end).run_out(poses, vel, wheels)
+    stepped = World(rear_end, SimConfig(coast=False)).run_out(poses, vel, wheels)
     a, b = coasted.rest_pose(0), stepped.rest_pose(0)
     assert abs(b.heading_deg) > 10.0  # it does spin out
     assert math.hypot(a.x - b.x, a.y - b.y) < 0.01 and abs(a.heading_deg - b.heading_deg) < 0.1

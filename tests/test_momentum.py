@@ -47,16 +47,19 @@ def made(angle_deg: float, speeds: dict, headings_of_travel_deg: dict | None = N
 
 
 def effective_centre(scn, tr) -> np.ndarray:
-    """Where the simulated first impact's impulses, taken together, cross its plane: the point
-    whose moment of the total impulse gives car A's change of yaw rate (one impulse: its centre)."""
+    """Where the simulated first impact's impulse and the contact held after it, taken together,
+    cross its plane: the point whose moment of their total gives car A's change of yaw rate (the
+    impulse alone: its centre)."""
     e = tr.impact(1)
-    p = np.array(e.impulse)
+    # the contact held after the impulse is part of the momentum the cars exchanged
+    ph = e.contact_phase
+    p = np.array(e.impulse) + (np.array(ph.impulse) if ph else 0.0)
     va = scn.vehicles[0]
     cg = np.array((va.impact.x, va.impact.y))
     k0 = np.array(World(scn).first.center)
     tau = np.array([e.normal[1], -e.normal[0]])
     # (k0 + t tau - cg) x P = I dw  ->  t
-    lever = va.yaw_inertia * e.delta_omega("A")
+    lever = va.yaw_inertia * (e.delta_omega("A") + (ph.velocity_change["A"][2] if ph else 0.0))
     r0 = k0 - cg
     t = (lever - (r0[0] * p[1] - r0[1] * p[0])) / (tau[0] * p[1] - tau[1] * p[0])
     return k0 + t * tau
@@ -75,9 +78,9 @@ def test_oblique_impacts_are_recovered_from_momentum(angle):
 
 
 def test_a_second_impact_on_the_way_is_inverted_with_the_run_outs():
-    # JARI T3's poses at speeds where the cars strike each other again on the way to rest
-    speeds = {"A": 50.0, "B": 20.0}
-    base = load_scenario(os.path.join(SCENARIOS, "jari_t3.toml"))
+    # JARI T4's poses at speeds where the cars part and strike each other again on the way to rest
+    speeds = {"A": 50.0, "B": 40.0}
+    base = load_scenario(os.path.join(SCENARIOS, "jari_t4.toml"))
     scn, tr = made_by_simulator(base, speeds, {"A": LOCKED, "B": LOCKED}, (0.1, 0.0), (0.1, 0.0))
     assert tr.impact(2) is not None
     r = reconstruct(scn, "momentum")

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sim.impact import Body2D, contact_keeping_centre, plastic_contact, solve_forward
+from sim.impact import Body2D, kinetic_energy, solve_forward
 from sim.scenario import ScenarioError, load_scenario, parse_scenario
 from sim.world import World, initial_velocity, Motion
 
@@ -45,24 +45,23 @@ def assert_conserved(a, va, b, vb, post_a, post_b):
 
 
 @given(mass, inertia, mass, inertia, coord, coord, coord, coord, speed, speed, yaw, speed, speed, yaw,
-       coord, coord, angle, st.floats(0.0, 1.0), st.floats(-1.0, 1.0))
-def test_every_impulse_conserves_linear_and_angular_momentum(ma, ia, mb, ib, xa, ya, xb, yb, vax, vay, wa,
-                                                             vbx, vby, wb, kx, ky, nang, e_n, e_t):
+       coord, coord, angle, st.floats(0.0, 1.0), st.floats(-1.0, 1.0), st.floats(0.0, 1.0))
+def test_every_impulse_conserves_momenta_stays_in_its_friction_cone_and_gains_no_energy(
+        ma, ia, mb, ib, xa, ya, xb, yb, vax, vay, wa, vbx, vby, wb, kx, ky, nang, e_n, e_t, mu_c):
     a, b = Body2D(ma, ia, (xa, ya)), Body2D(mb, ib, (xb, yb))
     va, vb = (vax, vay, wa), (vbx, vby, wb)
     n = (math.cos(nang), math.sin(nang))
-    r = solve_forward(a, va, b, vb, (kx, ky), n, e_n, e_t)
-    assert_conserved(a, va, b, vb, r.post_a, r.post_b)
-    lever = lambda bd: (kx - bd.cg[0], ky - bd.cg[1])  # noqa: E731
-    pc = plastic_contact(a, va, b, vb, lever(a), lever(b), n)
-    if pc is not None:
-        assert_conserved(a, va, b, vb, pc.post_a, pc.post_b)
-        assert pc.energy_dissipated_j >= -1e-6
-    q = (kx + 0.5 * math.cos(nang + 1.0), ky + 0.5 * math.sin(nang + 1.0))
-    lq = ((q[0] - a.cg[0], q[1] - a.cg[1]), (q[0] - b.cg[0], q[1] - b.cg[1]))
-    ck = contact_keeping_centre(a, va, b, vb, (lever(a), lever(b)), (lever(a), lever(b)), n, 0.1, lq, n)
-    if ck is not None:
-        assert_conserved(a, va, b, vb, ck.post_a, ck.post_b)
+    for friction in (math.inf, mu_c):
+        r = solve_forward(a, va, b, vb, (kx, ky), n, e_n, e_t, friction)
+        assert_conserved(a, va, b, vb, r.post_a, r.post_b)
+        before = kinetic_energy(a, va) + kinetic_energy(b, vb)
+        # no impulse gains energy, whatever the restitution pair and the geometry
+        assert r.energy_dissipated_j >= -1e-9 * max(1.0, before)
+        if r.u_pre[1] < 0.0:  # closing: the impulse pushes the cars apart, within the cone
+            p_n = -(r.impulse[0] * n[0] + r.impulse[1] * n[1])
+            p_t = abs(r.impulse[0] * n[1] - r.impulse[1] * n[0])
+            assert p_n >= -1e-9 * max(1.0, abs(p_n))
+            assert p_t <= friction * p_n + 1e-9 * max(1.0, p_n)
 
 
 WORLDS = {}

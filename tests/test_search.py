@@ -65,8 +65,9 @@ def test_round_trip_rear_end(rear_end):
 
 
 def test_round_trip_with_a_second_impact():
-    speeds = {"A": 50.0, "B": 20.0}
-    base = load_scenario(os.path.join(SCENARIOS, "jari_t3.toml"))
+    # JARI T4's poses at speeds where the cars part and strike each other again
+    speeds = {"A": 50.0, "B": 40.0}
+    base = load_scenario(os.path.join(SCENARIOS, "jari_t4.toml"))
     scn, tr = made_by_simulator(base, speeds, {"A": LOCKED, "B": LOCKED}, (0.1, 0.0), (0.1, 0.0))
     assert tr.impact(2) is not None
     r = check_round_trip(scn, speeds)
@@ -194,7 +195,8 @@ def test_motions_far_off_the_heading_are_flagged(rear_end):
 
 def test_reconstruct_json_extends_the_simulation_contract(tmp_path, capsys):
     out = tmp_path / "r.json"
-    rc = main(["reconstruct", os.path.join(SCENARIOS, "jari_t3.toml"), "--wheels", "A=locked", "--wheels",
+    # JARI T4: its best all-locked motion strikes twice
+    rc = main(["reconstruct", os.path.join(SCENARIOS, "jari_t4.toml"), "--wheels", "A=locked", "--wheels",
                "B=locked", "--json", str(out), "--quiet"])
     assert rc == 0
     d = json.loads(out.read_text())
