@@ -15,13 +15,24 @@ TOP_INPUTS = 8
 
 def write_uncertainty_chart(doc: dict, path: str | Path) -> None:
     """Write the study document's histograms and tornado charts as a PNG."""
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig = chart_figure(doc)
+    try:
+        fig.savefig(path, format="png", dpi=100)
+    finally:
+        plt.close(fig)
+
+
+def chart_figure(doc: dict):
+    """The study's chart as a matplotlib figure (Agg, off-screen); the caller closes it."""
     import matplotlib  # noqa: PLC0415 - only when a chart is asked for
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
     ids = list(doc["vehicles"])
-    fig, axes = plt.subplots(2, len(ids), figsize=(5.2 * len(ids), 7.4), squeeze=False)
+    fig, axes = plt.subplots(2, len(ids), figsize=(5.2 * len(ids), 8.2), squeeze=False)
     # every lock-state combination that fits in a sample counts (an ambiguous case keeps its modes)
     fits = [m for s in doc.get("sample_results", []) for m in s["modes"] if m["inside"]]
     for c, vid in enumerate(ids):
@@ -39,10 +50,14 @@ def write_uncertainty_chart(doc: dict, path: str | Path) -> None:
         if v.get("measured_speed_kmh") is not None:
             ax.axvline(v["measured_speed_kmh"], color="#c0392b", ls="--", lw=1.5,
                        label=f"measured {v['measured_speed_kmh']:.1f} (scoring only)")
-        ax.set_title(f"{vid}: speed, {doc['converged_samples']} of {doc['samples']} samples fit", fontsize=11)
+        # a sample where two lock-state combinations fit counts twice: the bars can add up to more
+        # than the samples that fit, so the axis says what it counts
+        ax.set_title(f"{vid}: speed, {doc['converged_samples']} of {doc['samples']} samples fit "
+                     f"({len(speeds)} fits)", fontsize=11)
         ax.set_xlabel("pre-impact speed, km/h")
-        ax.set_ylabel("samples")
-        ax.legend(fontsize=8, loc="best", framealpha=0.85)
+        ax.set_ylabel("fits (one per sample and\nlock-state combination that fits)", fontsize=9)
+        # below the axes, where it covers neither the bars nor the lines
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, framealpha=0.85)
         tx = axes[1][c]
         rows = doc["sensitivity"].get(vid, [])[:TOP_INPUTS][::-1]
         if rows:
@@ -57,5 +72,4 @@ def write_uncertainty_chart(doc: dict, path: str | Path) -> None:
         tx.tick_params(axis="y", labelsize=8)
     fig.suptitle(f"{doc['scenario']}: uncertainty, {doc['samples']} samples, seed {doc['seed']}")
     fig.tight_layout()
-    fig.savefig(path, format="png", dpi=100)
-    plt.close(fig)
+    return fig

@@ -507,3 +507,37 @@ def test_public_api():
                  "RenderError", "CAR_COLOURS"):
         assert hasattr(render, name)
     assert issubclass(RenderError, Exception)
+
+
+def _two_mode_study():
+    from search.uncertainty import FORMAT
+
+    rng = np.random.default_rng(3)
+    samples = [{"modes": [{"inside": True, "speeds_kmh": [float(40 + rng.normal()), 20.0]},
+                          {"inside": bool(i % 3), "speeds_kmh": [float(45 + rng.normal()), 22.0]}]}
+               for i in range(100)]
+    row = {"median": 42.0, "p05": 39.0, "p95": 46.5, "mean": 42.0, "sd": 2.5}
+    return {"format": FORMAT, "scenario": "s", "samples": 100, "seed": 1, "converged_samples": 100,
+            "vehicles": {v: {"speed_kmh": dict(row), "nominal_speed_kmh": 41.0, "measured_speed_kmh": 43.0}
+                         for v in ("A", "B")},
+            "sensitivity": {"A": [{"input": "road.friction", "rank_correlation": 0.6}], "B": []},
+            "sample_results": samples}
+
+
+def test_the_study_chart_legend_covers_no_bar_and_the_axis_says_what_it_counts():
+    import matplotlib.pyplot as plt
+
+    from render.uncertainty_chart import chart_figure
+
+    fig = chart_figure(_two_mode_study())
+    try:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        for ax in fig.axes[:2]:  # the histograms
+            legend = ax.get_legend().get_window_extent(renderer)
+            assert not legend.overlaps(ax.get_window_extent(renderer))
+            assert "lock-state combination" in ax.get_ylabel()
+        fits = sum(1 for s in _two_mode_study()["sample_results"] for m in s["modes"] if m["inside"])
+        assert f"100 of 100 samples fit ({fits} fits)" in fig.axes[0].get_title()
+    finally:
+        plt.close(fig)
