@@ -1,7 +1,7 @@
 """The trajectory plate: one PNG showing the whole motion, in the manner of a paper figure.
 
-Both cars are drawn every ``every_ms`` from the first impact to rest as thin outlines in their
-colour; the impact and rest poses bold, lightly filled and labelled ("A impact", "A rest"); the
+Both cars are drawn every ``every_ms`` from the first impact to rest as thin outlines in a light
+shade of their colour; the impact and rest poses bold, lightly filled and labelled ("A impact", "A rest"); the
 measured rest poses dashed ("A measured"); tyre marks, CG paths, the impact centres, a scale bar,
 a north arrow, a legend and a title with the scenario name and the impact speeds.
 """
@@ -24,7 +24,7 @@ from . import RenderError, draw
 from .output import atomic_output
 from .style import (
     AXIS_COLOUR, CAR_COLOURS, CAR_EDGE_COLOURS, GRID_COLOUR, MEASURED_COLOURS, PATH_COLOURS,
-    TEXT_COLOUR, TINT_COLOURS, TYRE_MARK_COLOUR, TYRE_WIDTH_M,
+    TEXT_COLOUR, THIN_COLOURS, TINT_COLOURS, TYRE_MARK_COLOUR, TYRE_WIDTH_M,
 )
 from .view import View, body_to_world, body_to_world_many
 
@@ -132,7 +132,7 @@ def _legend(surf: pygame.Surface, rows: list[tuple[str, str]], rect: pygame.Rect
         cy = y + line_h // 2
         a, b = (x0, cy), (x0 + 36, cy)
         if kind == "thin":
-            pygame.draw.line(surf, CAR_COLOURS[0], a, b, 1)
+            pygame.draw.line(surf, THIN_COLOURS[0], a, b, 1)
         elif kind == "bold":
             pygame.draw.line(surf, CAR_COLOURS[0], a, b, 3)
         elif kind == "dash":
@@ -211,7 +211,7 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
             continue  # the rest pose is drawn bold below
         state = traj.state_at(t)
         for c in range(2):
-            _draw_edges(surf, _outline_px(view, edges[c], state[c]), CAR_COLOURS[c], 1)
+            _draw_edges(surf, _outline_px(view, edges[c], state[c]), THIN_COLOURS[c], 1)
 
     boxes: list[tuple[int, str, pygame.Rect]] = []
     for c, what, s in bold:

@@ -18,6 +18,10 @@ CAR_EDGE_COLOURS: tuple[Colour, Colour] = ((12, 42, 128), (128, 18, 14))
 PATH_COLOURS: tuple[Colour, Colour] = ((125, 160, 240), (240, 140, 130))
 """Lighter shades: CG paths."""
 
+THIN_COLOURS: tuple[Colour, Colour] = ((150, 178, 238), (238, 162, 154))
+"""Light shades: the plate's outlines every 100 ms after the impact, which the bold impact and
+rest poses and the evidence must stand out from."""
+
 TINT_COLOURS: tuple[Colour, Colour] = ((206, 220, 250), (250, 212, 208))
 """Very light shades: the fill of bold poses on the plate."""
 

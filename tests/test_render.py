@@ -541,3 +541,13 @@ def test_the_study_chart_legend_covers_no_bar_and_the_axis_says_what_it_counts()
         assert f"100 of 100 samples fit ({fits} fits)" in fig.axes[0].get_title()
     finally:
         plt.close(fig)
+
+
+def test_the_plates_outlines_after_the_impact_are_lighter_than_its_bold_poses(traj, tmp_path):
+    path = tmp_path / "plate.png"
+    write_plate(traj, path, every_ms=100, size=(600, 450))
+    img = iio.imread(path)[..., :3]
+    for c in range(2):
+        thin = colour_mask(img, style.THIN_COLOURS[c]).sum()
+        assert thin > 50  # the outlines every 100 ms, in the light shade
+        assert all(t > b for t, b in zip(style.THIN_COLOURS[c], style.CAR_COLOURS[c]) if b < 200)
