@@ -613,8 +613,10 @@ def test_a_full_disk_names_the_users_path_not_a_temporary_file(tmp_path):
         resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
 
     out = tmp_path / "r.json"
-    res = subprocess.run([sys.executable, "-m", "crashrecon.cli", "simulate", str(scn), "--speed", "A=50",
-                          "--speed", "B=20", "--json", str(out), "--png", str(tmp_path / "r.png")],
+    cmd = [sys.executable, "-m", "crashrecon.cli", "simulate", str(scn), "--speed", "A=50", "--speed", "B=20"]
+    # compiled code is cached on first use, in files larger than the limit: that run goes first
+    subprocess.run(cmd, capture_output=True, cwd=ROOT, check=True)
+    res = subprocess.run(cmd + ["--json", str(out), "--png", str(tmp_path / "r.png")],
                          capture_output=True, text=True, cwd=ROOT, preexec_fn=small_files)
     assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr[-2000:]
     assert f"{out}: cannot write: File too large" in res.stderr and ".part" not in res.stderr
