@@ -68,6 +68,10 @@ G_DV = 4
 G_T0, G_T1, G_CATCHES = 10, 11, 12
 AGG_SIZE = 13
 MAX_POINTS = 32
+POINT_SHARE = 0.5
+"""Each point of a manifold carries half a contact: a face pressed at both ends is one contact,
+not two. (A share that followed the number of points pressing would jump as the second one
+starts to, and a force that jumps with the state costs Heun's method its second order.)"""
 """Contact points a manifold of all piece pairs may hold (two per pair)."""
 
 
@@ -80,7 +84,7 @@ def new_held(mu_c: float, frequency_hz: float, zeta: float, margin_m: float, pul
     return Held(np.array([mu_c, 2.0 * math.pi * frequency_hz, zeta, margin_m, pulse_s, float(substeps), catch_ms,
                           float(iterations), zone_m]), np.zeros(IMP_SIZE), np.zeros(AGG_SIZE),
                 np.zeros((2, MAX_ZONE, 2)), np.zeros(2, dtype=np.int64), np.zeros((2, MAX_SPOTS, 2)),
-                np.zeros(1, dtype=np.int64), np.zeros(4))
+                np.zeros(1, dtype=np.int64), np.zeros(5))
 
 
 @compiled(inline="always")
@@ -202,10 +206,6 @@ def contact_forces(s, car, shapes, cfg, wa, wb, pts, gf):
         for q in range(npieces[1]):
             n0 = n_all
             n_all = _manifold(wa[p], nverts[0, p], outer[0, p], wb[q], nverts[1, q], outer[1, q], margin, pts, n_all)
-            deep = 0
-            for i in range(n0, n_all):
-                deep += pts[i, 2] > 0.0
-            share = 1.0 / max(deep, 1)  # a face pressed at both ends is one contact, not two
             for i in range(n0, n_all):
                 depth = pts[i, 2]
                 if depth <= 0.0:
@@ -217,11 +217,11 @@ def contact_forces(s, car, shapes, cfg, wa, wb, pts, gf):
                 uy = (s[1, 4] + s[1, 5] * rbx) - (s[0, 4] + s[0, 5] * rax)
                 u_n, u_t = ux * nx + uy * ny, ux * tx + uy * ty
                 m_n = _effective_mass(car, s, px, py, nx, ny)
-                f_n = share * m_n * omega * (omega * depth - 2.0 * zeta * u_n)
+                f_n = POINT_SHARE * m_n * omega * (omega * depth - 2.0 * zeta * u_n)
                 if f_n <= 0.0:
                     continue
                 m_t = _effective_mass(car, s, px, py, tx, ty)
-                f_t = -share * 2.0 * zeta * m_t * omega * u_t
+                f_t = -POINT_SHARE * 2.0 * zeta * m_t * omega * u_t
                 lim = mu * f_n
                 if f_t > lim:
                     f_t = lim
@@ -267,6 +267,8 @@ def _rel(state, rax, ray, rbx, rby, nx, ny):
 
 NOTHING, CAUGHT, STRIKE = 0, 1, 2
 """What :func:`catch` found: no fast contact, one it caught, or a strike (a new impact)."""
+TOUCH_M = 1e-4
+"""A point this close counts as touching (for catching it)."""
 
 
 @compiled(inline="always")
@@ -316,8 +318,9 @@ def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
     """Catch a fast contact by an impulse (see the module docstring) at state ``state``, in
     place; its figures go to ``held.agg``. Returns ``CAUGHT`` when it did, ``STRIKE`` when the
     fast contact is away from the impact zones (a new impact: its point and normal are then in
-    ``held.strike``, nothing is changed), else ``NOTHING``. ``wa``/``wb``, ``pts``, ``lam`` and
-    ``vel0`` are scratch."""
+    ``held.strike``, nothing is changed), else ``NOTHING``. ``held.strike[4]`` is then the time
+    until the first fast point still apart touches (1e30: none). ``wa``/``wb``, ``pts``, ``lam``
+    and ``vel0`` are scratch."""
     pieces, npieces, nverts, outer = shapes.pieces, shapes.npieces, shapes.nverts, shapes.outer
     for c in range(2):
         ct, st = math.cos(state[c, 2]), math.sin(state[c, 2])
@@ -332,18 +335,24 @@ def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
     for p in range(npieces[0]):
         for q in range(npieces[1]):
             n = _manifold(wa[p], nverts[0, p], outer[0, p], wb[q], nverts[1, q], outer[1, q], cfg[C_MARGIN], pts, n)
-    # points within the margin count too: a point closing fast reaches the other body within
-    # the step, and is better stopped just before it than centimetres inside
+    # a fast point that touches is caught now; one still apart (within the margin) says when it
+    # will touch, and the step is cut there, so that it is caught at contact, not before it
     fast = False
+    held.strike[4] = 1e30
     for i in range(n):
         rax, ray = pts[i, 0] - state[0, 0], pts[i, 1] - state[0, 1]
         rbx, rby = pts[i, 0] - state[1, 0], pts[i, 1] - state[1, 1]
-        if _rel(state, rax, ray, rbx, rby, pts[i, 3], pts[i, 4]) < -cfg[C_CATCH]:
-            fast = True
-            if not _in_zones(state, pts[i, 0], pts[i, 1], held, cfg[C_ZONE]):
-                # other body points strike: a new impact, for the impulse model
-                held.strike[0], held.strike[1], held.strike[2], held.strike[3] = pts[i, 0], pts[i, 1], pts[i, 3], pts[i, 4]
-                return STRIKE
+        u_n = _rel(state, rax, ray, rbx, rby, pts[i, 3], pts[i, 4])
+        if u_n >= -cfg[C_CATCH]:
+            continue
+        if pts[i, 2] < -TOUCH_M:
+            held.strike[4] = min(held.strike[4], -pts[i, 2] / -u_n)
+            continue
+        fast = True
+        if not _in_zones(state, pts[i, 0], pts[i, 1], held, cfg[C_ZONE]):
+            # other body points strike: a new impact, for the impulse model
+            held.strike[0], held.strike[1], held.strike[2], held.strike[3] = pts[i, 0], pts[i, 1], pts[i, 3], pts[i, 4]
+            return STRIKE
     if not fast:
         return NOTHING
     for c in range(2):
@@ -358,6 +367,8 @@ def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
             lam[i, 1] = 0.0
         for _ in range(int(cfg[C_ITER])):
             for i in range(n):
+                if pts[i, 2] < -TOUCH_M:
+                    continue  # not touching yet
                 nx, ny = pts[i, 3], pts[i, 4]
                 rax, ray = pts[i, 0] - state[0, 0], pts[i, 1] - state[0, 1]
                 rbx, rby = pts[i, 0] - state[1, 0], pts[i, 1] - state[1, 1]
@@ -389,6 +400,8 @@ def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
     g[G_T1] = max(g[G_T1], t)
     g[G_ENERGY] += e0 - e1
     for i in range(n):
+        if pts[i, 2] < -TOUCH_M:
+            continue
         nx, ny = pts[i, 3], pts[i, 4]
         g[G_PX] -= lam[i, 0] * nx + lam[i, 1] * ny
         g[G_PY] -= lam[i, 0] * ny - lam[i, 1] * nx

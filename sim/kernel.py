@@ -240,6 +240,10 @@ STRAIGHT_TURN_RAD = 1e-3
 """A car is finished as straight only if, with its yaw rate not growing, it would turn by less
 than this before it stops (the closed form leaves that turn out)."""
 STRAIGHT_SLIP_MS = 1e-3
+STRAIGHT_NOISE_RAD_S = 1e-7
+STRAIGHT_NOISE_MS = 1e-6
+"""Yaw rate and sideways slip too small to matter whether they grow or not (a rate of 1e-7
+rad/s turns a car by 3 microradians in 30 s)."""
 COAST_SAMPLE_S = 0.05
 COAST_ACC_REL = 1e-9
 """The closed form waits until a step changes the deceleration by less than this fraction: the
@@ -264,7 +268,7 @@ def _straight_stop(state, acc, prev_state, prev_acc, car, c):
     w = state[c, 5]
     if abs(w) > STRAIGHT_YAW_RAD_S:
         return -1.0, 0.0, 0.0  # the cheap test first: this runs after every step
-    if w != 0.0 and abs(w) >= abs(prev_state[c, 5]):
+    if abs(w) > STRAIGHT_NOISE_RAD_S and abs(w) >= abs(prev_state[c, 5]):
         return -1.0, 0.0, 0.0  # a spin that is not dying out
     th = state[c, 2]
     ct, st = math.cos(th), math.sin(th)
@@ -276,7 +280,7 @@ def _straight_stop(state, acc, prev_state, prev_acc, car, c):
         return -1.0, 0.0, 0.0
     pth = prev_state[c, 2]
     prev_lat = -math.sin(pth) * prev_state[c, 3] + math.cos(pth) * prev_state[c, 4]
-    if v_lat != 0.0 and abs(v_lat) >= abs(prev_lat):
+    if abs(v_lat) > STRAIGHT_NOISE_MS and abs(v_lat) >= abs(prev_lat):
         return -1.0, 0.0, 0.0
     # With a CG height the loads follow the previous step's deceleration, which follows the
     # loads: a locked axle's share of the load, so the deceleration, settles over a few steps
@@ -401,6 +405,9 @@ def contact_held(d, contact, margin):
 
 
 SKIP_MAX_STEPS = 50
+CUT_MAX = 32
+CUT_MIN_S = 1e-5
+"""A step of the held contact is cut at most this often, into pieces no shorter than this."""
 
 
 @compiled
@@ -500,7 +507,10 @@ def _heun_step(state, rest, acc, p, dt, w, forces, slide, touching, shapes, hcfg
         # friction saturated the other way, undoes the first (exactly, or nearly): the car
         # freezes or creeps with hundredths of a rad/s that never decay. Rolling resistance
         # reverses no velocity above f_roll*g*dt, so a rolling car rolls on.
-        held = state[c, 5] * w.mid[c, 5] <= 0.0 and \
+        # (A car that starts the step standing, woken by the other pressing on it, is no such
+        # case: whether it moves is for the step to tell.)
+        standing = state[c, 3] == 0.0 and state[c, 4] == 0.0 and state[c, 5] == 0.0
+        held = not standing and state[c, 5] * w.mid[c, 5] <= 0.0 and \
             state[c, 3] * w.mid[c, 3] + state[c, 4] * w.mid[c, 4] <= 0.0
         for k in range(6):
             state[c, k] += 0.5 * dt * (w.ds1[c, k] + w.ds2[c, k])
@@ -570,18 +580,25 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
             rest[1] = False
         if touching:
             # the contact is stiff (see sim.contact): shorter steps while it acts
-            n_sub = int(held.cfg[C_SUBSTEPS])
-            h = dt / n_sub
-            for j in range(n_sub):
-                if catch(state, rest, t + j * h, p.car, shapes, held, work.wa, work.wb, work.pts, work.lam,
+            h = dt / int(held.cfg[C_SUBSTEPS])
+            tau = 0.0
+            for j in range(CUT_MAX):
+                if tau >= dt * (1.0 - 1e-12):
+                    break
+                if catch(state, rest, t + tau, p.car, shapes, held, work.wa, work.wb, work.pts, work.lam,
                          work.vel0) == STRIKE:
                     if j == 0:
                         idx -= 1  # the sample at t is taken again after the strike's impulse
-                    return EV_STRIKE, t + j * h, idx, step
-                n_pts, power = _heun_step(state, rest, acc, p, h, work, out_f[k] if j == 0 else work.f_tmp,
+                    return EV_STRIKE, t + tau, idx, step
+                # the substep, cut where a fast point will touch (to catch it there)
+                length = min(h, dt - tau, max(held.strike[4], CUT_MIN_S))
+                n_pts, power = _heun_step(state, rest, acc, p, length, work, out_f[k] if j == 0 else work.f_tmp,
                                           out_sl[k] if j == 0 else work.sl_tmp, True, shapes, held.cfg)
                 if n_pts > 0:
-                    _book_contact(p.car, t + j * h, h, work, power, held)
+                    _book_contact(p.car, t + tau, length, work, power, held)
+                tau += length
+            if tau < dt * (1.0 - 1e-12):  # cut too often: the rest of the step in one
+                _heun_step(state, rest, acc, p, dt - tau, work, work.f_tmp, work.sl_tmp, True, shapes, held.cfg)
         else:
             _heun_step(state, rest, acc, p, dt, work, out_f[k], out_sl[k], False, shapes, held.cfg)
         t += dt

@@ -18,23 +18,32 @@ from conftest import SCENARIOS
 
 
 @pytest.fixture(scope="module")
-def t4_result(tmp_path_factory):
-    # JARI T4: its best all-locked motion strikes twice (T3's holds one long contact instead)
-    d = tmp_path_factory.mktemp("t4")
-    scn = os.path.join(SCENARIOS, "jari_t4.toml")
-    assert main(["reconstruct", scn, "--wheels", "A=locked", "--wheels", "B=locked",
+def t3_reconstructed(tmp_path_factory):
+    d = tmp_path_factory.mktemp("t3")
+    scn = os.path.join(SCENARIOS, "jari_t3.toml")
+    assert main(["reconstruct", scn, "--wheels", "A=locked", "--wheels", "B=locked", "--max-evaluations", "80",
                  "--quiet", "--json", str(d / "r.json")]) == 0
     return load_result(d / "r.json")
 
 
-def test_render_keeps_the_method_in_the_title(t4_result):
-    assert t4_result.title == "JARI T4 (forward reconstruction)"
-    assert t4_result.measured_second_impact == (0.96, -0.29)
-    assert set(t4_result.marks) == {"A", "B"}
+@pytest.fixture(scope="module")
+def struck_twice(tmp_path_factory):
+    # JARI T3's poses with car A rolling freely: the cars part and strike again
+    d = tmp_path_factory.mktemp("t3s")
+    scn = os.path.join(SCENARIOS, "jari_t3.toml")
+    assert main(["simulate", scn, "--speed", "A=40", "--speed", "B=40", "--wheels", "A=free", "--wheels", "B=locked",
+                 "--restitution", "0.3,0", "--second-restitution", "0.3,0", "--quiet", "--json", str(d / "s.json")]) == 0
+    return load_result(d / "s.json")
 
 
-def test_the_plate_shows_the_marks_and_the_measured_second_impact(t4_result):
-    d = t4_result
+def test_render_keeps_the_method_in_the_title(t3_reconstructed):
+    assert t3_reconstructed.title == "JARI T3 (forward reconstruction)"
+    assert t3_reconstructed.measured_second_impact == (2.27, 1.95)
+    assert set(t3_reconstructed.marks) == {"A", "B"}
+
+
+def test_the_plate_shows_the_marks_and_the_measured_second_impact(struck_twice):
+    d = struck_twice
     k = d.trajectory.impact(2)
     assert k is not None
     surf = render_plate(d.trajectory, measured_rest=d.measured_rest, marks=d.marks,
@@ -65,8 +74,8 @@ def test_the_legend_goes_where_no_car_is():
     assert legend_rect(size, 9, everywhere).w > 0  # no free corner: still placed
 
 
-def test_the_speed_readout_shows_the_pre_impact_speeds_until_the_impulse(t4_result):
-    tr = t4_result.trajectory
+def test_the_speed_readout_shows_the_pre_impact_speeds_until_the_impulse(struck_twice):
+    tr = struck_twice.trajectory
     first = tr.impact(1)
     speeds, before = hud_speeds_kmh(tr, 0.0, tr.state_at(0.0))
     assert before and speeds[0] == pytest.approx(np.hypot(*first.pre["A"][:2]) * 3.6)

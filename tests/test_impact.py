@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from sim.impact import (Body2D, frame, kinetic_energy, paper_backward_impulse, relative_contact_velocity,
+from sim.impact import (Body2D, compliance, frame, kinetic_energy, paper_backward_impulse, relative_contact_velocity,
                         solve_backward, solve_forward)
 
 RNG = np.random.default_rng(12345)
@@ -79,20 +79,35 @@ def test_energy_dissipated_matches_kinetic_energies():
             assert r.energy_dissipated_j == pytest.approx(before - after, rel=1e-9, abs=1e-6)
 
 
-def test_an_energy_gain_is_reported():
+def test_a_restitution_pair_that_would_gain_energy_slides_or_drops_its_tangential_part():
     # e_t != e_n with strong coupling between the normal and tangential directions: keeping the
-    # tangential slip (e_t near -1) then needs a tangential impulse that feeds energy in
+    # tangential slip (e_t near -1) needs a tangential impulse that feeds energy in. The impulse
+    # then takes the contact friction's limit or none, and dissipates.
     a = Body2D(1000.0, 1500.0, (0.0, 0.0))
     b = Body2D(1000.0, 1500.0, (-2.387, -1.284))
     k, n = (0.8127, 0.5800), (-0.2598, -0.9657)
     va, vb = (8.129, -3.445, -0.309), (-3.407, 2.577, 2.586)
-    r = solve_forward(a, va, b, vb, k, n, 0.212, -0.99)
     tau, eta = frame(n)
     assert relative_contact_velocity(a, va, b, vb, k, tau, eta)[1] < 0  # a real, closing impact
-    assert r.energy_dissipated_j < -1000.0
+    # the bare restitution targets, from the matrix form: they would create over 1 kJ
+    kk = compliance(a, *(np.subtract(k, a.cg) @ np.array([tau, eta]).T)) + \
+        compliance(b, *(np.subtract(k, b.cg) @ np.array([tau, eta]).T))
+    u = relative_contact_velocity(a, va, b, vb, k, tau, eta)
+    p_frame = np.linalg.solve(kk, [(1 - 0.99) * u[0], (1 + 0.212) * u[1]])
+    p = p_frame[0] * tau + p_frame[1] * eta
+    ra, rb = np.subtract(k, a.cg), np.subtract(k, b.cg)
+    post_a = (va[0] + p[0] / a.mass, va[1] + p[1] / a.mass, va[2] + (ra[0] * p[1] - ra[1] * p[0]) / a.inertia)
+    post_b = (vb[0] - p[0] / b.mass, vb[1] - p[1] / b.mass, vb[2] - (rb[0] * p[1] - rb[1] * p[0]) / b.inertia)
+    gain = kinetic_energy(a, post_a) + kinetic_energy(b, post_b) - kinetic_energy(a, va) - kinetic_energy(b, vb)
+    assert gain > 1000.0
+    for friction in (math.inf, 0.5):
+        r = solve_forward(a, va, b, vb, k, n, 0.212, -0.99, friction)
+        assert r.rule in ("sliding", "frictionless") and r.energy_dissipated_j > 0.0
+        # the normal target holds whatever happened to the tangential one
+        assert relative_contact_velocity(a, r.post_a, b, r.post_b, k, tau, eta)[1] == pytest.approx(-0.212 * u[1], rel=1e-9)
+    # an impact event made of an energy-creating impulse is flagged (from a saved file, say)
     from sim.trajectory import ImpactEvent
-    ev = ImpactEvent(2, 0.1, k, n, 0.212, -0.99, r.impulse, {"A": r.pre_a, "B": r.pre_b},
-                     {"A": r.post_a, "B": r.post_b}, r.energy_dissipated_j)
+    ev = ImpactEvent(2, 0.1, k, n, 0.212, -0.99, tuple(p), {"A": va, "B": vb}, {"A": post_a, "B": post_b}, -gain)
     assert ev.energy_gain
 
 

@@ -78,10 +78,10 @@ def test_oblique_impacts_are_recovered_from_momentum(angle):
 
 
 def test_a_second_impact_on_the_way_is_inverted_with_the_run_outs():
-    # JARI T4's poses at speeds where the cars part and strike each other again on the way to rest
-    speeds = {"A": 50.0, "B": 40.0}
-    base = load_scenario(os.path.join(SCENARIOS, "jari_t4.toml"))
-    scn, tr = made_by_simulator(base, speeds, {"A": LOCKED, "B": LOCKED}, (0.1, 0.0), (0.1, 0.0))
+    # B's front into A's side at 120 deg, a shallow engagement: the cars part, turn, and strike
+    # each other again on the way to rest
+    speeds = {"A": 45.0, "B": 35.0}
+    scn, tr = made(120.0, speeds)
     assert tr.impact(2) is not None
     r = reconstruct(scn, "momentum")
     for vid, s in speeds.items():

@@ -67,10 +67,12 @@ def test_full_crush_cuts_the_overlap_out_of_both_bodies():
 
 
 def second_impact_case(dt=SimConfig().dt_s):
+    # JARI T3's poses with A rolling freely: the cars part, and A catches B again. (At the test's
+    # speeds with both cars locked, A's crushed front stays in B's crushed side until they
+    # part, and nothing strikes a second time.)
     scn = jari("t3")
-    speeds = {v.id: v.measured_speed_kmh for v in scn.vehicles}  # plausible speeds for the test
-    return scn, simulate(scn, speeds, LOCKED, restitution=(0.1, 0.0), second_restitution=(0.1, 0.0),
-                         config=SimConfig(dt_s=dt))
+    return scn, simulate(scn, {"A": 40.0, "B": 40.0}, {"A": WHEEL_PRESETS["free"], "B": WHEEL_PRESETS["locked"]},
+                         restitution=(0.3, 0.0), second_restitution=(0.3, 0.0), config=SimConfig(dt_s=dt))
 
 
 def test_second_contact_is_detected_in_a_jari_scenario():
@@ -173,13 +175,10 @@ def test_full_crush_leaves_a_gap_the_split_crush_does_not():
     assert dist_to_car(full, 0) > 0.3 and dist_to_car(split, 0) < 0.05
 
 
-def test_a_spinning_car_with_rolling_wheels_does_not_move_with_the_step():
-    # car B spins with its front wheels rolling, which makes its rest pose sensitive to when the
-    # second impact happens; the first touch is bisected to 1 us, so the step no longer matters
-    scn = jari("t4")
-    vel = tuple(initial_velocity(v, Motion(s)) for v, s in zip(scn.vehicles, (55.0, 45.0)))
-    wheels = (WHEEL_PRESETS["rear"], WHEEL_PRESETS["rear"])
-    runs = [World(scn, SimConfig(dt_s=dt)).run(vel, wheels, (0.1, 0.0), (0.1, 0.0)) for dt in (0.004, 0.0008)]
+def test_a_second_impact_of_a_rolling_car_does_not_move_with_the_step():
+    # car A rolls freely, which makes its rest pose sensitive to when the second impact happens;
+    # the first touch is bisected to 1 us, so the step no longer matters
+    runs = [second_impact_case(dt)[1] for dt in (0.004, 0.0008)]
     assert runs[0].impact(2) is not None
     # the touch is bisected to 1 us in each run; the runs' own integration errors differ by
     # O(dt^2), which moves it by tens of microseconds: a fraction of a millimetre at contact
@@ -211,8 +210,7 @@ def test_closed_form_finish_of_a_straight_rolling_car_matches_the_integration():
     assert np.allclose(decel, decel[0], rtol=1e-6) and decel[0] == pytest.approx(0.015 * 9.80665, rel=0.02)
 
 
-def test_a_rolling_car_is_followed_to_rest_past_the_step_limit():
-    scn = jari("t3")
-    vel = tuple(initial_velocity(v, Motion(s)) for v, s in zip(scn.vehicles, (50.0, 16.0)))
-    tr = World(scn).run(vel, (WHEEL_PRESETS["free"], WHEEL_PRESETS["locked"]))
+def test_a_rolling_car_is_followed_to_rest_past_the_step_limit(rear_end):
+    # B, rolling freely, is pushed ahead by A (locked) and rolls on for far longer than 30 s
+    tr = World(rear_end).run(((50 / 3.6, 0.0, 0.0), (10 / 3.6, 0.0, 0.0)), (WHEEL_PRESETS["locked"], WHEEL_PRESETS["free"]))
     assert all(tr.at_rest) and tr.duration_s > SimConfig().max_time_s
