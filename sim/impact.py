@@ -99,8 +99,9 @@ def solve_forward(a: Body2D, va, b: Body2D, vb, center, normal, e_n: float, e_t:
     """Pre-impact velocities to post-impact ones, with the impulse bounded by Coulomb friction.
 
     The restitution targets give P = K^-1 ((1+e_t) u_tau, (1+e_n) u_eta). That impulse is taken
-    when its tangential part is within the contact friction, |P_tau| <= mu_c |P_eta|, and it
-    dissipates energy. Otherwise the contact slides at its friction limit for the whole impact:
+    when it pushes the cars apart, its tangential part is within the contact friction,
+    |P_tau| <= mu_c |P_eta|, and it dissipates energy (where normal and tangential are coupled,
+    a sticking target can call for a pull). Otherwise the contact slides at its friction limit for the whole impact:
     P_tau = s mu_c |P_eta| (s: the sign the target impulse had), with P_eta still meeting the
     normal target; and where that too would gain energy (or jam), the impulse is normal only.
     The normal-only impulse loses (1 - e_n^2)/2 of the normal approach's energy, so no impulse
@@ -129,7 +130,7 @@ def solve_forward(a: Body2D, va, b: Body2D, vb, center, normal, e_n: float, e_t:
     pre_a, pre_b = tuple(float(v) for v in va), tuple(float(v) for v in vb)
     rule = "restitution"
     result = None
-    if abs(p_t) <= contact_friction * abs(p_e):
+    if p_e < 0.0 and abs(p_t) <= contact_friction * -p_e:  # pushes, inside the friction cone
         result = _impulse_result(a, b, pre_a, pre_b, (rax, ray), (rbx, rby), p_t, p_e, (tx, ty), (ex, ey), u_t, u_e, rule)
     if result is None or result.energy_dissipated_j < 0.0:
         # slide at the friction limit: P_tau = s mu P_n, P_eta = -P_n, normal target kept

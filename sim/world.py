@@ -660,7 +660,7 @@ class World:
         """While the bodies touch, other body points strike each other fast: a new impact at the
         point the held contact found (pymunk's contacts would mix it with the touching ones)."""
         st = run.state.tolist()
-        x, y, nx, ny = run.held.strike.tolist()
+        x, y, nx, ny = run.held.strike[:4].tolist()
         index = len(impacts) + 1 + int(run.after_first)
         hit = self._new_impact(run, index, run.t, st, (x, y), (nx, ny), second_restitution, "strike",
                                impacts[-1] if impacts else None)

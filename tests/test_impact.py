@@ -13,15 +13,18 @@ RNG = np.random.default_rng(12345)
 
 
 def random_case():
-    a = Body2D(RNG.uniform(800, 2000), RNG.uniform(1500, 3500), tuple(RNG.uniform(-2, 2, 2)))
-    b = Body2D(RNG.uniform(800, 2000), RNG.uniform(1500, 3500), tuple(RNG.uniform(-2, 2, 2)))
-    k = tuple(RNG.uniform(-1, 1, 2))
-    ang = RNG.uniform(0, 2 * math.pi)
-    n = (math.cos(ang), math.sin(ang))
-    va = (*RNG.uniform(-15, 15, 2), RNG.uniform(-2, 2))
-    vb = (*RNG.uniform(-15, 15, 2), RNG.uniform(-2, 2))
-    e_n, e_t = RNG.uniform(0.05, 0.4), RNG.uniform(-0.9, 0.3)
-    return a, va, b, vb, k, n, e_n, e_t
+    """A random impact whose contact points are closing (drawn again until they are)."""
+    while True:
+        a = Body2D(RNG.uniform(800, 2000), RNG.uniform(1500, 3500), tuple(RNG.uniform(-2, 2, 2)))
+        b = Body2D(RNG.uniform(800, 2000), RNG.uniform(1500, 3500), tuple(RNG.uniform(-2, 2, 2)))
+        k = tuple(RNG.uniform(-1, 1, 2))
+        ang = RNG.uniform(0, 2 * math.pi)
+        n = (math.cos(ang), math.sin(ang))
+        va = (*RNG.uniform(-15, 15, 2), RNG.uniform(-2, 2))
+        vb = (*RNG.uniform(-15, 15, 2), RNG.uniform(-2, 2))
+        e_n, e_t = RNG.uniform(0.05, 0.4), RNG.uniform(-0.9, 0.3)
+        if relative_contact_velocity(a, va, b, vb, k, *frame(n))[1] < 0.0:
+            return a, va, b, vb, k, n, e_n, e_t
 
 
 def momenta(a, va, b, vb, k):
@@ -53,8 +56,19 @@ def test_achieved_restitution_equals_input(case):
     tau, eta = frame(n)
     u0 = relative_contact_velocity(a, va, b, vb, k, tau, eta)
     u1 = relative_contact_velocity(a, r.post_a, b, r.post_b, k, tau, eta)
+    # the normal target always holds; the tangential one where the impulse that meets it pushes
+    # and dissipates (without a friction limit given), else the contact slid or took none
     assert u1[1] == pytest.approx(-e_n * u0[1], rel=1e-9, abs=1e-12)
-    assert u1[0] == pytest.approx(-e_t * u0[0], rel=1e-9, abs=1e-12)
+    if r.rule == "restitution":
+        assert u1[0] == pytest.approx(-e_t * u0[0], rel=1e-9, abs=1e-12)
+    else:
+        assert r.rule in ("sliding", "frictionless") and r.energy_dissipated_j >= 0.0
+
+
+def test_most_random_impacts_meet_both_targets():
+    # the fallbacks are for the coupled geometries where the targets call for a pull or energy
+    rules = [solve_forward(*c).rule for c in CASES]
+    assert rules.count("restitution") >= 0.6 * len(CASES)
 
 
 @pytest.mark.parametrize("case", CASES[:15])
@@ -62,6 +76,8 @@ def test_backward_inverts_forward_and_the_paper_closed_form_equals_the_matrix_fo
     a, va, b, vb, k, n, e_n, e_t = case
     e_t = e_t if abs(e_t) > 0.05 else -0.5
     post = solve_forward(a, va, b, vb, k, n, e_n, e_t)
+    if post.rule != "restitution":
+        pytest.skip("the targets call for a pull or energy here: the impulse is another one, not invertible by them")
     back = solve_backward(a, post.post_a, b, post.post_b, k, n, e_n, e_t)
     assert np.allclose(back.pre_a, va, atol=1e-8) and np.allclose(back.pre_b, vb, atol=1e-8)
     tau, eta = frame(n)

@@ -1,15 +1,14 @@
 """Verdicts: converged means one answer fits, not several, and not a flagged motion."""
 
 import dataclasses
-import os
 
 from search.forward import SearchOptions, reconstruct_forward
 from search.locks import per_wheel_mixtures
 from search.result import WheelTrial, verdict_of
-from sim.scenario import load_scenario, parse_scenario
+from sim.scenario import parse_scenario
 from sim.world import WHEEL_PRESETS
 
-from conftest import SCENARIOS, scenario_dict
+from conftest import scenario_dict
 from test_search import made_by_simulator
 
 L, F = WHEEL_PRESETS["locked"], WHEEL_PRESETS["free"]
@@ -39,12 +38,18 @@ def test_per_wheel_mixtures_leave_out_what_was_tried():
 
 
 def test_two_fitting_lock_states_make_the_answer_ambiguous():
-    # T3 with the lock states unknown: all-locked and front/rear-locked cars both fit the rest
-    # poses, so the answer is ambiguous and each interval covers both
-    scn = load_scenario(os.path.join(SCENARIOS, "jari_t3.toml"))
-    r = reconstruct_forward(scn, SearchOptions())
+    # a collinear rear-end whose car A has its CG midway between the axles: locking its front
+    # wheels or its rear ones brakes it alike, so both fit the rest poses made with one of them,
+    # the answer is ambiguous, and each interval covers both
+    doc = scenario_dict()
+    doc["vehicle"][0]["cg_to_front_axle"] = doc["vehicle"][0]["wheelbase"] / 2
+    rear = parse_scenario(doc, "balanced_rear_end")
+    scn, _ = made_by_simulator(rear, {"A": 55.0, "B": 20.0}, {"A": WHEEL_PRESETS["front"], "B": L}, (0.1, 0.0))
+    scn = dataclasses.replace(scn, vehicles=(dataclasses.replace(scn.vehicles[0], wheels_locked=None),
+                                             scn.vehicles[1]))
+    r = reconstruct_forward(scn, SearchOptions(max_evaluations=400))
     fitting = [t for t in r.wheel_trials if t.inside]
-    assert len({t.wheels for t in fitting}) >= 2
+    assert {WHEEL_PRESETS["front"], WHEEL_PRESETS["rear"]} <= {t.wheels[0] for t in fitting}
     assert r.verdict == "ambiguous" and not r.converged
     for c, v in enumerate(scn.vehicles):
         lo, hi = r.speed_intervals_kmh[v.id]
