@@ -195,9 +195,11 @@ def _first_impact_geometry(scn: Scenario, crush: str) -> tuple[FirstImpact, list
     ov = geo.intersect_convex(wa, wb)
     ov_area = geo.area(ov) if len(ov) >= 3 else 0.0
     spec = scn.impact
-    if ov_area < 1e-4:
+    touching = ov_area < 1e-4
+    if touching and (spec.point is None or spec.plane_angle_deg is None):
         raise SimulationError(f"{scn.source}: vehicle impact poses do not touch (overlap {ov_area:.4f} m^2); "
-                              "move the impact poses together")
+                              "move the impact poses together, or give impact.point and impact.plane_angle "
+                              "for poses at first contact")
     smaller = min(va.length * va.width, vb.length * vb.width)
     if ov_area > MAX_OVERLAP_SHARE * smaller:
         raise SimulationError(f"{scn.source}: vehicle impact poses overlap by {ov_area:.2f} m^2, "
@@ -205,10 +207,14 @@ def _first_impact_geometry(scn: Scenario, crush: str) -> tuple[FirstImpact, list
                               "the impact poses are where the cars first met, not where they ended up")
     if spec.point is not None:
         center, c_src = np.array(spec.point, float), "scenario"
-        if geo.distance_to_polygon(center, ov) > POINT_ON_BODIES_M:
+        # poses at first contact (as other impulse tools record them) have no overlap: the
+        # point must then lie on both bodies
+        off = max(geo.distance_to_polygon(center, wa), geo.distance_to_polygon(center, wb)) if touching else \
+            geo.distance_to_polygon(center, ov)
+        if off > POINT_ON_BODIES_M:
+            where = "one of the bodies" if touching else "where the bodies overlap"
             raise SimulationError(f"{scn.source}: impact.point: ({center[0]:g}, {center[1]:g}) lies "
-                                  f"{geo.distance_to_polygon(center, ov):.2f} m from where the bodies overlap; "
-                                  "the impact centre must lie on both bodies")
+                                  f"{off:.2f} m from {where}; the impact centre must lie on both bodies")
     else:
         center, c_src = geo.centroid(ov), "overlap centroid"
     struck = None
@@ -229,6 +235,9 @@ def _first_impact_geometry(scn: Scenario, crush: str) -> tuple[FirstImpact, list
               for v, parts in ((va, parts_a), (vb, parts_b))]
     tangent = np.array([n[1], -n[0]])
     along = (ov - center) @ tangent if len(ov) >= 3 else np.zeros(1)
+    if touching:
+        warnings.append(f"{scn.source}: the impact poses touch without overlapping (first contact): "
+                        "no crush is taken out of the bodies")
     if ov_area > USUAL_OVERLAP_M2:
         warnings.append(f"{scn.source}: the impact poses overlap by {ov_area:.2f} m^2, more than the usual "
                         f"{USUAL_OVERLAP_M2:g} m^2 of crush")
@@ -450,7 +459,9 @@ class World:
 
     def _set_first_zone(self) -> None:
         # the first impact's crush, in each car's body frame: a fast contact there belongs to it
-        ov = np.array(self.first.overlap)[:held_contact.MAX_ZONE]
+        # (poses at first contact have none: their impact centre stands for it)
+        ov = np.array(self.first.overlap if len(self.first.overlap) >= 3 else [self.first.center])
+        ov = ov[:held_contact.MAX_ZONE]
         for c, v in enumerate(self.scenario.vehicles):
             zone = geo.to_body(ov, v.impact.x, v.impact.y, v.impact.heading_rad) if len(ov) else ov
             self._held.zones[c, :len(zone)] = zone

@@ -9,7 +9,7 @@ import pytest
 
 from sim.geometry import to_world
 from sim.scenario import load_scenario, parse_scenario
-from sim.world import SimConfig, World, initial_velocity, Motion, simulate, WHEEL_PRESETS
+from sim.world import SimConfig, SimulationError, World, initial_velocity, Motion, simulate, WHEEL_PRESETS
 
 from conftest import SCENARIOS, scenario_dict
 
@@ -211,3 +211,25 @@ def test_a_rolling_car_is_followed_to_rest_past_the_step_limit(rear_end):
     # B, rolling freely, is pushed ahead by A (locked) and rolls on for far longer than 30 s
     tr = World(rear_end).run(((50 / 3.6, 0.0, 0.0), (10 / 3.6, 0.0, 0.0)), (WHEEL_PRESETS["locked"], WHEEL_PRESETS["free"]))
     assert all(tr.at_rest) and tr.duration_s > SimConfig().max_time_s
+
+
+def test_impact_poses_at_first_contact_are_taken_with_their_point_and_plane():
+    # poses that touch without overlapping, as impulse tools record the first contact: the
+    # centre and the plane must then be given, and no crush is taken
+    doc = scenario_dict()
+    doc["vehicle"][1]["impact"]["x"] = 4.3  # B's rear exactly at A's front (2.1 + 2.2)
+    with pytest.raises(SimulationError, match="do not touch.*impact.point and impact.plane_angle"):
+        World(parse_scenario(doc, "first_contact"))
+    doc["impact"].update({"point": [2.1, 0.0], "plane_angle": 90.0})
+    scn = parse_scenario(doc, "first_contact")
+    w = World(scn)
+    assert w.first.overlap_area_m2 < 1e-9 and w.first.crush_lost_m2 == pytest.approx((0.0, 0.0), abs=1e-9)
+    assert any("first contact" in x for x in w.first.warnings)
+    tr = simulate(scn, {"A": 50.0, "B": 20.0})
+    e = tr.impact(1)
+    assert e is not None and e.center == (2.1, 0.0)
+    assert e.achieved_restitution[0] == pytest.approx(scn.restitution("first")[0], abs=1e-9)
+    # a point off the bodies is refused
+    doc["impact"]["point"] = [2.1, 1.5]
+    with pytest.raises(SimulationError, match="impact.point"):
+        World(parse_scenario(doc, "first_contact"))
