@@ -12,7 +12,7 @@ from conftest import SCENARIOS
 
 
 @pytest.mark.parametrize("wheels_a", ["locked", "front"])
-@pytest.mark.parametrize("name", ["t1", "t3"])
+@pytest.mark.parametrize("name", ["t1", "t2", "t3", "t4", "t5"])
 def test_pymunk_moving_the_bodies_agrees_with_the_kernel(name, wheels_a):
     scn = load_scenario(os.path.join(SCENARIOS, f"jari_{name}.toml"))
     speeds = {v.id: v.measured_speed_kmh for v in scn.vehicles}
@@ -25,10 +25,13 @@ def test_pymunk_moving_the_bodies_agrees_with_the_kernel(name, wheels_a):
         a, b = kernel.rest_pose(c), other.rest_pose(c)
         assert math.hypot(a.x - b.x, a.y - b.y) < 0.05
         assert abs(a.heading_deg - b.heading_deg) < 1.0
-    # the same impacts, each at the same place and with as many impulses
+    # the same impacts, each at the same place, and contact held for as long after each
     assert [e.index for e in kernel.impacts] == [e.index for e in other.impacts]
     for e, f in zip(kernel.impacts, other.impacts):
-        assert e.contacts == f.contacts and math.dist(e.center, f.center) < 0.05
+        assert math.dist(e.center, f.center) < 0.05
+        assert (e.contact_phase is None) == (f.contact_phase is None)
+        if e.contact_phase is not None:
+            assert e.contact_phase.end_time_s == pytest.approx(f.contact_phase.end_time_s, abs=0.02)
 
 
 def test_an_unknown_engine_is_refused():
