@@ -1,22 +1,22 @@
-"""The two-car world: pymunk holds the (crushed) bodies and finds their contacts; the compiled
-kernel (:mod:`sim.kernel`) integrates the motion under tyre forces; the impulse model
-(:mod:`sim.impact`) resolves every impact in place of pymunk's own collision response.
+"""The two-car world: pymunk holds the (crushed) bodies and finds new impacts' contacts; the
+compiled kernel (:mod:`sim.kernel`) integrates the motion under tyre forces and holds the
+contacts between impacts (:mod:`sim.contact`); the impulse model (:mod:`sim.impact`) resolves
+every impact in place of pymunk's own collision response.
 
-Sequence of one forward simulation: the first impulse at t = 0 from the impact pose, with the
-first impact's overlap taken once as permanent crush, split between the cars; run-out to rest.
-On the way:
+One forward simulation runs in phases: the first impulse at t = 0 from the impact poses, with
+the first impact's overlap taken once as permanent crush, split between the cars
+(:mod:`sim.first_impact`); then the run-out to rest, in which the kernel returns only at a new
+impact:
 
-* while the bodies have not parted since the last impact, every step in which they
-  interpenetrate is a held contact, solved inside the compiled step (:mod:`sim.contact`): no
-  approach, friction between the bodies, and inside the crash pulse (``SimConfig.pulse_s``) the
-  impact centre keeps the relative velocity its restitution gave it;
-* once they have parted, a new interpenetration is a new impact: the first touch is located
-  (bisection of the step), pymunk gives the contact points and normal, and the impulse model
-  resolves it with the later impacts' restitution.
+* while the bodies have not parted since the last impact, every step in which they touch holds
+  their contact (no approach, no rebound, friction between the bodies); a fast contact away from
+  the impact zones is a new impact (a strike);
+* once they have parted, a renewed touch is a new impact: its first touch is located (bisection
+  of the step), pymunk gives the contact points and normal.
 
-An impact's figures (delta-V, PDOF, EES, achieved restitution) are its crash pulse's: its
-impulse and the contacts held inside the pulse. Contact held after the pulse, until the next
-impact or rest, is the impact's contact phase, with figures of its own.
+Each impact is recorded (:mod:`sim.impact_record`): its figures (delta-V, PDOF, EES, achieved
+restitution) are its impulse's, which stands for the crash pulse; the contact held after it,
+until the next impact or rest, is its contact phase, with figures of its own.
 """
 
 from __future__ import annotations
@@ -27,29 +27,20 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from . import geometry as geo
 from . import contact as held_contact
+from . import geometry as geo
+from .first_impact import CRUSH_MODES, FirstImpact, SimulationError, first_impact_geometry  # noqa: F401 (re-exported)
 from .impact import Body2D, approach, solve_forward, unit_vector
+from .impact_record import ImpactRecord
 from .pymunk_engine import PymunkEngine, check_engine
 from .kernel import (CT_TOUCHING, CT_WIDEST, EV_CONTACT, EV_STRIKE, CarParams, Dynamics, Recording, Shapes, advance_to_touch,
                      piece_depths)
 from .scenario import Scenario
-from .trajectory import ContactImpulse, ContactPhase, ImpactEvent, Trajectory, ees_kmh, pdof_deg
+from .trajectory import Trajectory
 from .units import kmh_to_ms
 from .vehicle import CORNERING_STIFFNESS_PER_N, Vehicle
 
 MAX_VERTS = 8
-CRUSH_MODES = ("split", "full")
-MAX_OVERLAP_SHARE = 0.5
-"""Largest overlap of the impact poses, as a share of the smaller car's area."""
-USUAL_OVERLAP_M2 = 1.5
-"""Overlaps beyond this are possible (deep crush) but unusual, and warned of."""
-POINT_ON_BODIES_M = 0.05
-"""How far a given impact centre may lie outside the overlap of the two bodies."""
-
-
-class SimulationError(ValueError):
-    """The scenario cannot be simulated as given (e.g. the impact poses do not touch)."""
 
 
 @dataclass(frozen=True)
@@ -124,35 +115,6 @@ class Motion:
         return v.impact.heading_deg if self.heading_of_travel_deg is None else self.heading_of_travel_deg
 
 
-@dataclass(frozen=True)
-class FirstImpact:
-    """Geometry of the first impact, fixed by the impact poses."""
-
-    center: tuple[float, float]
-    normal: tuple[float, float]
-    plane_angle_deg: float
-    overlap_area_m2: float
-    struck: str | None
-    """Id of the car whose side or end was entered (None when the plane was given)."""
-    center_source: str
-    plane_source: str
-    crush_lost_m2: tuple[float, float] = (0.0, 0.0)
-    """Area each car lost to the crush, m^2 (they add up to the overlap with the split crush)."""
-    plane_extent_m: tuple[float, float] = (0.0, 0.0)
-    """How far the overlap reaches along the impact plane on either side of the centre, m
-    (negative, positive): where else along the plane the impulse could act."""
-
-    warnings: tuple[str, ...] = ()
-    """One line per unusual feature of the impact poses (a deep overlap)."""
-    overlap: tuple[tuple[float, float], ...] = ()
-    """The overlap polygon of the two bodies at the impact poses (ground frame)."""
-
-    def centre_at(self, offset_m: float) -> tuple[float, float]:
-        """The point ``offset_m`` along the impact plane from the centre."""
-        tx, ty = self.normal[1], -self.normal[0]
-        return (self.center[0] + offset_m * tx, self.center[1] + offset_m * ty)
-
-
 WHEEL_PRESETS = {
     "locked": (True, True, True, True), "free": (False, False, False, False),
     "front": (True, True, False, False), "rear": (False, False, True, True),
@@ -160,199 +122,11 @@ WHEEL_PRESETS = {
 """Named lock states: all locked, all rolling, front axle locked, rear axle locked."""
 
 
-_GEOMETRY_CACHE: dict = {}
-GEOMETRY_CACHE_SIZE = 64
-"""First-impact geometries kept per process: an uncertainty study builds a world per sample, and
-when the impact poses do not vary the geometry is the same every time."""
-
-
-def first_impact_geometry(scn: Scenario, crush: str = "split") -> tuple[FirstImpact, list[list[np.ndarray]]]:
-    """Impact centre and plane, and each car's outline with the crush taken out (body frame).
-
-    The overlap of the impact poses is the crush. ``"split"`` shares it between the cars along a
-    line parallel to the impact plane, in inverse proportion to their ``crush_stiffness``, so
-    that the crushed bodies meet on that line; ``"full"`` cuts all of it out of both.
-    """
-    # everything the geometry depends on (masses, friction and rest poses do not enter)
-    key = (scn.source, scn.impact.point, scn.impact.plane_angle_deg, crush,
-           tuple((v.id, v.length, v.width, v.front_overhang, v.cg_to_front_axle, v.impact, v.crush_stiffness)
-                 for v in scn.vehicles))
-    if key not in _GEOMETRY_CACHE:
-        if len(_GEOMETRY_CACHE) >= GEOMETRY_CACHE_SIZE:
-            _GEOMETRY_CACHE.pop(next(iter(_GEOMETRY_CACHE)))
-        _GEOMETRY_CACHE[key] = _first_impact_geometry(scn, crush)
-    fi, pieces = _GEOMETRY_CACHE[key]
-    return fi, [[p.copy() for p in parts] for parts in pieces]
-
-
-def _first_impact_geometry(scn: Scenario, crush: str) -> tuple[FirstImpact, list[list[np.ndarray]]]:
-    if crush not in CRUSH_MODES:
-        raise SimulationError(f"crush {crush!r}: use {' or '.join(CRUSH_MODES)}")
-    va, vb = scn.vehicles
-    warnings: list[str] = []
-    wa = geo.to_world(va.outline(), va.impact.x, va.impact.y, va.impact.heading_rad)
-    wb = geo.to_world(vb.outline(), vb.impact.x, vb.impact.y, vb.impact.heading_rad)
-    ov = geo.intersect_convex(wa, wb)
-    ov_area = geo.area(ov) if len(ov) >= 3 else 0.0
-    spec = scn.impact
-    touching = ov_area < 1e-4
-    if touching and (spec.point is None or spec.plane_angle_deg is None):
-        raise SimulationError(f"{scn.source}: vehicle impact poses do not touch (overlap {ov_area:.4f} m^2); "
-                              "move the impact poses together, or give impact.point and impact.plane_angle "
-                              "for poses at first contact")
-    smaller = min(va.length * va.width, vb.length * vb.width)
-    if ov_area > MAX_OVERLAP_SHARE * smaller:
-        raise SimulationError(f"{scn.source}: vehicle impact poses overlap by {ov_area:.2f} m^2, "
-                              f"{100 * ov_area / smaller:.0f} % of the smaller car (at most {100 * MAX_OVERLAP_SHARE:.0f} %): "
-                              "the impact poses are where the cars first met, not where they ended up")
-    if spec.point is not None:
-        center, c_src = np.array(spec.point, float), "scenario"
-        # poses at first contact (as other impulse tools record them) have no overlap: the
-        # point must then lie on both bodies
-        off = max(geo.distance_to_polygon(center, wa), geo.distance_to_polygon(center, wb)) if touching else \
-            geo.distance_to_polygon(center, ov)
-        if off > POINT_ON_BODIES_M:
-            where = "one of the bodies" if touching else "where the bodies overlap"
-            raise SimulationError(f"{scn.source}: impact.point: ({center[0]:g}, {center[1]:g}) lies "
-                                  f"{off:.2f} m from {where}; the impact centre must lie on both bodies")
-    else:
-        center, c_src = geo.centroid(ov), "overlap centroid"
-    struck = None
-    if spec.plane_angle_deg is not None:
-        ang = math.radians(spec.plane_angle_deg)
-        n = np.array([-math.sin(ang), math.cos(ang)])
-        if n @ (np.array([vb.impact.x - va.impact.x, vb.impact.y - va.impact.y])) < 0:
-            n = -n
-        p_src = "scenario"
-    else:
-        struck, n = _entered_edge(va, wa, vb, wb)
-        p_src = f"edge of {struck} entered by the other car"
-    plane = math.degrees(math.atan2(n[0], -n[1]))
-    share_a = vb.crush_stiffness / (va.crush_stiffness + vb.crush_stiffness)
-    parts_a, parts_b = geo.crushed_outlines(wa, wb, center, n, crush, share_a)
-    lost = tuple(float(geo.area(w) - sum(geo.area(p) for p in parts)) for w, parts in ((wa, parts_a), (wb, parts_b)))
-    pieces = [[geo.to_body(p, v.impact.x, v.impact.y, v.impact.heading_rad) for p in parts]
-              for v, parts in ((va, parts_a), (vb, parts_b))]
-    tangent = np.array([n[1], -n[0]])
-    along = (ov - center) @ tangent if len(ov) >= 3 else np.zeros(1)
-    if touching:
-        warnings.append(f"{scn.source}: the impact poses touch without overlapping (first contact): "
-                        "no crush is taken out of the bodies")
-    if ov_area > USUAL_OVERLAP_M2:
-        warnings.append(f"{scn.source}: the impact poses overlap by {ov_area:.2f} m^2, more than the usual "
-                        f"{USUAL_OVERLAP_M2:g} m^2 of crush")
-    fi = FirstImpact((float(center[0]), float(center[1])), (float(n[0]), float(n[1])), plane,
-                     ov_area, struck, c_src, p_src, lost, (float(min(along.min(), 0.0)), float(max(along.max(), 0.0))),
-                     tuple(warnings), tuple((float(x), float(y)) for x, y in ov))
-    return fi, pieces
-
-
-def _entered_edge(va: Vehicle, wa: np.ndarray, vb: Vehicle, wb: np.ndarray):
-    # outline edges: 0 left side, 1 rear, 2 right side, 3 front. The struck car is the one whose
-    # side is entered by the other's end; end-to-end or side-to-side, the longer contact wins.
-    best = []
-    for poly, other in ((wa, wb), (wb, wa)):
-        lens = [geo.edge_inside_length(poly, i, other) for i in range(4)]
-        i = int(np.argmax(lens))
-        best.append((i, lens[i]))
-    side = [i % 2 == 0 for i, _ in best]
-    if side[0] != side[1]:
-        k = 0 if side[0] else 1
-    else:
-        k = 0 if best[0][1] > best[1][1] else 1
-    poly, i = (wa, wb)[k], best[k][0]
-    e = poly[(i + 1) % 4] - poly[i]
-    outward = np.array([e[1], -e[0]]) / np.linalg.norm(e)  # CCW polygon: right of the edge
-    n = outward if k == 0 else -outward
-    return (va.id, vb.id)[k], n
-
-
 def initial_velocity(v: Vehicle, m: Motion) -> tuple[float, float, float]:
     """Ground-frame (vx, vy, yaw_rate) of a car just before the first impact."""
     hd = math.radians(m.travel_deg(v))
     sp = kmh_to_ms(m.speed_kmh)
     return (sp * math.cos(hd), sp * math.sin(hd), m.yaw_rate_rad_s)
-
-
-class _Impact:
-    """An impact: its impulse (which stands for the crash pulse), then the contacts held after
-    it until the next impact or the end of the run (read from :class:`sim.contact.Held`)."""
-
-    def __init__(self, index: int, t: float, st: list, bodies, center, normal, e, source: str):
-        self.index, self.time_s, self.source = index, t, source
-        self.bodies = bodies
-        self.center = (float(center[0]), float(center[1]))
-        self.normal = unit_vector(normal)
-        self.e = (float(e[0]), float(e[1]))
-        self.angles0 = (st[0][2], st[1][2])
-        # the body points at the centre, as lever arms from each CG at the start (ground frame)
-        self.levers0 = tuple((self.center[0] - st[c][0], self.center[1] - st[c][1]) for c in range(2))
-        self.pre = (tuple(st[0][3:]), tuple(st[1][3:]))
-        self.post = self.pre
-        self.part: ContactImpulse | None = None
-        self.impulse = (0.0, 0.0)
-        self.energy_j = 0.0
-        self.rule = "restitution"
-        self.phase: ContactPhase | None = None
-        n = self.normal
-        t = (n[1], -n[0])  # the contact frame's tangent (see sim.impact.frame)
-        lv = self.levers0
-        self.u_pre = (approach(self.pre[0], lv[0], self.pre[1], lv[1], t),
-                      approach(self.pre[0], lv[0], self.pre[1], lv[1], n))
-
-    def start(self, st: list, r, held: held_contact.Held) -> None:
-        """Record the impact's impulse ``r`` (:class:`sim.impact.ImpulseResult`) and hand the impact
-        to the held contacts that may follow it."""
-        self.part = ContactImpulse(float(self.time_s), (self.center,), (r.impulse,), r.energy_dissipated_j, r.rule,
-                                   ((st[0][0], st[0][1]), (st[1][0], st[1][1])))
-        self.impulse, self.energy_j, self.rule = r.impulse, r.energy_dissipated_j, r.rule
-        self.post = (r.post_a, r.post_b)
-        H, imp = held_contact, held.imp
-        imp[:] = 0.0
-        imp[H.I_ACTIVE], imp[H.I_T0] = 1.0, self.time_s
-        imp[H.I_UO:H.I_UO + 6] = (*r.post_a, *r.post_b)
-        held.agg[:] = 0.0
-
-    def finish(self, held: held_contact.Held, ids: tuple[str, str]) -> None:
-        """Take in the contacts held since :meth:`start` (once, when the impact's contact phase
-        ends: at the next impact or at the end of the run)."""
-        H, g = held_contact, held.agg.tolist()
-        held.imp[H.I_ACTIVE] = 0.0
-        if g[H.G_N] == 0:
-            return
-        uo = held.imp[H.I_UO:H.I_UO + 6].tolist()
-        e_n = self._restitution((tuple(uo[:3]), tuple(uo[3:])))[1]
-        dv = g[H.G_DV:H.G_DV + 6]
-        self.phase = ContactPhase(
-            start_time_s=g[H.G_T0], end_time_s=g[H.G_T1], steps=int(g[H.G_N]), impulse=(g[H.G_PX], g[H.G_PY]),
-            energy_dissipated_j=g[H.G_ENERGY],
-            velocity_change={ids[0]: tuple(dv[:3]), ids[1]: tuple(dv[3:])}, centre_restitution_normal=e_n,
-            centre_window_s=float(held.cfg[H.C_PULSE]))
-
-    def _restitution(self, after) -> tuple[float, float]:
-        # (e_t, e_n) at the centre's body points, where they were when the impact began
-        n, lv = self.normal, self.levers0
-        a_t = approach(after[0], lv[0], after[1], lv[1], (n[1], -n[0]))
-        a_n = approach(after[0], lv[0], after[1], lv[1], n)
-        u_t, u_n = self.u_pre
-        return (-a_t / u_t if abs(u_t) > 1e-6 else math.nan, -a_n / u_n if abs(u_n) > 1e-9 else math.nan)
-
-    def event(self, ids: tuple[str, str], crush_shares: tuple[float, float], basis: str) -> ImpactEvent:
-        """The finished impact; ``crush_shares`` split its dissipated energy between the cars."""
-        pre = self.pre
-        change = tuple(tuple(self.post[c][k] - pre[c][k] for k in range(3)) for c in range(2))
-        e_t, e_n = self._restitution(self.post)
-        total = self.impulse
-        pdof = {ids[0]: pdof_deg(total, self.angles0[0]), ids[1]: pdof_deg((-total[0], -total[1]), self.angles0[1])}
-        ees = ees_kmh(self.energy_j, (self.bodies[0].mass, self.bodies[1].mass), crush_shares)
-        return ImpactEvent(
-            index=self.index, time_s=float(self.time_s), center=self.center, normal=self.normal,
-            restitution_normal=self.e[0], restitution_tangential=self.e[1], impulse=total,
-            pre={ids[0]: pre[0], ids[1]: pre[1]}, post={ids[0]: self.post[0], ids[1]: self.post[1]},
-            energy_dissipated_j=float(self.energy_j), source=self.source,
-            impulses=(self.part,), velocity_change={ids[0]: change[0], ids[1]: change[1]},
-            pdof_deg=pdof, ees_kmh={ids[0]: ees[0], ids[1]: ees[1]}, ees_basis=basis,
-            achieved_restitution=(e_n, e_t), impulse_rule=self.rule, contact_phase=self.phase)
 
 
 def kernel_params(vehicles, locked, friction: float, rolling_resistance: float,
@@ -623,7 +397,7 @@ class World:
         if after_first:
             run.touching()  # the run starts at the impact poses, where the crushed bodies meet
         self._params.locked[:] = np.array(wheels, dtype=np.bool_)
-        impacts: list[_Impact] = []
+        impacts: list[ImpactRecord] = []
         if first:
             hit = self._new_impact(run, *first)
             if hit is None:
@@ -649,7 +423,7 @@ class World:
             notes.append(f"contacts held for {int(run.held.agg[held_contact.G_N])} steps before the bodies parted")
         return self._trajectory(run, start, wheels, impacts, notes, record, t0, t_end, dt, closing)
 
-    def _resolve_contact(self, run: _Run, impacts: list[_Impact], second_restitution, notes: list[str]) -> None:
+    def _resolve_contact(self, run: _Run, impacts: list[ImpactRecord], second_restitution, notes: list[str]) -> None:
         """The bodies, parted since the last impact, interpenetrate again: a new impact."""
         st = run.state.tolist()  # plain floats for the impulse model
         pts = self._contacts(st)
@@ -667,7 +441,7 @@ class World:
             return
         impacts.append(hit)
 
-    def _resolve_strike(self, run: _Run, impacts: list[_Impact], second_restitution) -> None:
+    def _resolve_strike(self, run: _Run, impacts: list[ImpactRecord], second_restitution) -> None:
         """While the bodies touch, other body points strike each other fast: a new impact at the
         point the held contact found (pymunk's contacts would mix it with the touching ones)."""
         st = run.state.tolist()
@@ -679,7 +453,7 @@ class World:
             raise SimulationError(f"t={run.t:.4f} s: a strike whose contact points are not closing")
         impacts.append(hit)
 
-    def _new_impact(self, run: _Run, index, t, st, center, normal, e, source, previous=None) -> _Impact | None:
+    def _new_impact(self, run: _Run, index, t, st, center, normal, e, source, previous=None) -> ImpactRecord | None:
         """Resolve an impact by the impulse model and hand it to the held contacts; ``None`` when
         the contact points are not closing (no impulse). ``previous`` (the impact going on) is
         finished first."""
@@ -690,7 +464,7 @@ class World:
             return None
         if previous is not None:
             previous.finish(run.held, self.scenario.ids)
-        imp = _Impact(index, t, st, self.bodies, center, normal, e, source)
+        imp = ImpactRecord(index, t, st, self.bodies, center, normal, e, source)
         imp.start(st, r, run.held)
         if index > 1:
             self._add_spot(run.held, st, center)
