@@ -88,6 +88,20 @@ def new_held(mu_c: float, frequency_hz: float, zeta: float, margin_m: float, pul
 
 
 @compiled(inline="always")
+def place_pieces(s, pieces, npieces, nverts, wa, wb):
+    # both cars' pieces in the ground frame at state s (the kernel's own body-to-ground
+    # transform: sim.geometry.to_world is the same on numpy arrays, outside the hot path)
+    for c in range(2):
+        ct, st = math.cos(s[c, 2]), math.sin(s[c, 2])
+        w = wa if c == 0 else wb
+        for p in range(npieces[c]):
+            for k in range(nverts[c, p]):
+                bx, by = pieces[c, p, k, 0], pieces[c, p, k, 1]
+                w[p, k, 0] = s[c, 0] + ct * bx - st * by
+                w[p, k, 1] = s[c, 1] + st * bx + ct * by
+
+
+@compiled(inline="always")
 def _least_separation(r, nr, orr, o, no):
     """Over the outline edges of polygon ``r`` (flags ``orr``), the largest separation of polygon
     ``o`` from the edge's line along its outward normal: ``(separation, edge)``; negative
@@ -191,14 +205,7 @@ def contact_forces(s, car, shapes, cfg, wa, wb, pts, gf):
         for k in range(3):
             gf[c, k] = 0.0
     pieces, npieces, nverts, outer = shapes.pieces, shapes.npieces, shapes.nverts, shapes.outer
-    for c in range(2):
-        ct, st = math.cos(s[c, 2]), math.sin(s[c, 2])
-        w = wa if c == 0 else wb
-        for p in range(npieces[c]):
-            for k in range(nverts[c, p]):
-                bx, by = pieces[c, p, k, 0], pieces[c, p, k, 1]
-                w[p, k, 0] = s[c, 0] + ct * bx - st * by
-                w[p, k, 1] = s[c, 1] + st * bx + ct * by
+    place_pieces(s, pieces, npieces, nverts, wa, wb)
     mu, omega, zeta, margin = cfg[C_MU], cfg[C_OMEGA], cfg[C_ZETA], cfg[C_MARGIN]
     power = 0.0
     n_all = 0
@@ -322,14 +329,7 @@ def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
     until the first fast point still apart touches (1e30: none). ``wa``/``wb``, ``pts``, ``lam``
     and ``vel0`` are scratch."""
     pieces, npieces, nverts, outer = shapes.pieces, shapes.npieces, shapes.nverts, shapes.outer
-    for c in range(2):
-        ct, st = math.cos(state[c, 2]), math.sin(state[c, 2])
-        w = wa if c == 0 else wb
-        for p in range(npieces[c]):
-            for k in range(nverts[c, p]):
-                bx, by = pieces[c, p, k, 0], pieces[c, p, k, 1]
-                w[p, k, 0] = state[c, 0] + ct * bx - st * by
-                w[p, k, 1] = state[c, 1] + st * bx + ct * by
+    place_pieces(state, pieces, npieces, nverts, wa, wb)
     cfg = held.cfg
     n = 0
     for p in range(npieces[0]):

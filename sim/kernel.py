@@ -18,7 +18,7 @@ import numpy as np
 
 from .compiled import compiled
 from .contact import (C_MARGIN, C_PULSE, C_SUBSTEPS, G_CATCHES, G_DV, G_ENERGY, G_N, G_PX, G_PY, G_T0, G_T1, I_ACTIVE,
-                      I_T0, I_UO, MAX_POINTS, STRIKE, catch, contact_forces)
+                      I_T0, I_UO, MAX_POINTS, STRIKE, catch, contact_forces, place_pieces)
 from .tyre import wheel_force
 
 EV_REST, EV_CONTACT, EV_LIMIT, EV_STRIKE = 0, 1, 2, 3
@@ -185,20 +185,6 @@ def _convex_depth(a, na, b, nb, floor=-1e30):
     return depth
 
 
-@compiled(inline="always")
-def _place_pieces(s, pieces, npieces, nverts, wa, wb):
-    # both cars' pieces in the ground frame at state s (the kernel's own body-to-ground
-    # transform: sim.geometry.to_world is the same on numpy arrays, outside the hot path)
-    for c in range(2):
-        ct, st = math.cos(s[c, 2]), math.sin(s[c, 2])
-        w = wa if c == 0 else wb
-        for p in range(npieces[c]):
-            for k in range(nverts[c, p]):
-                bx, by = pieces[c, p, k, 0], pieces[c, p, k, 1]
-                w[p, k, 0] = s[c, 0] + ct * bx - st * by
-                w[p, k, 1] = s[c, 1] + st * bx + ct * by
-
-
 @compiled
 def penetration(s, pieces, npieces, nverts, radius, wa, wb):
     """Signed penetration between the two cars' convex pieces at state ``s``, m.
@@ -210,7 +196,7 @@ def penetration(s, pieces, npieces, nverts, radius, wa, wb):
     dist = math.sqrt(dx * dx + dy * dy)
     if dist > radius[0] + radius[1]:
         return radius[0] + radius[1] - dist
-    _place_pieces(s, pieces, npieces, nverts, wa, wb)
+    place_pieces(s, pieces, npieces, nverts, wa, wb)
     best = -1e30
     for p in range(npieces[0]):
         for q in range(npieces[1]):
@@ -228,7 +214,7 @@ def piece_depths(s, pieces, npieces, nverts, out):
     :func:`_convex_depth`)."""
     wa = np.zeros((pieces.shape[1], pieces.shape[2], 2))
     wb = np.zeros((pieces.shape[1], pieces.shape[2], 2))
-    _place_pieces(s, pieces, npieces, nverts, wa, wb)
+    place_pieces(s, pieces, npieces, nverts, wa, wb)
     for p in range(npieces[0]):
         for q in range(npieces[1]):
             out[p, q] = _convex_depth(wa[p], nverts[0, p], wb[q], nverts[1, q])
