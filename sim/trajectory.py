@@ -52,7 +52,8 @@ class ContactPhase:
     start_time_s: float
     end_time_s: float
     steps: int
-    """Steps in which the contact was held."""
+    """Integration steps in which the contact was held (while the bodies touch the kernel steps
+    in ``SimConfig.contact_substeps`` parts of ``dt``)."""
     impulse: tuple[float, float]
     """Sum of the contact impulses on the first car, N s (ground frame)."""
     energy_dissipated_j: float
