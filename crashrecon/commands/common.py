@@ -1,0 +1,183 @@
+"""What every command shares: the error a bad value raises, the converters of per-car flags, the
+checks made before any work, warnings and progress bars."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from sim.scenario import Scenario, load_scenario
+from sim.world import WHEEL_PRESETS
+
+from ..outputs import OutputError, check_paths
+
+EXIT_BAD_INPUT = 2
+"""Exit status of a command refused for its input."""
+
+
+class UsageError(ValueError):
+    """A command-line value that cannot be used."""
+
+
+SPEED_KMH = (0.0, 300.0)
+YAW_RATE_RAD_S = (-10.0, 10.0)
+HEADING_DEG = (-3600.0, 3600.0)
+SIDESLIP_DEG = (-90.0, 90.0)
+DT_S = (1e-4, 0.05)
+PYMUNK_DT_S = 0.001
+"""Default step of the pymunk engine (semi-implicit Euler wants a smaller one than Heun)."""
+ENGINE_HELP = ("what moves the bodies: kernel (the compiled integrator, default) or pymunk (pymunk's own "
+               "Space.step with the same tyre forces and impulses, dt 1 ms by default; a check, much slower)")
+CRUSH_HELP = ("how the first impact's overlap becomes crush: split (default: taken once, shared between the "
+              "cars along the impact plane in inverse proportion to their crush_stiffness) or full (cut out of "
+              "both cars, which counts it twice; for comparison)")
+MAX_SAMPLES = 100_000
+"""The largest uncertainty study a command runs."""
+
+
+def per_car(values: list[str] | None, flag: str, scn: Scenario, conv) -> dict:
+    """The ``ID=VALUE`` items of a repeated ``flag`` as {vehicle id: ``conv(VALUE)``}, each id one
+    of the scenario's and given once."""
+    out = {}
+    for item in values or []:
+        if "=" not in item:
+            raise UsageError(f"{flag} {item!r}: expected ID=VALUE, e.g. {flag} {scn.ids[0]}=...")
+        vid, val = item.split("=", 1)
+        if vid not in scn.ids:
+            raise UsageError(f"{flag} {item!r}: no vehicle {vid!r} in {scn.source} (vehicles: {', '.join(scn.ids)})")
+        if vid in out:
+            raise UsageError(f"{flag} {item!r}: vehicle {vid} given twice")
+        try:
+            out[vid] = conv(val)
+        except ValueError as e:
+            raise UsageError(f"{flag} {item!r}: {e}") from None
+    return out
+
+
+def parse_wheels(text: str) -> tuple[bool, bool, bool, bool]:
+    """``locked|free|front|rear`` or four bits LF,RF,LR,RR such as ``1100``."""
+    t = text.strip().lower()
+    if t in WHEEL_PRESETS:
+        return WHEEL_PRESETS[t]
+    bits = t.replace(",", "")
+    if len(bits) == 4 and set(bits) <= {"0", "1"}:
+        return tuple(b == "1" for b in bits)  # type: ignore[return-value]
+    raise ValueError(f"wheel state {text!r}: use locked, free, front, rear or four bits LF,RF,LR,RR like 1100")
+
+
+def number(lo: float, hi: float, unit: str = ""):
+    """A converter of text to a finite float in [lo, hi], for ``per_car``."""
+    def conv(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise ValueError(f"{text!r} is not a number") from None
+        if v != v or v in (float("inf"), float("-inf")):
+            raise ValueError(f"{text!r} is not finite")
+        if not lo <= v <= hi:
+            raise ValueError(f"must lie in [{lo:g}, {hi:g}]{' ' + unit if unit else ''}")
+        return v
+    return conv
+
+
+def pair(text: str, flag: str) -> tuple[float, float]:
+    """A restitution pair ``E_N,E_T`` given to ``flag``."""
+    parts = text.split(",")
+    try:
+        e_n, e_t = (float(p) for p in parts)
+    except ValueError:
+        raise UsageError(f"{flag} {text!r}: expected E_N,E_T such as 0.1,-0.5") from None
+    if not 0.0 <= e_n <= 1.0 or not -1.0 <= e_t <= 1.0:
+        raise UsageError(f"{flag} {text!r}: e_n must lie in [0, 1] and e_t in [-1, 1]")
+    return e_n, e_t
+
+
+def check_outputs(args, inputs: tuple[str, ...] = (), max_duration_s: float | None = None) -> None:
+    """Refuse any output setting of ``args`` that cannot be used; ``inputs`` are the files the
+    command reads, which no output may overwrite."""
+    # every output setting is checked before any work, so a bad one leaves nothing written
+    if getattr(args, "fps", None) is not None and not 1 <= args.fps <= 120:
+        raise UsageError(f"--fps {args.fps}: must lie between 1 and 120")
+    sf = getattr(args, "speed_factor", None)
+    if sf is not None and not (math.isfinite(sf) and 0.05 <= sf <= 50):
+        raise UsageError(f"--speed-factor {sf:g}: must lie between 0.05 and 50")
+    for flag in ("gif", "mp4", "png"):
+        path = getattr(args, flag, None)
+        if path is not None and Path(path).suffix.lower() != f".{flag}":
+            raise UsageError(f"--{flag} {path}: the file name must end in .{flag}")
+    if max_duration_s is not None:
+        check_frames(args, max_duration_s)
+    report_path = getattr(args, "report", None)
+    if report_path is not None and Path(report_path).suffix.lower() not in (".html", ".htm"):
+        raise UsageError(f"--report {report_path}: the file name must end in .html")
+    flags = {f"--{f}": getattr(args, f, None) for f in ("json", "gif", "mp4", "png", "markdown", "report")}
+    try:
+        check_paths(flags, inputs)
+    except OutputError as e:
+        raise UsageError(str(e)) from None
+
+
+def check_frames(args, duration_s: float) -> None:
+    """Refuse an animation longer than the frame cap, judged on the motion's real duration (known
+    up front for a saved result, after the run for a simulation), before anything is written."""
+    from render.animation import MAX_FRAMES, frame_count  # noqa: PLC0415
+
+    animated = [f"--{f} {getattr(args, f)}" for f in ("gif", "mp4", "report") if getattr(args, f, None)]
+    if not animated:
+        return
+    n = frame_count(duration_s, args.fps, args.speed_factor)
+    if n > MAX_FRAMES:
+        raise UsageError(f"{animated[0]}: {n} frames for the {duration_s:.2f} s of motion at --fps {args.fps} and "
+                         f"--speed-factor {args.speed_factor:g}, more than {MAX_FRAMES}; lower --fps or --speed-factor")
+
+
+def check_sampling(samples: int, seed: int, flag: str, lo: int) -> None:
+    """The study's size and seed, refused before any work (a bad seed would otherwise fail on
+    every worker, after the reconstructions)."""
+    if not lo <= samples <= MAX_SAMPLES:
+        off = " (off)" if lo == 0 else ""
+        raise UsageError(f"{flag} {samples}: must lie between {lo}{off} and {MAX_SAMPLES} samples")
+    if seed < 0:
+        raise UsageError(f"--seed {seed}: must be 0 or more")
+
+
+def warn(*sources) -> None:
+    """Unusual values, one line each on stderr (they do not stop the command)."""
+    for src in sources:
+        for w in getattr(src, "warnings", ()):
+            print(f"warning: {w}", file=sys.stderr)
+
+
+def progress(args, desc: str, unit: str = "sim"):
+    """A progress bar on stderr, off with ``--quiet``."""
+    from tqdm import tqdm  # noqa: PLC0415
+
+    # tqdm's disable=None switches the bar off by itself when stderr is not a terminal
+    return tqdm(total=0, desc=desc, unit=unit, file=sys.stderr, disable=True if args.quiet else None,
+                leave=False, dynamic_ncols=True)
+
+
+def scenario_for_search(args) -> Scenario:
+    """The scenario of a command that searches, its outputs checked and its evidence enough to start."""
+    from search import SearchError, check_can_start  # noqa: PLC0415
+
+    scn = load_scenario(args.scenario)
+    check_outputs(args, (args.scenario,))
+    try:
+        check_can_start(scn)
+    except SearchError as e:
+        raise UsageError(str(e)) from None
+    return scn
+
+
+def dask_engine(args):
+    """The engine the flags ask for (not started yet)."""
+    from ..engine import Engine  # noqa: PLC0415
+
+    if getattr(args, "workers", None) is not None and not 1 <= args.workers <= 256:
+        raise UsageError(f"--workers {args.workers}: must lie between 1 and 256")
+    scheduler = getattr(args, "scheduler", None)
+    if scheduler is not None and "://" not in scheduler:
+        raise UsageError(f"--scheduler {scheduler}: expected an address such as tcp://host:8786")
+    return Engine(workers=getattr(args, "workers", None), scheduler=scheduler)

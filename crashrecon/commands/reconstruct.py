@@ -1,0 +1,89 @@
+"""``crashrecon reconstruct``: the pre-impact speeds that reproduce the evidence."""
+
+from __future__ import annotations
+
+import argparse
+
+from sim.world import CRUSH_MODES, SimConfig, World
+
+from .. import report
+from ..outputs import Outputs
+from .common import (CRUSH_HELP, ENGINE_HELP, PYMUNK_DT_S, SIDESLIP_DEG, UsageError, check_frames, number,
+                     parse_wheels, per_car, progress, scenario_for_search, warn)
+from .media import add_media_flags, evidence, measured, write_media, write_report
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    """The ``reconstruct`` subcommand, added to ``sub``."""
+    p = sub.add_parser("reconstruct", allow_abbrev=False, help="find the pre-impact speeds that reproduce the rest poses")
+    p.add_argument("scenario", help="scenario file (TOML, format v1.1) with rest poses")
+    p.add_argument("--method", choices=("forward", "staged", "momentum"), default="forward",
+                   help="forward Nelder-Mead search (default), the paper's staged method, or the momentum method "
+                        "(run-out inversion and conservation of momentum)")
+    p.add_argument("--wheels", action="append", metavar="ID=STATE",
+                   help="lock state of a car (overrides the scenario; unknown ones are inferred)")
+    p.add_argument("--fit-sideslip", action="store_true", help="also fit each car's direction of travel")
+    p.add_argument("--fit-yaw-rate", action="store_true", help="also fit each car's pre-impact yaw rate")
+    p.add_argument("--sideslip", action="append", metavar="ID=DEG",
+                   help="momentum method: a car's pre-impact direction of travel off its heading, deg CCW "
+                        "(e.g. from pre-impact tyre marks; default 0)")
+    p.add_argument("--engine", choices=("kernel", "pymunk"), default="kernel", help=ENGINE_HELP)
+    p.add_argument("--fit-impact-centre", action="store_true",
+                   help="also fit where along the impact plane (inside the overlap) the first impulse acts")
+    p.add_argument("--start", choices=("estimate", "momentum"), default="estimate",
+                   help="forward search start: estimate (momentum with run-out distances, grid, lock-state "
+                        "screening; default) or momentum (the momentum method's speeds, lock states and centre)")
+    p.add_argument("--fixed-restitution", action="store_true",
+                   help="use the midpoints of restitution ranges instead of fitting them")
+    p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
+    p.add_argument("--max-evaluations", type=int, metavar="N",
+                   help="simulations per full search of one lock-state combination (default 1200)")
+    p.add_argument("--json", metavar="OUT", help="write the result as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_media_flags(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    """Find the pre-impact speeds from the evidence."""
+    from search import reconstruct  # noqa: PLC0415
+
+    scn = scenario_for_search(args)
+    wheels = per_car(args.wheels, "--wheels", scn, parse_wheels)
+    opts = _options(args, scn)
+    warn(scn, World(scn, opts.config).first)  # the impact poses must touch before anything starts
+    with progress(args, f"{scn.name} {args.method}") as bar:
+        r = reconstruct(scn, args.method, opts, wheels, progress=bar)
+    check_frames(args, r.trajectory.duration_s)
+    for line in report.format_reconstruction(r):
+        print(line)
+    with Outputs() as out:
+        said = [f"wrote {args.json}"] if args.json else []
+        doc = report.reconstruction_dict(r) if (args.json or args.report) else None
+        if args.json:
+            report.write_json(out.stage(args.json), doc)
+        label = f"{scn.name} ({r.method} reconstruction, {r.verdict.replace('_', ' ')})"
+        said += write_media(args, out, r.trajectory, scn, r.speeds_kmh, label)
+        said += write_report(args, out, doc, r.trajectory, measured(scn), label, r.speeds_kmh, evidence(scn))
+    for line in said:
+        print(line)
+    return 0
+
+
+def _options(args, scn):
+    """The search's options from the flags, refused where they do not go together."""
+    from search import SearchOptions  # noqa: PLC0415
+
+    if args.max_evaluations is not None and args.max_evaluations < 10:
+        raise UsageError(f"--max-evaluations {args.max_evaluations}: must be at least 10")
+    engine_cfg = {} if args.engine == "kernel" else {"engine": "pymunk", "dt_s": PYMUNK_DT_S}
+    sideslip = per_car(args.sideslip, "--sideslip", scn, number(*SIDESLIP_DEG, "deg"))
+    if sideslip and args.method != "momentum":
+        raise UsageError("--sideslip gives the momentum method its pre-impact directions of travel; use it with "
+                         "--method momentum (the forward search fits them with --fit-sideslip)")
+    return SearchOptions(fit_sideslip=args.fit_sideslip, fit_yaw_rate=args.fit_yaw_rate,
+                         sideslip_deg=tuple(sideslip.items()),
+                         fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush, **engine_cfg),
+                         fit_impact_centre=args.fit_impact_centre, start=args.start,
+                         **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))

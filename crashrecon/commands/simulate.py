@@ -1,0 +1,150 @@
+"""``crashrecon simulate``: forward simulation from given pre-impact speeds."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from sim.scenario import Scenario, load_scenario
+from sim.world import CRUSH_MODES, Motion, SimConfig, World, initial_velocity
+
+from .. import report
+from ..outputs import Outputs
+from .common import (CRUSH_HELP, DT_S, ENGINE_HELP, HEADING_DEG, PYMUNK_DT_S, SPEED_KMH, YAW_RATE_RAD_S,
+                     UsageError, check_frames, check_outputs, number, pair, parse_wheels, per_car, warn)
+from .media import add_media_flags, evidence, measured, write_media, write_report
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    """The ``simulate`` subcommand, added to ``sub``."""
+    p = sub.add_parser("simulate", allow_abbrev=False, help="forward simulation from given pre-impact speeds")
+    p.add_argument("scenario", help="scenario file (TOML, format v1.1)")
+    p.add_argument("--speed", action="append", metavar="ID=KMH", help="pre-impact speed of a car, km/h (every car)")
+    p.add_argument("--wheels", action="append", metavar="ID=STATE",
+                   help="lock state: locked|free|front|rear or bits LF,RF,LR,RR like 1100 (needed where the scenario says unknown)")
+    p.add_argument("--heading-of-travel", action="append", metavar="ID=DEG",
+                   help="direction of the pre-impact velocity, degrees (default: the car's heading)")
+    p.add_argument("--yaw-rate", action="append", metavar="ID=RAD_S", help="pre-impact yaw rate, rad/s")
+    p.add_argument("--restitution", metavar="E_N,E_T", help="first impact's restitution (default: the scenario's, midpoint of a range)")
+    p.add_argument("--second-restitution", metavar="E_N,E_T", help="restitution of later impacts")
+    p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
+    p.add_argument("--dt", type=float, help=f"time step, s (default {SimConfig().dt_s}; {PYMUNK_DT_S} with --engine pymunk)")
+    p.add_argument("--engine", choices=("kernel", "pymunk"), default="kernel", help=ENGINE_HELP)
+    p.add_argument("--json", metavar="OUT", help="write the result as JSON")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_media_flags(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    """Forward simulation from given pre-impact speeds."""
+    scn = load_scenario(args.scenario)
+    check_outputs(args, (args.scenario,))
+    speeds = per_car(args.speed, "--speed", scn, number(*SPEED_KMH, "km/h"))
+    missing = [v for v in scn.ids if v not in speeds]
+    if missing:
+        raise UsageError(f"--speed: give every car's pre-impact speed in km/h (missing: {', '.join(missing)})")
+    wheels = per_car(args.wheels, "--wheels", scn, parse_wheels)
+    headings = per_car(args.heading_of_travel, "--heading-of-travel", scn, number(*HEADING_DEG, "deg"))
+    yaw = per_car(args.yaw_rate, "--yaw-rate", scn, number(*YAW_RATE_RAD_S, "rad/s"))
+    world = World(scn, _config(args))
+    warn(scn, world.first)
+    locks = world.wheel_states(wheels)
+    e1 = pair(args.restitution, "--restitution") if args.restitution else None
+    e2 = pair(args.second_restitution, "--second-restitution") if args.second_restitution else None
+    vel = tuple(initial_velocity(v, Motion(speeds[v.id], headings.get(v.id), yaw.get(v.id, 0.0)))
+                for v in scn.vehicles)
+    traj = world.run(vel, locks, e1, e2)
+    check_frames(args, traj.duration_s)
+    assumptions = simulation_assumptions(scn, world, locks, wheels, e1, e2, headings, yaw)
+    _print_run(scn, traj, assumptions)
+    with Outputs() as out:
+        said = [f"wrote {args.json}"] if args.json else []
+        doc = report.simulation_dict(scn, traj, speeds, assumptions) if (args.json or args.report) else None
+        if args.json:
+            report.write_json(out.stage(args.json), doc)
+        said += write_media(args, out, traj, scn, speeds, f"{scn.name} (simulation)")
+        said += write_report(args, out, doc, traj, measured(scn), f"{scn.name} (simulation)", speeds,
+                             evidence(scn))
+    for line in said:
+        print(line)
+    return 0
+
+
+def _config(args) -> SimConfig:
+    """The simulation settings of the flags; the step is checked here, before the world is built."""
+    if args.dt is not None and not (math.isfinite(args.dt) and DT_S[0] <= args.dt <= DT_S[1]):
+        raise UsageError(f"--dt {args.dt:g}: must lie in [{DT_S[0]:g}, {DT_S[1]:g}] s")
+    default_dt = SimConfig().dt_s if args.engine == "kernel" else PYMUNK_DT_S
+    return SimConfig(dt_s=default_dt if args.dt is None else args.dt, crush=args.crush, engine=args.engine)
+
+
+def _print_run(scn: Scenario, traj, assumptions: dict) -> None:
+    """The run on stdout: what it assumed, its impacts and where the cars came to rest."""
+    print(f"{scn.name}: forward simulation, {scn.source}")
+    for line in assumption_lines(assumptions):
+        print(f"  {line}")
+    for line in report.format_impacts(scn, traj):
+        print(line)
+    for line in report.format_rest_table(scn, traj):
+        print(line)
+    for n in traj.notes:
+        print(f"note: {n}")
+
+
+def simulation_assumptions(scn: Scenario, world: World, locks, wheels_given, e1, e2, headings, yaw) -> dict:
+    """Every input the run used that the evidence did not fix, with where it came from."""
+    from sim.vehicle import CORNERING_STIFFNESS_PER_N  # noqa: PLC0415
+
+    def rest(spec, given, label):
+        if given is not None:
+            return {"e_n": given[0], "e_t": given[1], "source": "command line"}
+        e_n, e_t = scn.restitution("first" if label == "impact" else "second")
+        if spec is None:
+            return {"e_n": e_n, "e_t": e_t, "source": f"default (scenario has no [{label}])"}
+        src = []
+        for name, r in (("e_n", spec.restitution_normal), ("e_t", spec.restitution_tangential)):
+            src.append(f"{name} midpoint of [{r.lo:g}, {r.hi:g}]" if r.is_range else f"{name} from scenario")
+        return {"e_n": e_n, "e_t": e_t, "source": ", ".join(src)}
+
+    fi = world.first
+    return {
+        "dt_s": world.config.dt_s, "contact_time_tol_s": world.config.contact_time_tol_s,
+        "engine": world.config.engine,
+        "crush": world.config.crush,
+        "friction": scn.road.friction, "rolling_resistance": scn.road.rolling_resistance,
+        "cornering_stiffness_per_n_per_rad": CORNERING_STIFFNESS_PER_N,
+        "first_impact": {"center": list(fi.center), "center_source": fi.center_source,
+                         "plane_angle_deg": round(fi.plane_angle_deg, 3), "plane_source": fi.plane_source,
+                         "overlap_area_m2": round(fi.overlap_area_m2, 4),
+                         "crush_lost_m2": {v.id: round(x, 4) for v, x in zip(scn.vehicles, fi.crush_lost_m2)},
+                         "crush_stiffness": {v.id: v.crush_stiffness for v in scn.vehicles},
+                         "restitution": rest(scn.impact, e1, "impact")},
+        "later_impacts": {"restitution": rest(scn.second_impact, e2, "second_impact")},
+        "wheels_locked": {v.id: {"LF_RF_LR_RR": list(locks[c]),
+                                 "source": "command line" if v.id in (wheels_given or {}) else "scenario"}
+                          for c, v in enumerate(scn.vehicles)},
+        "pre_impact_velocity": {v.id: {"heading_of_travel_deg": headings.get(v.id, v.impact.heading_deg),
+                                       "yaw_rate_rad_s": yaw.get(v.id, 0.0)} for v in scn.vehicles},
+    }
+
+
+def assumption_lines(a: dict) -> list[str]:
+    """The assumptions dict as short lines for the terminal."""
+    fi = a["first_impact"]
+    r1, r2 = fi["restitution"], a["later_impacts"]["restitution"]
+    lines = [
+        f"engine {a['engine']}, step {a['dt_s'] * 1000:g} ms (first touch of later contacts bisected to "
+        f"{a['contact_time_tol_s'] * 1e6:g} us); "
+        f"mu {a['friction']:g}, rolling resistance {a['rolling_resistance']:g}, "
+        f"cornering stiffness {a['cornering_stiffness_per_n_per_rad']:g}/rad x load",
+        f"first impact: centre {report.point_text(fi['center'])} m from {fi['center_source']}, "
+        f"plane {fi['plane_angle_deg']:.1f} deg from {fi['plane_source']}, overlap {fi['overlap_area_m2']:.2f} m^2 "
+        f"taken as crush ({a['crush']}: " + ", ".join(f"{k} loses {x:.2f} m^2" for k, x in fi["crush_lost_m2"].items()) + ")",
+        f"restitution first impact e_n {r1['e_n']:.3g}, e_t {r1['e_t']:.3g} ({r1['source']}); "
+        f"later impacts e_n {r2['e_n']:.3g}, e_t {r2['e_t']:.3g} ({r2['source']})",
+    ]
+    for vid, w in a["wheels_locked"].items():
+        lines.append(f"wheels {vid} (LF RF LR RR): {report.wheels_text(tuple(w['LF_RF_LR_RR']))}, {w['source']}")
+    return lines

@@ -1,0 +1,137 @@
+"""``crashrecon validate``: reconstruct staged tests and compare with the measured speeds."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+
+from sim.scenario import load_scenario
+from sim.world import CRUSH_MODES, SimConfig, World
+
+from .. import report
+from ..outputs import Outputs
+from .common import CRUSH_HELP, UsageError, check_outputs, check_sampling, dask_engine, progress, warn
+
+
+def add_parser(sub) -> argparse.ArgumentParser:
+    """The ``validate`` subcommand, added to ``sub``."""
+    p = sub.add_parser("validate", allow_abbrev=False, help="reconstruct staged tests and compare with the measured speeds")
+    p.add_argument("scenarios", nargs="+", help="scenario files with measured speeds")
+    p.add_argument("--method", choices=("forward", "staged", "momentum", "all"), default="all",
+                   help="which method to score (default all three)")
+    p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
+    p.add_argument("--json", metavar="OUT", default="validation.json", help="JSON table (default validation.json)")
+    p.add_argument("--markdown", metavar="OUT", default="validation.md", help="markdown table (default validation.md)")
+    p.add_argument("--uncertainty", type=int, default=0, metavar="N",
+                   help="also run an uncertainty study of N samples per scenario (forward method) and say whether "
+                        "its 5-95 %% range holds each test speed (default 0: off)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the uncertainty studies (default 1)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, metavar="K",
+                   help="run the reconstructions and studies on a local Dask cluster of K workers")
+    g.add_argument("--scheduler", metavar="ADDRESS", help="run them on an existing Dask cluster (tcp://host:8786)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args) -> int:
+    """Reconstruct every scenario with measured speeds and tabulate the errors; with
+    ``--uncertainty N``, also whether each study's 5-95 % range holds the test speed."""
+    from search import METHODS, SearchOptions  # noqa: PLC0415
+
+    from .. import validate  # noqa: PLC0415
+
+    check_sampling(args.uncertainty, args.seed, "--uncertainty", lo=0)
+    scenarios = _scenarios(args)
+    usable = [s for s in scenarios if validate.has_measurements(s)]
+    skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
+    methods = list(METHODS) if args.method in ("both", "all") else [args.method]
+    opts = SearchOptions(config=SimConfig(crush=args.crush))
+    engine = dask_engine(args) if (args.workers or args.scheduler or args.uncertainty) else None
+    coverage = []
+    with engine or contextlib.nullcontext():
+        results = _reconstruct_all(args, engine, usable, methods, opts)
+        if args.uncertainty:
+            coverage = _coverage(args, engine, usable, results, opts)
+    rows = [row for method in methods for scn in usable for row in validate.rows_for(results[(scn.source, method)])]
+    summaries = {m: validate.summary([r for r in rows if r["method"] == m]) for m in methods}
+    md = validate.markdown(rows, summaries)
+    doc = {"rows": rows, "summary": summaries[methods[0]], "summary_by_method": summaries,
+           "skipped": skipped}
+    if args.uncertainty:
+        cov_summary = validate.coverage_summary(coverage)
+        md += "\n" + validate.coverage_markdown(coverage, cov_summary)
+        doc["uncertainty"] = {"samples": args.uncertainty, "seed": args.seed, "rows": coverage, "summary": cov_summary}
+    print()
+    print(md)
+    for s in skipped:
+        print(f"skipped {s}: no measured speeds")
+    with Outputs() as out:
+        report.write_json(out.stage(args.json), doc)
+        report.write_text(out.stage(args.markdown), md + "\n")
+    print(f"wrote {args.json} and {args.markdown}")
+    return 0
+
+
+def _scenarios(args) -> list:
+    """Every scenario read and able to start a search, then the outputs checked."""
+    from search import SearchError, check_can_start  # noqa: PLC0415
+
+    scenarios = [load_scenario(p) for p in args.scenarios]
+    for scn in scenarios:
+        try:
+            check_can_start(scn)
+        except SearchError as e:
+            raise UsageError(str(e)) from None
+        warn(scn, World(scn).first)
+    check_outputs(args, tuple(args.scenarios))
+    return scenarios
+
+
+def _said(r) -> None:
+    """One reconstruction's line, printed as soon as it is done."""
+    print(f"{r.scenario.name} [{r.method}]: " + ", ".join(f"{k} {v:.1f} km/h" for k, v in r.speeds_kmh.items())
+          + f", {r.verdict}, {r.wall_time_s:.1f} s", flush=True)
+
+
+def _reconstruct_all(args, engine, usable, methods, opts) -> dict:
+    """Every usable scenario reconstructed by every method, on the cluster when there is one:
+    {(source, method): result}."""
+    from search import reconstruct  # noqa: PLC0415
+
+    from .. import validate  # noqa: PLC0415
+
+    if engine is not None:
+        print(f"engine: Dask, {engine.info.describe()}", flush=True)
+        jobs = [(scn, m) for m in methods for scn in usable]
+        with progress(args, "reconstructions", "run") as bar:
+            bar.total = len(jobs)
+            done = engine.map(validate.reconstruct_task, opts, jobs, on_result=lambda r: (bar.update(1), _said(r)))
+        return {(r.scenario.source, r.method): r for r in done}
+    results = {}
+    for method in methods:
+        for scn in usable:
+            with progress(args, f"{scn.name} {method}") as bar:
+                results[(scn.source, method)] = r = reconstruct(scn, method, opts, progress=bar)
+            _said(r)
+    return results
+
+
+def _coverage(args, engine, usable, results: dict, opts) -> list[dict]:
+    """An uncertainty study per scenario around its forward reconstruction, and whether each
+    study's 5-95 % range holds the test speeds (a row per car)."""
+    from .. import study, validate  # noqa: PLC0415
+
+    coverage = []
+    for scn in usable:
+        nominal = results.get((scn.source, "forward"))
+        with progress(args, f"{scn.name} nominal") as bar, progress(args, f"{scn.name} samples", "sample") as sbar:
+            st = study.run_study(scn, engine, args.uncertainty, args.seed, options=opts, nominal=nominal,
+                                 nominal_progress=bar, sample_progress=sbar)
+        doc = study.study_dict(st)
+        coverage += validate.coverage_rows(doc)
+        print(f"{scn.name} [uncertainty]: " + ", ".join(
+            f"{vid} {study.span_text(v['speed_kmh'])}" for vid, v in doc["vehicles"].items()) +
+            f", {doc['converged_samples']} of {doc['samples']} samples fit, {st.wall_time_s:.1f} s", flush=True)
+    return coverage
