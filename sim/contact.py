@@ -195,55 +195,70 @@ def _effective_mass(car, s, px, py, nx, ny):
     return 1.0 / k
 
 
-@compiled
-def contact_forces(s, car, shapes, cfg, wa, wb, pts, gf):
-    """Contact forces between the two cars at state ``s`` (see the module docstring): fills
-    ``gf[c] = (fx, fy, moment)`` per car and returns ``(points, power)``, power being the rate
-    at which the forces do work on the pair (never positive but for the springs' release).
-    ``wa``/``wb`` are scratch for the placed pieces, ``pts`` for the contact points."""
+@compiled(inline="always")
+def contact_points(s, shapes, margin, wa, wb, pts):
+    """The contact points of the two cars at state ``s``, every pair of pieces that
+    interpenetrates or lies within ``margin``, into ``pts`` as ``(x, y, depth, nx, ny)``;
+    returns their number. ``wa``/``wb`` are scratch for the placed pieces."""
+    pieces, npieces, nverts, outer = shapes.pieces, shapes.npieces, shapes.nverts, shapes.outer
+    place_pieces(s, pieces, npieces, nverts, wa, wb)
+    n = 0
+    for p in range(npieces[0]):
+        for q in range(npieces[1]):
+            n = _manifold(wa[p], nverts[0, p], outer[0, p], wb[q], nverts[1, q], outer[1, q], margin, pts, n)
+    return n
+
+
+@compiled(inline="always")
+def forces_at(s, car, cfg, pts, n, gf):
+    """Contact forces at the ``n`` points ``pts`` (:func:`contact_points` of state ``s``): fills
+    ``gf[c] = (fx, fy, moment)`` per car and returns the power, the rate at which the forces do
+    work on the pair (never positive but for the springs' release)."""
     for c in range(2):
         for k in range(3):
             gf[c, k] = 0.0
-    pieces, npieces, nverts, outer = shapes.pieces, shapes.npieces, shapes.nverts, shapes.outer
-    place_pieces(s, pieces, npieces, nverts, wa, wb)
-    mu, omega, zeta, margin = cfg[C_MU], cfg[C_OMEGA], cfg[C_ZETA], cfg[C_MARGIN]
+    mu, omega, zeta = cfg[C_MU], cfg[C_OMEGA], cfg[C_ZETA]
     power = 0.0
-    n_all = 0
-    for p in range(npieces[0]):
-        for q in range(npieces[1]):
-            n0 = n_all
-            n_all = _manifold(wa[p], nverts[0, p], outer[0, p], wb[q], nverts[1, q], outer[1, q], margin, pts, n_all)
-            for i in range(n0, n_all):
-                depth = pts[i, 2]
-                if depth <= 0.0:
-                    continue
-                px, py, nx, ny = pts[i, 0], pts[i, 1], pts[i, 3], pts[i, 4]
-                tx, ty = ny, -nx
-                rax, ray, rbx, rby = px - s[0, 0], py - s[0, 1], px - s[1, 0], py - s[1, 1]
-                ux = (s[1, 3] - s[1, 5] * rby) - (s[0, 3] - s[0, 5] * ray)
-                uy = (s[1, 4] + s[1, 5] * rbx) - (s[0, 4] + s[0, 5] * rax)
-                u_n, u_t = ux * nx + uy * ny, ux * tx + uy * ty
-                m_n = _effective_mass(car, s, px, py, nx, ny)
-                f_n = POINT_SHARE * m_n * omega * (omega * depth - 2.0 * zeta * u_n)
-                if f_n <= 0.0:
-                    continue
-                m_t = _effective_mass(car, s, px, py, tx, ty)
-                f_t = -POINT_SHARE * 2.0 * zeta * m_t * omega * u_t
-                lim = mu * f_n
-                if f_t > lim:
-                    f_t = lim
-                elif f_t < -lim:
-                    f_t = -lim
-                # force on the second car; the first gets the opposite
-                fx, fy = f_n * nx + f_t * tx, f_n * ny + f_t * ty
-                gf[1, 0] += fx
-                gf[1, 1] += fy
-                gf[1, 2] += rbx * fy - rby * fx
-                gf[0, 0] -= fx
-                gf[0, 1] -= fy
-                gf[0, 2] -= rax * fy - ray * fx
-                power += fx * ux + fy * uy
-    return n_all, power
+    for i in range(n):
+        depth = pts[i, 2]
+        if depth <= 0.0:
+            continue
+        px, py, nx, ny = pts[i, 0], pts[i, 1], pts[i, 3], pts[i, 4]
+        tx, ty = ny, -nx
+        rax, ray, rbx, rby = px - s[0, 0], py - s[0, 1], px - s[1, 0], py - s[1, 1]
+        ux = (s[1, 3] - s[1, 5] * rby) - (s[0, 3] - s[0, 5] * ray)
+        uy = (s[1, 4] + s[1, 5] * rbx) - (s[0, 4] + s[0, 5] * rax)
+        u_n, u_t = ux * nx + uy * ny, ux * tx + uy * ty
+        m_n = _effective_mass(car, s, px, py, nx, ny)
+        f_n = POINT_SHARE * m_n * omega * (omega * depth - 2.0 * zeta * u_n)
+        if f_n <= 0.0:
+            continue
+        m_t = _effective_mass(car, s, px, py, tx, ty)
+        f_t = -POINT_SHARE * 2.0 * zeta * m_t * omega * u_t
+        lim = mu * f_n
+        if f_t > lim:
+            f_t = lim
+        elif f_t < -lim:
+            f_t = -lim
+        # force on the second car; the first gets the opposite
+        fx, fy = f_n * nx + f_t * tx, f_n * ny + f_t * ty
+        gf[1, 0] += fx
+        gf[1, 1] += fy
+        gf[1, 2] += rbx * fy - rby * fx
+        gf[0, 0] -= fx
+        gf[0, 1] -= fy
+        gf[0, 2] -= rax * fy - ray * fx
+        power += fx * ux + fy * uy
+    return power
+
+
+@compiled
+def contact_forces(s, car, shapes, cfg, wa, wb, pts, gf):
+    """Contact forces between the two cars at state ``s`` (see the module docstring): fills
+    ``gf[c] = (fx, fy, moment)`` per car and returns ``(points, power)`` (:func:`forces_at`).
+    ``wa``/``wb`` are scratch for the placed pieces, ``pts`` for the contact points."""
+    n = contact_points(s, shapes, cfg[C_MARGIN], wa, wb, pts)
+    return n, forces_at(s, car, cfg, pts, n, gf)
 
 
 @compiled(inline="always")
@@ -323,18 +338,15 @@ def _inside(poly, n, x, y):
 @compiled
 def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
     """Catch a fast contact by an impulse (see the module docstring) at state ``state``, in
-    place; its figures go to ``held.agg``. Returns ``CAUGHT`` when it did, ``STRIKE`` when the
-    fast contact is away from the impact zones (a new impact: its point and normal are then in
-    ``held.strike``, nothing is changed), else ``NOTHING``. ``held.strike[4]`` is then the time
+    place; its figures go to ``held.agg``. Returns ``(what, n)``: ``CAUGHT`` when it did,
+    ``STRIKE`` when the fast contact is away from the impact zones (a new impact: its point and
+    normal are then in ``held.strike``, nothing is changed), else ``NOTHING``; and the number of
+    contact points it left in ``pts`` (the positions did not change: they serve the step that
+    follows). ``held.strike[4]`` is then the time
     until the first fast point still apart touches (1e30: none). ``wa``/``wb``, ``pts``, ``lam``
     and ``vel0`` are scratch."""
-    pieces, npieces, nverts, outer = shapes.pieces, shapes.npieces, shapes.nverts, shapes.outer
-    place_pieces(state, pieces, npieces, nverts, wa, wb)
     cfg = held.cfg
-    n = 0
-    for p in range(npieces[0]):
-        for q in range(npieces[1]):
-            n = _manifold(wa[p], nverts[0, p], outer[0, p], wb[q], nverts[1, q], outer[1, q], cfg[C_MARGIN], pts, n)
+    n = contact_points(state, shapes, cfg[C_MARGIN], wa, wb, pts)
     # a fast point that touches is caught now; one still apart (within the margin) says when it
     # will touch, and the step is cut there, so that it is caught at contact, not before it
     fast = False
@@ -352,9 +364,9 @@ def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
         if not _in_zones(state, pts[i, 0], pts[i, 1], held, cfg[C_ZONE]):
             # other body points strike: a new impact, for the impulse model
             held.strike[0], held.strike[1], held.strike[2], held.strike[3] = pts[i, 0], pts[i, 1], pts[i, 3], pts[i, 4]
-            return STRIKE
+            return STRIKE, n
     if not fast:
-        return NOTHING
+        return NOTHING, n
     for c in range(2):
         for k in range(3):
             vel0[c, k] = state[c, 3 + k]
@@ -412,4 +424,4 @@ def catch(state, rest, t, car, shapes, held, wa, wb, pts, lam, vel0):
             if early:
                 imp[I_UO + 3 * c + k] += dv
         rest[c] = False
-    return CAUGHT
+    return CAUGHT, n

@@ -18,7 +18,7 @@ import numpy as np
 
 from .compiled import compiled
 from .contact import (C_MARGIN, C_PULSE, C_SUBSTEPS, G_CATCHES, G_DV, G_ENERGY, G_N, G_PX, G_PY, G_T0, G_T1, I_ACTIVE,
-                      I_T0, I_UO, MAX_POINTS, STRIKE, catch, contact_forces, place_pieces)
+                      I_T0, I_UO, MAX_POINTS, STRIKE, catch, contact_forces, forces_at, place_pieces)
 from .tyre import wheel_force
 
 EV_REST, EV_CONTACT, EV_LIMIT, EV_STRIKE = 0, 1, 2, 3
@@ -115,10 +115,13 @@ def _settle(state, acc, rest, c):
 
 
 @compiled(inline="always")
-def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new, touching, shapes, hcfg, w, gf):
-    # tyre forces, and with ``touching`` the contact forces between the bodies (into ``gf``)
+def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new, touching, shapes, hcfg, w, gf, n_known):
+    # tyre forces, and with ``touching`` the contact forces between the bodies (into ``gf``),
+    # at the ``n_known`` contact points already in w.pts for this state, or at new ones (-1)
     n_pts, power = 0, 0.0
-    if touching:
+    if touching and n_known >= 0:
+        n_pts, power = n_known, forces_at(s, p.car, hcfg, w.pts, n_known, gf)
+    elif touching:
         n_pts, power = contact_forces(s, p.car, shapes, hcfg, w.wa, w.wb, w.pts, gf)
     for c in range(2):
         if rest[c]:
@@ -468,16 +471,19 @@ def _book_contact(car, t, dt, w, power, held):
 
 
 @compiled(inline="always")
-def _heun_step(state, rest, acc, p, dt, w, forces, slide, touching, shapes, hcfg):
+def _heun_step(state, rest, acc, p, dt, w, forces, slide, touching, shapes, hcfg, n_known=-1):
     """One Heun step of both cars in place; ``forces`` and ``slide`` get the wheel forces and
     sliding flags at the start of the step. A car the step brings to rest is settled. With
     ``touching`` the contact forces act too; returns ``(contact points, power)`` of both stages
-    (points summed, power averaged)."""
-    n1, pw1 = _deriv(state, rest, p, acc, dt, w.ds1, forces, slide, w.acc1, touching, shapes, hcfg, w, w.gf1)
+    (points summed, power averaged). ``n_known`` contact points of ``state`` may already be in
+    ``w.pts`` (-1: none)."""
+    n1, pw1 = _deriv(state, rest, p, acc, dt, w.ds1, forces, slide, w.acc1, touching, shapes, hcfg, w, w.gf1,
+                     n_known)
     for c in range(2):
         for k in range(6):
             w.mid[c, k] = state[c, k] + dt * w.ds1[c, k]
-    n2, pw2 = _deriv(w.mid, rest, p, acc, dt, w.ds2, w.f_tmp, w.sl_tmp, w.acc2, touching, shapes, hcfg, w, w.gf2)
+    n2, pw2 = _deriv(w.mid, rest, p, acc, dt, w.ds2, w.f_tmp, w.sl_tmp, w.acc2, touching, shapes, hcfg, w, w.gf2,
+                     -1)
     if n1 == 0:
         w.gf1[:, :] = 0.0
     if n2 == 0:
@@ -571,15 +577,16 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
             for j in range(CUT_MAX):
                 if tau >= dt * (1.0 - 1e-12):
                     break
-                if catch(state, rest, t + tau, p.car, shapes, held, work.wa, work.wb, work.pts, work.lam,
-                         work.vel0) == STRIKE:
+                what, n_known = catch(state, rest, t + tau, p.car, shapes, held, work.wa, work.wb, work.pts, work.lam,
+                                      work.vel0)
+                if what == STRIKE:
                     if j == 0:
                         idx -= 1  # the sample at t is taken again after the strike's impulse
                     return EV_STRIKE, t + tau, idx, step
                 # the substep, cut where a fast point will touch (to catch it there)
                 length = min(h, dt - tau, max(held.strike[4], CUT_MIN_S))
                 n_pts, power = _heun_step(state, rest, acc, p, length, work, out_f[k] if j == 0 else work.f_tmp,
-                                          out_sl[k] if j == 0 else work.sl_tmp, True, shapes, held.cfg)
+                                          out_sl[k] if j == 0 else work.sl_tmp, True, shapes, held.cfg, n_known)
                 if n_pts > 0:
                     _book_contact(p.car, t + tau, length, work, power, held)
                 tau += length

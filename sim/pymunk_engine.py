@@ -93,7 +93,7 @@ class PymunkEngine:
             if touching and rest[0] != rest[1]:
                 rest[:] = False  # the moving car may be pressing on the one at rest
             if touching and catch(state, rest, t, p.car, shapes, held, work.wa, work.wb, work.pts, work.lam,
-                                  work.vel0) == STRIKE:
+                                  work.vel0)[0] == STRIKE:
                 return EV_STRIKE, t, idx, step  # the sample at t is taken again after the strike
             n_pts, power = self._step(state, rest, acc, p, dt, rec.f[k] if idx < cap else self._f,
                                       rec.sl[k] if idx < cap else self._sl, touching, shapes, held, work)
