@@ -54,16 +54,18 @@ def impact_speeds_kmh(traj: Trajectory) -> dict[str, float]:
 
 
 class _Labels:
-    """Places text boxes greedily where they overlap nothing placed so far."""
+    """Places text boxes greedily where they overlap nothing placed so far, and where they can,
+    none of the tyre marks either."""
 
-    def __init__(self, surface: pygame.Surface, blocked: list[pygame.Rect]):
+    def __init__(self, surface: pygame.Surface, blocked: list[pygame.Rect], marks: Sequence[pygame.Rect] = ()):
         self.surface = surface
         self.taken = list(blocked)
+        self.marks = list(marks)
         self.bounds = surface.get_rect().inflate(-8, -8)
 
     def place(self, s: str, box: pygame.Rect, colour: tuple[int, int, int], avoid: Sequence[pygame.Rect] = ()) -> None:
         """Write ``s`` next to ``box`` (above, below, right or left, whichever is free of what is
-        placed and of ``avoid``)."""
+        placed, of ``avoid`` and of the tyre marks; free of the first two if none is free of all)."""
         img = draw.font(20, True).render(s, True, colour)
         r = img.get_rect()
         gap = 4
@@ -76,9 +78,12 @@ class _Labels:
             r.move(box.left - gap - r.w, box.bottom + gap),
         ]
         blocked = self.taken + list(avoid)
-        free = [c for c in candidates if self.bounds.contains(c) and c.collidelist(blocked) < 0]
         inside = [c for c in candidates if self.bounds.contains(c)]
-        chosen = (free or inside or candidates)[0]
+        free = [c for c in inside if c.collidelist(blocked) < 0]
+        # the paper behind a label would wipe out the marks under it, but a label on the other car
+        # misleads more than one over a stretch of mark
+        clear = [c for c in free if c.collidelist(self.marks) < 0]
+        chosen = (clear or free or inside or candidates)[0]
         pygame.draw.rect(self.surface, PAPER, chosen.inflate(4, 0))
         self.surface.blit(img, chosen)
         self.taken.append(chosen)
@@ -186,16 +191,7 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
             poly = view.to_px_array(body_to_world(piece, float(s[X]), float(s[Y]), float(s[TH])))
             pygame.draw.polygon(surf, TINT_COLOURS[c], poly.tolist())
 
-    sliding = np.asarray(traj.sliding, bool)
-    mark_w = max(1, round(TYRE_WIDTH_M * view.scale_px_per_m))
-    for c in range(2):
-        wheels_px = view.to_px_array(body_to_world_many(traj.wheel_positions[c], st[:, c]))
-        for wi in range(4):
-            # The step into sample i leaves a mark when the tyre slides at i (as in the frames).
-            on = sliding[1:, c, wi]
-            idx = np.flatnonzero(np.diff(np.concatenate(([0], on.astype(np.int8), [0]))))
-            for first, stop in zip(idx[::2], idx[1::2]):
-                draw.thick_polyline(surf, TYRE_MARK_COLOUR, wheels_px[first:stop + 1, wi], mark_w)
+    mark_boxes = _tyre_marks(surf, view, traj, st)
     for c in range(2):
         pts = view.to_px_array(st[:, c, [X, Y]]).tolist()
         if len(pts) >= 2:
@@ -247,9 +243,9 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
     stars += evidence
 
     # Labels avoid each other, the stars and the evidence, and the other car's outlines: a label
-    # stands next to its own car
+    # stands next to its own car; and where they can, the tyre marks, which their paper would hide
     placed_boxes = [b for _, _, b in boxes]
-    labels = _Labels(surf, stars)
+    labels = _Labels(surf, stars, mark_boxes)
     for c, what, box in boxes:
         labels.place(f"{traj.ids[c]} {what}", box, CAR_EDGE_COLOURS[c], avoid=[b for k, _, b in boxes if k != c])
 
@@ -263,6 +259,34 @@ def render_plate(traj: Trajectory, *, every_ms: float = 100, size: tuple[int, in
     rows = legend_rows(every_ms, drawn_marks, measured_second_impact is not None)
     _legend(surf, rows, legend_rect((w, h), len(rows), placed_boxes + _thin_boxes(view, traj, edges, step)))
     return surf
+
+
+def _tyre_marks(surf: pygame.Surface, view: View, traj: Trajectory, st: np.ndarray) -> list[pygame.Rect]:
+    """Draw the marks of the sliding tyres; returns pixel boxes that together cover them."""
+    sliding = np.asarray(traj.sliding, bool)
+    mark_w = max(1, round(TYRE_WIDTH_M * view.scale_px_per_m))
+    covered: list[pygame.Rect] = []
+    for c in range(2):
+        wheels_px = view.to_px_array(body_to_world_many(traj.wheel_positions[c], st[:, c]))
+        for wi in range(4):
+            # The step into sample i leaves a mark when the tyre slides at i (as in the frames).
+            on = sliding[1:, c, wi]
+            idx = np.flatnonzero(np.diff(np.concatenate(([0], on.astype(np.int8), [0]))))
+            for first, stop in zip(idx[::2], idx[1::2]):
+                line = wheels_px[first:stop + 1, wi]
+                draw.thick_polyline(surf, TYRE_MARK_COLOUR, line, mark_w)
+                covered += _segment_boxes(line, mark_w)
+    return covered
+
+
+def _segment_boxes(line_px: np.ndarray, width_px: int) -> list[pygame.Rect]:
+    """Boxes around each step of a polyline drawn ``width_px`` wide: one per step, so that a
+    curved or slanting line blocks little more than itself."""
+    pad = width_px / 2 + 1
+    a, b = line_px[:-1], line_px[1:]
+    lo, hi = np.floor(np.minimum(a, b) - pad), np.ceil(np.maximum(a, b) + pad)
+    return [pygame.Rect(int(x0), int(y0), int(x1 - x0), int(y1 - y0)) for (x0, y0), (x1, y1) in
+            zip(lo.tolist(), hi.tolist())]
 
 
 def _thin_boxes(view: View, traj: Trajectory, edges, step: float) -> list[pygame.Rect]:

@@ -12,6 +12,7 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 
 import imageio.v3 as iio  # noqa: E402
 import numpy as np  # noqa: E402
+import pygame  # noqa: E402
 import pytest  # noqa: E402
 from PIL import Image  # noqa: E402
 
@@ -551,3 +552,50 @@ def test_the_plates_outlines_after_the_impact_are_lighter_than_its_bold_poses(tr
         thin = colour_mask(img, style.THIN_COLOURS[c]).sum()
         assert thin > 50  # the outlines every 100 ms, in the light shade
         assert all(t > b for t, b in zip(style.THIN_COLOURS[c], style.CAR_COLOURS[c]) if b < 200)
+
+
+def _b_marks_the_road_above_a_at_rest() -> Trajectory:
+    """A comes to rest at (3, 0) heading 0; B slides past along y = 1.8, its right tyres marking
+    the road just above A's rest pose, the first place A's rest label is tried."""
+    t = np.round(np.arange(0.0, DURATION + DT / 2, DT), 10)
+    n = len(t)
+    states = np.zeros((n, 2, 6))
+    states[:, 0, 0] = -5.0 + 8.0 * t
+    states[:, 1, 0] = -2.0 + 12.0 * t
+    states[:, 1, 1] = 1.8
+    sliding = np.zeros((n, 2, 4), bool)
+    sliding[:, 1, 1] = sliding[:, 1, 3] = True  # RF and RR: the side towards A
+    return Trajectory(
+        ids=("A", "B"), t=t, states=states, wheel_forces=np.zeros((n, 2, 4, 2)), sliding=sliding,
+        impacts=(_impact(1, 0.0, (-3.5, -2.0)),), outlines=((VA.outline(),), (VB.outline(),)),
+        original_outlines=(VA.outline(), VB.outline()),
+        wheel_positions=(VA.wheel_positions(), VB.wheel_positions()),
+        wheels_locked=((False,) * 4, (False,) * 4), at_rest=(True, True), dt_s=DT,
+    )
+
+
+def test_the_plates_labels_leave_the_tyre_marks_visible(tmp_path):
+    traj = _b_marks_the_road_above_a_at_rest()
+    mark_y = 1.8 - VB.track / 2
+    path = tmp_path / "plate.png"
+    write_plate(traj, path)
+    img = iio.imread(path)[..., :3]
+    v = View.fit(traj, (1200, 900), margin_px=plate.MARGIN_PX, header_px=plate.HEADER_PX)
+    dark = colour_mask(img, style.TYRE_MARK_COLOUR)
+    # the stretch of mark over A's rest pose, wider than the label that would sit on it
+    for x in np.linspace(2.0, 4.0, 21):
+        assert near(dark, v.to_px(x, mark_y), 1) > 0, x
+    # the label is still drawn beside its car, on the side the mark leaves free
+    label = colour_mask(img, style.CAR_EDGE_COLOURS[0])
+    below = v.to_px(3.0, -VA.width / 2)
+    assert near(label, (below[0], below[1] + 14), 14) > 20
+
+
+def test_a_label_may_cover_a_mark_rather_than_the_other_car():
+    surf = pygame.Surface((400, 300))
+    car = pygame.Rect(150, 100, 100, 60)
+    everywhere = [pygame.Rect(0, 0, 400, 300)]
+    other_car = [pygame.Rect(100, 40, 200, 58)]  # the spot above
+    labels = plate._Labels(surf, [], everywhere)
+    labels.place("A rest", car, style.CAR_EDGE_COLOURS[0], avoid=other_car)
+    assert labels.taken[-1].top >= car.bottom  # below: over a mark, but off the other car
