@@ -102,10 +102,11 @@ def place_pieces(s, pieces, npieces, nverts, wa, wb):
 
 
 @compiled(inline="always")
-def _least_separation(r, nr, orr, o, no):
+def _least_separation(r, nr, orr, o, no, enough):
     """Over the outline edges of polygon ``r`` (flags ``orr``), the largest separation of polygon
     ``o`` from the edge's line along its outward normal: ``(separation, edge)``; negative
-    separation is the overlap along that normal. ``edge`` is -1 when ``r`` has no outline edge."""
+    separation is the overlap along that normal. ``edge`` is -1 when ``r`` has no outline edge.
+    A separation beyond ``enough`` is returned at once (the pieces are too far apart to matter)."""
     best, edge = -1e30, -1
     for i in range(nr):
         if not orr[i]:
@@ -121,6 +122,8 @@ def _least_separation(r, nr, orr, o, no):
             sep = min(sep, (o[k, 0] - r[i, 0]) * nx + (o[k, 1] - r[i, 1]) * ny)
         if sep > best:
             best, edge = sep, i
+            if sep > enough:
+                break
     return best, edge
 
 
@@ -130,11 +133,11 @@ def _manifold(a, na, oa, b, nb, ob, margin, pts, npts):
     interpenetrate or lie within ``margin``: appended to ``pts`` from row ``npts`` as ``(x, y,
     depth, nx, ny)``, the normal pointing from the first car to the second. Returns the new
     row count."""
-    sa, ea = _least_separation(a, na, oa, b, nb)
-    sb, eb = _least_separation(b, nb, ob, a, na)
-    if ea < 0 and eb < 0:
+    sa, ea = _least_separation(a, na, oa, b, nb, margin)
+    if sa > margin:
         return npts
-    if max(sa, sb) > margin:
+    sb, eb = _least_separation(b, nb, ob, a, na, margin)
+    if (ea < 0 and eb < 0) or sb > margin:
         return npts
     # the reference face: the outline edge along which the other piece sits least deep (a's, on
     # a near tie, so that the choice does not flip between steps)
