@@ -9,8 +9,10 @@ search can return the test speeds as a fit: the gap lies in the model or the evi
 centre, crush, lock states outside the set, friction), not in the search.
 
 Prints one block per scenario: the best objective at the test speeds (squared rest errors in
-tolerance units plus the mark penalty), its lock states and restitution, the rest errors and the
-second-impact centre's distance from the marks and from the measured centre.
+tolerance units plus the marks' along-the-body errors in units of the mark tolerance), its lock
+states and restitution, the rest errors, where the second impact struck each marked body and the
+second-impact centre's distance from the measured centre. "inside the tolerance" means a fit:
+rest poses inside and every mark struck.
 Usage: ``python benchmarks/gap_at_test_speeds.py [SCENARIO ...]`` (default: every shipped JARI
 scenario); about 20 s per scenario.
 """
@@ -28,6 +30,7 @@ from scipy.optimize import minimize
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from crashrecon.report import format_mark_matches  # noqa: E402
 from search.forward import Problem, SearchOptions  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.vehicle import lock_bits  # noqa: E402
@@ -87,7 +90,12 @@ def main() -> None:
         else:
             meas = "" if scn.measured_second_impact is None else \
                 f", {math.dist(k.center, scn.measured_second_impact):.2f} m from the measured centre"
-            print(f"  second impact at t = {k.time_s:.2f} s, marks {fit.mark_distance_m:.2f} m from it{meas}")
+            marks = "" if fit.mark_distance_m is None else f", marks {fit.mark_distance_m:.2f} m from it"
+            print(f"  second impact at t = {k.time_s:.2f} s{marks}{meas}")
+        for line in format_mark_matches(fit.marks, tol.mark_m):
+            print(line)
+        if fit.marks_matched is False and k is None:
+            print("  the marks show a second impact: none, so no fit")
         sys.stdout.flush()
 
 

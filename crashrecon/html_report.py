@@ -220,11 +220,11 @@ LABELS = {
     "wheels_locked": "wheels locked (LF RF LR RR)", "pre_impact_velocity": "pre-impact velocity",
     "unknowns": "unknowns", "bounds": "bounds of the unknowns", "fixed_restitution": "restitution held fixed",
     "wheel_candidates": "lock states tried", "start": "search start", "fit_impact_centre": "impact centre fitted",
-    "lock_states": "lock states", "sideslip_deg": "sideslip (deg)", "mark_sigma_m": "mark distance worth one tolerance",
+    "lock_states": "lock states", "sideslip_deg": "sideslip (deg)", "mark_tolerance_m": "mark tolerance (along the body)",
 }
 """What each assumption is called on the page; a key not listed is shown with its underscores as spaces."""
 
-UNITS = {"dt_s": (1000.0, "ms"), "contact_time_tol_s": (1e6, "us"), "mark_sigma_m": (1.0, "m"),
+UNITS = {"dt_s": (1000.0, "ms"), "contact_time_tol_s": (1e6, "us"), "mark_tolerance_m": (1.0, "m"),
          "cornering_stiffness_per_n_per_rad": (1.0, "/rad x wheel load")}
 
 
@@ -340,4 +340,13 @@ def _misses(doc: dict) -> list[str]:
         for k, (name, unit, d) in names.items():
             if inside.get(k) is False and isinstance(err.get(k), (int, float)) and isinstance(tol.get(k), (int, float)):
                 out.append(f"car {vid}'s {name} is {abs(err[k]) - tol[k]:.{d}f} {unit} outside the tolerance")
+    marks = doc.get("marks")
+    if isinstance(marks, dict) and marks.get("matched") is False:
+        if doc.get("second_impact") is None:
+            out.append("there is no second impact where the marks show one")
+        for m in marks.get("vehicles") or []:
+            if isinstance(m, dict) and m.get("matched") is False and isinstance(m.get("error_m"), (int, float)):
+                sides = "/".join(str(s) for s in m.get("struck_sides") or [])
+                out.append(f"the second impact strikes car {m.get('vehicle')} on its {sides} side, "
+                           f"{m['error_m']:.2f} m along the body from its mark")
     return out

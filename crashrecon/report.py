@@ -224,6 +224,9 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
         "residuals_in_tolerance_units": list(r.fit.residuals),
         "second_impact": None if k is None else {"time_s": round(k.time_s, 6), "center": [round(c, 4) for c in k.center],
                                                  "mark_distance_m": r.fit.mark_distance_m},
+        "marks": None if r.fit.marks_matched is None else {
+            "matched": r.fit.marks_matched, "tolerance_m": scn.tolerance.mark_m,
+            "vehicles": [m.to_dict() for m in r.fit.marks]},
         "unknowns": list(r.unknowns),
         "wheel_trials": [{"wheels": {scn.ids[c]: list(t.wheels[c]) for c in range(2)}, "objective": t.objective,
                           "inside_tolerance": t.inside, "stage": t.stage,
@@ -237,11 +240,27 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
 
 
 VERDICT_TEXT = {
-    "converged": "one lock-state combination fits every rest coordinate inside the tolerance",
+    "converged": "one lock-state combination fits every rest coordinate inside the tolerance and, where there are "
+                 "marks, strikes them",
     "ambiguous": "more than one lock-state combination fits inside the tolerance; the intervals cover them all",
     "implausible": "it fits only with a pre-impact motion far off the heading or spinning",
-    "not_converged": "no simulated motion fits every rest coordinate inside the tolerance",
+    "not_converged": "no simulated motion fits every rest coordinate inside the tolerance with its second impact "
+                     "on the marks",
 }
+
+
+def format_mark_matches(matches, tolerance_m: float) -> list[str]:
+    """One line per marked car: where the simulated second impact struck its body."""
+    out = []
+    for m in matches:
+        coord = "x" if m.mark_side in ("left", "right") else "y"
+        used = m.mark_side if m.mark_side in m.struck_sides else m.struck_sides[0]
+        struck = "x" if used in ("left", "right") else "y"
+        sides = "/".join(m.struck_sides)
+        out.append(f"  mark on {m.vehicle_id}: {m.mark_side} side at {coord} {m.mark_offset_m:+.2f} m; struck {sides} "
+                   f"at {struck} {m.struck_along_m:+.2f} m, {m.error_m:.2f} m along the body from the mark: "
+                   + ("matched" if m.matched else f"NOT matched (tolerance {tolerance_m:g} m)"))
+    return out
 
 
 def format_reconstruction(r) -> list[str]:
@@ -253,8 +272,9 @@ def format_reconstruction(r) -> list[str]:
     lines.append(f"  road: mu {scn.road.friction:g}, rolling resistance {scn.road.rolling_resistance:g}; "
                  f"step {a['dt_s'] * 1000:g} ms; crush {a['crush']}")
     lines.append(f"  objective {r.fit.objective:.2f}: the sum of the squared rest misfits in tolerance units (1 per "
-                 "coordinate at the tolerance), plus the marks' distance from the second-impact centre in units of "
-                 "0.5 m, squared, where there are marks")
+                 "coordinate at the tolerance), plus, where there are marks, each mark's distance along its body "
+                 f"from the simulated second impact in units of the mark tolerance ({scn.tolerance.mark_m:g} m), "
+                 "squared")
     lines.append(f"  unknowns: {', '.join(r.unknowns) or '-'}")
     lines.append(f"  restitution: first impact e_n {num_text(r.restitution[0], 3)}, e_t {num_text(r.restitution[1], 3)}; "
                  f"later impacts e_n {num_text(r.second_restitution[0], 3)}, e_t {num_text(r.second_restitution[1], 3)}")
@@ -288,7 +308,9 @@ def format_reconstruction(r) -> list[str]:
         where = f"; simulated second-impact centre {'; '.join(said)}" if said else ""
         lines.append(f"second impact at t = {k.time_s:.3f} s, centre {point_text(k.center)} m{where}")
     else:
-        lines.append("no second impact in the reconstructed motion")
+        lines.append("no second impact in the reconstructed motion"
+                     + (": the marks show one, so this is no fit" if r.fit.marks_matched is False else ""))
+    lines += format_mark_matches(r.fit.marks, scn.tolerance.mark_m)
     lines += format_rest_table(scn, traj)
     if any(r.wheels_inferred) and r.wheel_trials:
         lines.append("lock states tried, with their best speeds (km/h) and objective "

@@ -81,7 +81,7 @@ def study_dict(study: Study) -> dict:
                    "gauss_newton_evaluations": so.gauss_newton_evaluations,
                    "polish_evaluations": so.polish_evaluations, "max_starts": so.max_starts,
                    "evaluations_per_sample": s["evaluations_per_sample"], "dt_s": opts.config.dt_s,
-                   "crush": opts.config.crush, "mark_sigma_m": opts.mark_sigma_m},
+                   "crush": opts.config.crush, "mark_tolerance_m": scn.tolerance.mark_m},
         "notes": study_notes(study),
         "sample_results": [{"index": r.index, "speeds_kmh": list(r.speeds_kmh), "inside": r.inside,
                             "objective": r.objective, "wheels": r.wheels, "evaluations": r.evaluations,

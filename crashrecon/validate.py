@@ -65,6 +65,7 @@ def rows_for(r) -> list[dict]:
             "rel_error_pct": 100 * abs(err) / v.measured_speed_kmh if v.measured_speed_kmh else None,
             "paper_abs_error_kmh": None if ps is None else abs(ps - v.measured_speed_kmh),
             "converged": r.converged, "verdict": r.verdict, "second_impact_error_m": k_err,
+            "marks_matched": r.fit.marks_matched,
             "paper_second_impact_error_m": paper_k_err,
             "speed_interval_kmh": r.speed_intervals_kmh.get(v.id),
             "wheels_locked": list(r.wheels[scn.ids.index(v.id)]),
@@ -88,6 +89,10 @@ def summary(rows: list[dict]) -> dict:
     }
 
 
+MARKS_TEXT = {True: "yes", False: "no", None: "-"}
+"""Whether the reconstructed second impact strikes every mark (``-``: no marks)."""
+
+
 def _f(v, fmt="{:.1f}"):
     return "-" if v is None else fmt.format(v)
 
@@ -98,8 +103,8 @@ def markdown(rows: list[dict], summaries: dict[str, dict]) -> str:
     for method, s in summaries.items():
         out.append(f"### Method: {method}\n")
         out.append("| scenario | car | test km/h | ours km/h | paper km/h | abs err | rel err % | paper abs err "
-                   "| 2nd impact err m | paper 2nd err m | verdict |")
-        out.append("|---|---|---|---|---|---|---|---|---|---|---|")
+                   "| 2nd impact err m | paper 2nd err m | marks struck | verdict |")
+        out.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for r in rows:
             if r["method"] != method:
                 continue
@@ -107,6 +112,7 @@ def markdown(rows: list[dict], summaries: dict[str, dict]) -> str:
                        f"{_f(r['reconstructed_speed_kmh'])} | {_f(r['paper_speed_kmh'], '{:.0f}')} | "
                        f"{_f(r['abs_error_kmh'])} | {_f(r['rel_error_pct'])} | {_f(r['paper_abs_error_kmh'])} | "
                        f"{_f(r['second_impact_error_m'], '{:.2f}')} | {_f(r['paper_second_impact_error_m'], '{:.2f}')} | "
+                       f"{MARKS_TEXT[r.get('marks_matched')]} | "
                        f"{r.get('verdict', 'converged' if r['converged'] else 'not_converged')} |")
         k = s.get("second_impact_error_m")
         out.append(f"\nmean absolute error {_f(s['mean_abs_error_kmh'])} km/h, worst {_f(s['max_abs_error_kmh'])} km/h, "

@@ -30,8 +30,6 @@ class SearchOptions:
     screen_evaluations: int = 120
     screen_keep: int = 3
     """Lock-state combinations that go on from the screening to the full search."""
-    mark_sigma_m: float = 0.5
-    """Distance of the marks from the second-impact centre that costs as much as one tolerance."""
     fit_impact_centre: bool = False
     """Make the first impact's centre an unknown along the impact plane, inside the overlap."""
     start: str = "estimate"
@@ -69,6 +67,16 @@ def residual_labels(scn: Scenario, fit: Fit):
     return out
 
 
+def mark_misses(fit: Fit, tolerance_m: float) -> list[str]:
+    """Why the second impact does not match the marks, in words (empty when it does)."""
+    if fit.marks_matched is not False:
+        return []
+    if not fit.second_impact:
+        return ["no second impact where the marks show one"]
+    return [f"the second impact strikes {m.vehicle_id} on its {'/'.join(m.struck_sides)} side {m.error_m:.2f} m along "
+            f"the body from its {m.mark_side}-side mark (tolerance {tolerance_m:g} m)" for m in fit.marks if not m.matched]
+
+
 def verdict_notes(scn: Scenario, verdict: str, trials, fit: Fit) -> list[str]:
     """What the verdict means for this result, in words."""
     fitting = fitting_trials(trials)
@@ -81,6 +89,11 @@ def verdict_notes(scn: Scenario, verdict: str, trials, fit: Fit) -> list[str]:
         return ["implausible: the rest poses fit only with a pre-impact motion far off the heading or spinning"]
     if verdict == "not_converged":
         bad = [f"{n} {r * tol:+.2f}{u}" for n, r, tol, u in residual_labels(scn, fit) if abs(r) > 1.0]
-        what = "the cars do not strike each other" if not fit.collision else "outside the tolerance: " + ", ".join(bad)
+        if not fit.collision:
+            what = "the cars do not strike each other"
+        else:
+            parts = ["outside the tolerance: " + ", ".join(bad)] if bad else []
+            parts += mark_misses(fit, scn.tolerance.mark_m)
+            what = "; ".join(parts) or "no candidate fits"
         return ["not converged: " + what]
     return []

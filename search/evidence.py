@@ -12,8 +12,11 @@ from sim.geometry import to_world_many
 from sim.scenario import Scenario
 from sim.trajectory import Trajectory
 
+from .marks import MarkMatch, match_mark, perimeter_m
+
 MISSING_SECOND_IMPACT = 4.0
-"""Penalty, in squared tolerance units, when marks show a second impact the simulation lacks."""
+"""Penalty, in squared tolerance units, when the scenario says there was a second impact and
+the simulation has none (scenarios without marks)."""
 NO_COLLISION = 1e6
 """Objective of a motion in which the cars do not strike each other at the first impact: worse
 than any motion in which they do, however well its rest poses fit."""
@@ -27,17 +30,36 @@ class Fit:
     residuals: tuple[float, ...]
     """Rest errors / tolerance: x, y, heading of the first car, then of the second."""
     mark_distance_m: float | None
-    """Mean distance of the two marks from the second-impact centre (closest approach of the
-    marks when there was no second impact); ``None`` without marks."""
+    """Mean ground distance of the two marks from the second-impact centre (closest approach of
+    the marks when there was no second impact); ``None`` unless both cars have a mark."""
     second_impact: bool
     collision: bool = True
     """False when the contact points were not closing at the first impact: the cars never struck
     each other, so the motion is no reconstruction whatever its rest poses."""
+    marks: tuple[MarkMatch, ...] = ()
+    """Each marked car's mark against the simulated second impact (empty without one)."""
+    mark_residuals: tuple[float, ...] = ()
+    """Each marked car's along-the-body error / mark tolerance; with marks but no simulated
+    second impact, the largest possible error (half the outline) for each."""
+
+    @property
+    def marks_matched(self) -> bool | None:
+        """True when the second impact strikes every mark, False when it misses one or there is
+        none where marks show one, ``None`` for a scenario without marks."""
+        if not self.mark_residuals:
+            return None
+        return bool(self.marks) and all(m.matched for m in self.marks)
+
+    @property
+    def rest_inside(self) -> bool:
+        """Every rest coordinate inside its tolerance."""
+        return all(abs(r) <= 1.0 for r in self.residuals)
 
     @property
     def inside(self) -> bool:
-        """A collision, and every rest coordinate inside its tolerance."""
-        return self.collision and all(abs(r) <= 1.0 for r in self.residuals)
+        """A fit: a collision, every rest coordinate inside its tolerance and, where there are
+        marks, a second impact that strikes them."""
+        return self.collision and self.rest_inside and self.marks_matched is not False
 
 
 def mark_points(scn: Scenario) -> list[np.ndarray] | None:
@@ -51,8 +73,26 @@ def marks_world(marks: list[np.ndarray], states: np.ndarray) -> list[np.ndarray]
     return [to_world_many(marks[c], states[:, c])[:, 0] for c in range(2)]
 
 
-def evaluate(scn: Scenario, traj: Trajectory, mark_sigma_m: float = 0.5) -> Fit:
-    """Score a trajectory against the rest poses and, where there are marks, the second impact."""
+def match_marks(scn: Scenario, traj: Trajectory) -> tuple[MarkMatch, ...]:
+    """Every marked car's mark against the trajectory's second impact (empty without one)."""
+    k = traj.impact(2)
+    if k is None:
+        return ()
+    st = traj.state_at(k.time_s)
+    return tuple(match_mark(v, k.center, tuple(st[c, :3]), scn.tolerance.mark_m)
+                 for c, v in enumerate(scn.vehicles) if v.second_impact_mark is not None)
+
+
+def evaluate(scn: Scenario, traj: Trajectory) -> Fit:
+    """Score a trajectory against the rest poses and, where there are marks, the second impact.
+
+    The marks are matched on the bodies: each marked car's error is the distance along its
+    outline from the mark to where the simulated second impact struck it, in units of the
+    scenario's mark tolerance. A motion without a second impact where marks show one costs
+    the largest possible error on every mark, plus the closest approach of the two marks (so
+    that the search is led towards one): no strike is never cheaper than a strike in the
+    wrong place.
+    """
     tol = scn.tolerance
     collision = traj.impact(1) is not None and not traj.first_closing_speed_ms <= 0.0
     res = []
@@ -62,18 +102,23 @@ def evaluate(scn: Scenario, traj: Trajectory, mark_sigma_m: float = 0.5) -> Fit:
         res += [e.x / tol.x, e.y / tol.y, e.heading_deg / tol.heading_deg]
     j = float(sum(r * r for r in res))
     k = traj.impact(2)
-    marks = mark_points(scn)
+    marked = [v for v in scn.vehicles if v.second_impact_mark is not None]
+    matches = match_marks(scn, traj)
+    if k is not None:
+        mres = tuple(m.error_m / tol.mark_m for m in matches)
+    else:
+        mres = tuple(0.5 * perimeter_m(v) / tol.mark_m for v in marked)
+    j += float(sum(r * r for r in mres))
+    both = mark_points(scn)
     dist = None
-    if marks is not None:
+    if both is not None:
         if k is not None:
-            st = traj.state_at(k.time_s)[None]
-            wa, wb = marks_world(marks, st)
+            wa, wb = marks_world(both, traj.state_at(k.time_s)[None])
             dist = 0.5 * (math.dist(wa[0], k.center) + math.dist(wb[0], k.center))
-            j += (dist / mark_sigma_m) ** 2
         else:
-            wa, wb = marks_world(marks, traj.states)
+            wa, wb = marks_world(both, traj.states)
             dist = float(np.min(np.hypot(*(wa - wb).T)))
-            j += (dist / mark_sigma_m) ** 2 + MISSING_SECOND_IMPACT
+            j += (dist / tol.mark_m) ** 2
     elif scn.second_impact is not None and k is None:
         j += MISSING_SECOND_IMPACT
     gain = sum(e.energy_gained_j for e in traj.impacts)
@@ -85,7 +130,7 @@ def evaluate(scn: Scenario, traj: Trajectory, mark_sigma_m: float = 0.5) -> Fit:
         # the search must climb back to closing speeds: the further off, the worse
         opening = 0.0 if not math.isfinite(traj.first_closing_speed_ms) else max(0.0, -traj.first_closing_speed_ms)
         j = NO_COLLISION * (1.0 + opening)
-    return Fit(j, tuple(res), dist, k is not None, collision)
+    return Fit(j, tuple(res), dist, k is not None, collision, matches, mres)
 
 
 SIDESLIP_WARN_DEG = 10.0

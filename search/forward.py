@@ -142,7 +142,7 @@ class Problem:
         """Simulate and score (counts one evaluation)."""
         self.evaluations += 1
         tr = self.simulate(x)
-        return evaluate(self.scenario, tr, self.opts.mark_sigma_m), tr
+        return evaluate(self.scenario, tr), tr
 
     def clip(self, x: np.ndarray) -> np.ndarray:
         """Project onto the bounds."""
@@ -457,7 +457,7 @@ def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
         "fixed_restitution": {k: v for k, v in p.e_fixed.items() if v is not None},
         "max_evaluations_per_combination": opts.max_evaluations,
         "screen_evaluations_per_combination": opts.screen_evaluations, "screen_keep": opts.screen_keep,
-        "mark_sigma_m": opts.mark_sigma_m, "dt_s": opts.config.dt_s, "crush": opts.config.crush,
+        "mark_tolerance_m": p.scenario.tolerance.mark_m, "dt_s": opts.config.dt_s, "crush": opts.config.crush,
         "start": opts.start, "fit_impact_centre": opts.fit_impact_centre,
         "wheel_candidates": list(WHEEL_CANDIDATES),
     }

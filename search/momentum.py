@@ -225,7 +225,7 @@ def _check(scn: Scenario, world: World, vel, sol: MomentumSolution, centre, opts
     def sim(e):
         counter[0] += 1
         tr = world.run(vel, sol.wheels, (float(e[0]), float(e[1])), first_centre=centre)
-        return evaluate(scn, tr, opts.mark_sigma_m), tr
+        return evaluate(scn, tr), tr
 
     fit, traj = sim(e0)
     ranges = [r for r in (spec.restitution_normal, spec.restitution_tangential)]

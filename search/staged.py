@@ -225,5 +225,5 @@ def _staged_once(scn: Scenario, world: World, wheels, opts: SearchOptions, tick)
     traj = world.run(vel, wheels, e1, e2)
     st.evaluations += 1
     return {"motions": motions, "e1": e1, "e2": e2, "wheels": wheels, "trajectory": traj,
-            "fit": evaluate(scn, traj, opts.mark_sigma_m), "stages": stages, "notes": notes,
+            "fit": evaluate(scn, traj), "stages": stages, "notes": notes,
             "evaluations": st.evaluations, "runs": [optimizer_record(name, r, wheels) for name, r in st.runs]}

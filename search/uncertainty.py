@@ -131,12 +131,9 @@ def wheel_bits(wheels) -> str:
 
 
 def residual_vector(fit, opts: SearchOptions) -> np.ndarray:
-    """The residuals behind the objective: rest errors in tolerance units, then the marks'
-    distance from the second impact in units of ``mark_sigma_m``."""
-    r = list(fit.residuals)
-    if fit.mark_distance_m is not None:
-        r.append(fit.mark_distance_m / opts.mark_sigma_m)
-    return np.array(r)
+    """The residuals behind the objective: rest errors in tolerance units, then each marked
+    car's along-the-body mark error in units of the mark tolerance."""
+    return np.array(list(fit.residuals) + list(fit.mark_residuals))
 
 
 def nominal_x(r: Reconstruction, names: tuple[str, ...], speeds: tuple[float, float] | None = None) -> np.ndarray:

@@ -24,6 +24,7 @@ DEFAULT_RESTITUTION_NORMAL = 0.1
 DEFAULT_RESTITUTION_TANGENTIAL = 0.0
 DEFAULT_ROLLING_RESISTANCE = 0.015
 DEFAULT_TOLERANCE = (0.25, 0.25, 5.0)
+DEFAULT_MARK_TOLERANCE_M = 0.3
 MIN_SHARE_INSIDE = 0.5 - 1e-9
 """A normal distribution must keep at least half of itself inside the field's range (one centred
 on a bound keeps exactly half): the rest is cut and drawn again."""
@@ -110,6 +111,8 @@ class Tolerance:
     heading_deg: float = DEFAULT_TOLERANCE[2]
     heading_unwrapped: bool = False
     """True when tyre marks show the spin, so the turn count of a rest heading is evidence."""
+    mark_m: float = DEFAULT_MARK_TOLERANCE_M
+    """How far along a body the simulated second impact may strike from that car's mark, m."""
 
 
 @dataclass(frozen=True)
@@ -450,13 +453,14 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
                                     DEFAULT_ROLLING_RESISTANCE, lo=0.0, hi=0.2),
     )
     tol_t = r.table(data, "tolerance", "", required=False) or {}
-    r.keys(tol_t, {"x", "y", "heading", "heading_unwrapped"}, "tolerance")
+    r.keys(tol_t, {"x", "y", "heading", "heading_unwrapped", "mark"}, "tolerance")
     pos = dict(lo=0.0, lo_open=True)
     tol = Tolerance(
         x=r.number(tol_t, "x", "tolerance", DEFAULT_TOLERANCE[0], **pos, kind="tolerance_m"),
         y=r.number(tol_t, "y", "tolerance", DEFAULT_TOLERANCE[1], **pos, kind="tolerance_m"),
         heading_deg=r.number(tol_t, "heading", "tolerance", DEFAULT_TOLERANCE[2], **pos, kind="tolerance_deg"),
         heading_unwrapped=r.boolean(tol_t, "heading_unwrapped", "tolerance", False),
+        mark_m=r.number(tol_t, "mark", "tolerance", DEFAULT_MARK_TOLERANCE_M, **pos, kind="tolerance_m"),
     )
     vlist = data.get("vehicle")
     if vlist is None:

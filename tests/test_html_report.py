@@ -99,7 +99,12 @@ def test_a_reconstruction_report_gives_the_verdict_and_intervals(tmp_path):
     head = (tmp_path / "r.html").read_text().split("<h2>")[0]
     assert f'class="verdict verdict-{doc["verdict"]}"' in head  # the verdict heads the page, in words
     if doc["verdict"] == "not_converged":
-        assert "outside the tolerance; these speeds do not reproduce the evidence" in head
+        assert "these speeds do not reproduce the evidence" in head
+        # every miss the result file records is named: rest coordinates outside, marks not struck
+        misses = [k for v in doc["vehicles"].values() for k, ok in v["rest_error"]["inside_tolerance"].items() if not ok]
+        assert ("outside the tolerance" in head) == bool(misses)
+        if doc["marks"] is not None and not doc["marks"]["matched"]:
+            assert "from its mark" in head or "no second impact where the marks show one" in head
     for vid, v in doc["vehicles"].items():
         iv = v["speed_interval_kmh"]
         text = page.values[f"vehicles.{vid}.speed_interval_kmh"]
