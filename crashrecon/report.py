@@ -228,6 +228,10 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
             "matched": r.fit.marks_matched, "tolerance_m": scn.tolerance.mark_m,
             "vehicles": [m.to_dict() for m in r.fit.marks]},
         "unknowns": list(r.unknowns),
+        # unrounded, so that ``simulate --from`` runs exactly this answer again
+        "fitted": {"speed_kmh": dict(r.speeds_kmh),
+                   "first_impact_centre_m": None if traj.impact(1) is None or traj.impact(1).source != "fitted"
+                   else [float(c) for c in traj.impact(1).center]},
         "wheel_trials": [{"wheels": {scn.ids[c]: list(t.wheels[c]) for c in range(2)}, "objective": t.objective,
                           "inside_tolerance": t.inside, "stage": t.stage,
                           "speeds_kmh": {scn.ids[c]: round(t.speeds_kmh[c], 3) for c in range(2)}}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import dataclass
 
 from sim.scenario import Scenario, load_scenario
 from sim.world import CRUSH_MODES, Motion, SimConfig, World, initial_velocity
@@ -12,6 +13,7 @@ from .. import report
 from ..outputs import Outputs
 from .common import (CRUSH_HELP, DT_S, ENGINE_HELP, HEADING_DEG, PYMUNK_DT_S, SPEED_KMH, YAW_RATE_RAD_S,
                      UsageError, check_frames, check_outputs, number, pair, parse_wheels, per_car, warn)
+from .from_result import read_result_inputs
 from .media import add_media_flags, evidence, measured, write_media, write_report
 
 
@@ -19,7 +21,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
     """The ``simulate`` subcommand, added to ``sub``."""
     p = sub.add_parser("simulate", allow_abbrev=False, help="forward simulation from given pre-impact speeds")
     p.add_argument("scenario", help="scenario file (TOML, format v1.1)")
-    p.add_argument("--speed", action="append", metavar="ID=KMH", help="pre-impact speed of a car, km/h (every car)")
+    p.add_argument("--from", dest="from_result", metavar="RESULT.json",
+                   help="start from everything a reconstruction result of this scenario fitted (speeds, wheels, "
+                        "direction of travel, yaw rate, restitution, impact centre, step, crush); the other flags "
+                        "override single values")
+    p.add_argument("--speed", action="append", metavar="ID=KMH",
+                   help="pre-impact speed of a car, km/h (every car, unless --from gives them)")
     p.add_argument("--wheels", action="append", metavar="ID=STATE",
                    help="lock state: locked|free|front|rear or bits LF,RF,LR,RR like 1100 (needed where the scenario says unknown)")
     p.add_argument("--heading-of-travel", action="append", metavar="ID=DEG",
@@ -27,7 +34,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--yaw-rate", action="append", metavar="ID=RAD_S", help="pre-impact yaw rate, rad/s")
     p.add_argument("--restitution", metavar="E_N,E_T", help="first impact's restitution (default: the scenario's, midpoint of a range)")
     p.add_argument("--second-restitution", metavar="E_N,E_T", help="restitution of later impacts")
-    p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
+    p.add_argument("--crush", choices=CRUSH_MODES, help=CRUSH_HELP + " (default split, or the --from result's)")
     p.add_argument("--dt", type=float, help=f"time step, s (default {SimConfig().dt_s}; {PYMUNK_DT_S} with --engine pymunk)")
     p.add_argument("--engine", choices=("kernel", "pymunk"), default="kernel", help=ENGINE_HELP)
     p.add_argument("--json", metavar="OUT", help="write the result as JSON")
@@ -40,24 +47,44 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args) -> int:
     """Forward simulation from given pre-impact speeds."""
     scn = load_scenario(args.scenario)
-    check_outputs(args, (args.scenario,))
+    check_outputs(args, (args.scenario,) + ((args.from_result,) if args.from_result else ()))
+    base = read_result_inputs(args.from_result, scn) if args.from_result else None
     speeds = per_car(args.speed, "--speed", scn, number(*SPEED_KMH, "km/h"))
-    missing = [v for v in scn.ids if v not in speeds]
-    if missing:
-        raise UsageError(f"--speed: give every car's pre-impact speed in km/h (missing: {', '.join(missing)})")
     wheels = per_car(args.wheels, "--wheels", scn, parse_wheels)
     headings = per_car(args.heading_of_travel, "--heading-of-travel", scn, number(*HEADING_DEG, "deg"))
     yaw = per_car(args.yaw_rate, "--yaw-rate", scn, number(*YAW_RATE_RAD_S, "rad/s"))
-    world = World(scn, _config(args))
-    warn(scn, world.first)
-    locks = world.wheel_states(wheels)
     e1 = pair(args.restitution, "--restitution") if args.restitution else None
     e2 = pair(args.second_restitution, "--second-restitution") if args.second_restitution else None
+    given = Given(speeds, wheels, headings, yaw, e1, e2)
+    if base is not None:
+        speeds = {**base.speeds_kmh, **speeds}
+        wheels = {**base.wheels, **wheels}
+        headings = {**base.headings_deg, **headings}
+        yaw = {**base.yaw_rates_rad_s, **yaw}
+        e1 = e1 or base.restitution
+        e2 = e2 or base.second_restitution
+    missing = [v for v in scn.ids if v not in speeds]
+    if missing:
+        raise UsageError(f"--speed: give every car's pre-impact speed in km/h (missing: {', '.join(missing)})")
+    world = World(scn, _config(args, base))
+    warn(scn, world.first)
+    locks = world.wheel_states(wheels)
     vel = tuple(initial_velocity(v, Motion(speeds[v.id], headings.get(v.id), yaw.get(v.id, 0.0)))
                 for v in scn.vehicles)
-    traj = world.run(vel, locks, e1, e2)
+    centre = None if base is None else base.first_centre
+    traj = world.run(vel, locks, e1, e2, first_centre=centre)
     check_frames(args, traj.duration_s)
     assumptions = simulation_assumptions(scn, world, locks, wheels, e1, e2, headings, yaw)
+    if base is not None:
+        assumptions["from_result"] = from_result_sources(args.from_result, base, given, scn)
+        src = f"result {args.from_result}"
+        for vid, w in assumptions["wheels_locked"].items():
+            if vid not in given.wheels:
+                w["source"] = src
+        if given.e1 is None:
+            assumptions["first_impact"]["restitution"]["source"] = src
+        if given.e2 is None:
+            assumptions["later_impacts"]["restitution"]["source"] = src
     _print_run(scn, traj, assumptions)
     with Outputs() as out:
         said = [f"wrote {args.json}"] if args.json else []
@@ -72,12 +99,38 @@ def run(args) -> int:
     return 0
 
 
-def _config(args) -> SimConfig:
-    """The simulation settings of the flags; the step is checked here, before the world is built."""
+def _config(args, base=None) -> SimConfig:
+    """The simulation settings of the flags (then of a ``--from`` result, then the defaults); the
+    step is checked here, before the world is built."""
     if args.dt is not None and not (math.isfinite(args.dt) and DT_S[0] <= args.dt <= DT_S[1]):
         raise UsageError(f"--dt {args.dt:g}: must lie in [{DT_S[0]:g}, {DT_S[1]:g}] s")
     default_dt = SimConfig().dt_s if args.engine == "kernel" else PYMUNK_DT_S
-    return SimConfig(dt_s=default_dt if args.dt is None else args.dt, crush=args.crush, engine=args.engine)
+    if base is not None and base.dt_s is not None and args.engine == "kernel":
+        default_dt = base.dt_s
+    crush = args.crush or (base.crush if base is not None and base.crush else "split")
+    return SimConfig(dt_s=default_dt if args.dt is None else args.dt, crush=crush, engine=args.engine)
+
+
+@dataclass(frozen=True)
+class Given:
+    """What the command line itself gave (before a ``--from`` result fills the rest)."""
+
+    speeds: dict
+    wheels: dict
+    headings: dict
+    yaw: dict
+    e1: tuple | None
+    e2: tuple | None
+
+
+def from_result_sources(path: str, base, given: Given, scn: Scenario) -> dict:
+    """Which values came from the result and which the command line overrode."""
+    over = [f"--speed {k}" for k in given.speeds] + [f"--wheels {k}" for k in given.wheels] + \
+        [f"--heading-of-travel {k}" for k in given.headings] + [f"--yaw-rate {k}" for k in given.yaw] + \
+        (["--restitution"] if given.e1 else []) + (["--second-restitution"] if given.e2 else [])
+    return {"file": path, "method": base.method, "overridden": over,
+            "speeds_kmh": {v.id: round(base.speeds_kmh[v.id], 3) for v in scn.vehicles},
+            "first_centre": None if base.first_centre is None else list(base.first_centre)}
 
 
 def _print_run(scn: Scenario, traj, assumptions: dict) -> None:
@@ -147,4 +200,11 @@ def assumption_lines(a: dict) -> list[str]:
     ]
     for vid, w in a["wheels_locked"].items():
         lines.append(f"wheels {vid} (LF RF LR RR): {report.wheels_text(tuple(w['LF_RF_LR_RR']))}, {w['source']}")
+    fr = a.get("from_result")
+    if fr is not None:
+        sp = ", ".join(f"{k} {x:.1f}" for k, x in fr["speeds_kmh"].items())
+        lines.append(f"from {fr['file']} ({fr['method']} result, speeds {sp} km/h): every fitted value"
+                     + (f" except {', '.join(fr['overridden'])} (command line)" if fr["overridden"] else "")
+                     + ("" if fr["first_centre"] is None else
+                        f"; first impact centre {report.point_text(fr['first_centre'])} m (fitted)"))
     return lines
