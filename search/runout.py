@@ -50,7 +50,7 @@ def guesses(scn: Scenario, c: int, pose, wheels: tuple[bool, ...]) -> list[np.nd
     v = scn.vehicles[c]
     d = np.array([v.rest.x - pose[0], v.rest.y - pose[1]])
     dist = float(np.linalg.norm(d))
-    share = sum(DECEL_SHARE_LOCKED if w else DECEL_SHARE_ROLLING for w in wheels) / 4.0
+    share = sum(float(w) * DECEL_SHARE_LOCKED + (1.0 - float(w)) * DECEL_SHARE_ROLLING for w in wheels) / 4.0
     a = share * scn.road.friction * G
     sp = math.sqrt(2 * a * dist)
     t_stop = max(sp / a, 0.3)

@@ -26,11 +26,11 @@ EV_REST, EV_CONTACT, EV_LIMIT, EV_STRIKE = 0, 1, 2, 3
 parted, the time limit, a new impact while they touch (a strike away from the impact zones:
 ``held.strike`` holds its point and normal)."""
 
-CarParams = namedtuple("CarParams", ["car", "wpos", "fz0", "locked", "calpha", "mu", "f_roll", "v_eps",
+CarParams = namedtuple("CarParams", ["car", "wpos", "fz0", "brake", "calpha", "mu", "f_roll", "v_eps",
                                      "v_stop", "w_stop"])
 CarParams.__doc__ = """Both cars and the road as the kernel needs them: ``car[c]`` (see the module
-docstring), tyre contact patches ``wpos[c, w]`` (body frame), static loads ``fz0[c, w]``, lock
-states ``locked[c, w]``, cornering stiffnesses ``calpha[c, w]``; friction, rolling resistance, the
+docstring), tyre contact patches ``wpos[c, w]`` (body frame), static loads ``fz0[c, w]``, brake
+factors ``brake[c, w]`` (1 locked, 0 rolling, between: a wheel that drags), cornering stiffnesses ``calpha[c, w]``; friction, rolling resistance, the
 speed floor of the direction terms and the rest thresholds."""
 Shapes = namedtuple("Shapes", ["pieces", "npieces", "nverts", "radius", "outer"])
 Shapes.__doc__ = """Both cars' convex pieces in their body frames, ``pieces[c, p, k]`` padded to one size,
@@ -47,8 +47,40 @@ M, INERTIA, H, WB, TRACK = range(5)
 
 
 @compiled(inline="always")
-def _car_forces(s, c, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt, forces_out, slide_out):
-    """Ground-frame force and yaw moment on car ``c``; fills per-wheel forces and sliding flags."""
+def _locked_force(u, sv, fz, mu, f_roll, v_eps, mw, dt):
+    # a locked tyre; at crawl speed it can at most stop its share of the car within the step:
+    # this keeps friction from overshooting zero velocity, so nothing chatters or creeps at rest
+    fx, fy = wheel_force(u, sv, fz, mu, True, 0.0, f_roll, v_eps)
+    vp = math.sqrt(u * u + sv * sv)
+    f = math.sqrt(fx * fx + fy * fy)
+    lim = mw * vp / dt
+    if f > lim:
+        fx *= lim / f
+        fy *= lim / f
+    return fx, fy, vp > v_eps
+
+
+@compiled(inline="always")
+def _rolling_force(u, sv, fz, mu, calpha, f_roll, v_eps, mw, dt):
+    # a rolling tyre, each component limited as the locked one is
+    fx, fy = wheel_force(u, sv, fz, mu, False, calpha, f_roll, v_eps)
+    lim = mw * abs(u) / dt
+    if abs(fx) > lim:
+        fx = math.copysign(lim, fx)
+    lim = mw * abs(sv) / dt
+    if abs(fy) > lim:
+        fy = math.copysign(lim, fy)
+    # a rolling tyre leaves a mark once its patch slides across (slip past adhesion)
+    return fx, fy, abs(sv) > 0.2 and abs(sv) > 0.25 * abs(u)
+
+
+@compiled(inline="always")
+def _car_forces(s, c, car, wpos, fz0, brake, calpha, acc, mu, f_roll, v_eps, dt, forces_out, slide_out):
+    """Ground-frame force and yaw moment on car ``c``; fills per-wheel forces and sliding flags.
+
+    A wheel with brake factor ``b`` between 0 and 1 (damaged, dragging) gets ``b`` times the
+    locked tyre's force plus ``1 - b`` times the rolling one's; it marks the road as a locked
+    wheel does once ``b`` reaches one half."""
     th, vx, vy, w = s[c, 2], s[c, 3], s[c, 4], s[c, 5]
     ct, st = math.cos(th), math.sin(th)
     ub = ct * vx + st * vy
@@ -75,26 +107,18 @@ def _car_forces(s, c, car, wpos, fz0, locked, calpha, acc, mu, f_roll, v_eps, dt
         fz += lat if left else -lat
         if fz < 0.0:
             fz = 0.0
-        fx, fy = wheel_force(u, sv, fz, mu, locked[c, i], calpha[c, i], f_roll, v_eps)
-        # at crawl speed a tyre can at most stop its share of the car within the step: this keeps
-        # friction from overshooting zero velocity, so nothing chatters or creeps at rest
-        if locked[c, i]:
-            vp = math.sqrt(u * u + sv * sv)
-            f = math.sqrt(fx * fx + fy * fy)
-            lim = mw * vp / dt
-            if f > lim:
-                fx *= lim / f
-                fy *= lim / f
-            slide_out[c, i] = vp > v_eps
+        b = brake[c, i]
+        if b >= 1.0:
+            fx, fy, slid = _locked_force(u, sv, fz, mu, f_roll, v_eps, mw, dt)
+        elif b <= 0.0:
+            fx, fy, slid = _rolling_force(u, sv, fz, mu, calpha[c, i], f_roll, v_eps, mw, dt)
         else:
-            lim = mw * abs(u) / dt
-            if abs(fx) > lim:
-                fx = math.copysign(lim, fx)
-            lim = mw * abs(sv) / dt
-            if abs(fy) > lim:
-                fy = math.copysign(lim, fy)
-            # a rolling tyre leaves a mark once its patch slides across (slip past adhesion)
-            slide_out[c, i] = abs(sv) > 0.2 and abs(sv) > 0.25 * abs(u)
+            lx, ly, lslid = _locked_force(u, sv, fz, mu, f_roll, v_eps, mw, dt)
+            rx, ry, rslid = _rolling_force(u, sv, fz, mu, calpha[c, i], f_roll, v_eps, mw, dt)
+            fx = b * lx + (1.0 - b) * rx
+            fy = b * ly + (1.0 - b) * ry
+            slid = lslid if b >= 0.5 else rslid
+        slide_out[c, i] = slid
         fxb += fx
         fyb += fy
         mz += px * fy - py * fx
@@ -134,7 +158,7 @@ def _deriv(s, rest, p, acc, dt, ds, forces, slide, acc_new, touching, shapes, hc
             acc_new[c, 0] = 0.0
             acc_new[c, 1] = 0.0
             continue
-        fx, fy, mz, axb, ayb = _car_forces(s, c, p.car, p.wpos, p.fz0, p.locked, p.calpha, acc, p.mu, p.f_roll,
+        fx, fy, mz, axb, ayb = _car_forces(s, c, p.car, p.wpos, p.fz0, p.brake, p.calpha, acc, p.mu, p.f_roll,
                                            p.v_eps, dt, forces, slide)
         ds[c, 0] = s[c, 3]
         ds[c, 1] = s[c, 4]

@@ -52,7 +52,7 @@ class PymunkEngine:
                 forces[c] = 0.0
                 slide[c] = False
                 continue
-            fx, fy, mz, axb, ayb = _car_forces(state, c, p.car, p.wpos, p.fz0, p.locked, p.calpha, acc, p.mu,
+            fx, fy, mz, axb, ayb = _car_forces(state, c, p.car, p.wpos, p.fz0, p.brake, p.calpha, acc, p.mu,
                                                p.f_roll, p.v_eps, dt, forces, slide)
             if n_pts > 0:
                 fx, fy, mz = fx + work.gf1[c, 0], fy + work.gf1[c, 1], mz + work.gf1[c, 2]

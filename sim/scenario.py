@@ -18,7 +18,7 @@ from typing import Any
 
 from .distributions import Distribution, UncertaintyDefaults, physical_range
 from .textfile import TextFileError, read_text
-from .vehicle import Mark, Pose, Vehicle
+from .vehicle import Mark, Pose, Vehicle, wheel_state
 
 DEFAULT_RESTITUTION_NORMAL = 0.1
 DEFAULT_RESTITUTION_TANGENTIAL = 0.0
@@ -409,13 +409,15 @@ class _Reader:
             raise self.fail(f"{w}.track", f"must not exceed width ({width:g}), got {track:g}")
         locked = t.get("wheels_locked", ...)
         if locked is ...:
-            raise self.fail(f"{w}.wheels_locked", 'missing (four booleans LF, RF, LR, RR, or "unknown")')
+            raise self.fail(f"{w}.wheels_locked", 'missing (four booleans or brake factors LF, RF, LR, RR, or "unknown")')
         if locked == "unknown":
             locks = None
-        elif isinstance(locked, list) and len(locked) == 4 and all(isinstance(b, bool) for b in locked):
-            locks = tuple(locked)
+        elif isinstance(locked, list) and len(locked) == 4 and all(
+                isinstance(b, bool) or (isinstance(b, (int, float)) and 0.0 <= b <= 1.0) for b in locked):
+            locks = tuple(wheel_state(b) for b in locked)
         else:
-            raise self.fail(f"{w}.wheels_locked", f'must be four booleans LF, RF, LR, RR or "unknown", got {locked!r}')
+            raise self.fail(f"{w}.wheels_locked", "must be four booleans (locked) or brake factors in [0, 1], LF, RF, "
+                            f'LR, RR, or "unknown", got {locked!r:.60}')
         mark = None
         mt = self.table(t, "second_impact_mark", w, required=False)
         if mt is not None:

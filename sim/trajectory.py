@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .units import ms_to_kmh
-from .vehicle import Pose
+from .vehicle import Pose, wheel_state
 
 X, Y, TH, VX, VY, W = range(6)
 """Indices into a car's state vector."""
@@ -286,7 +286,7 @@ class Trajectory:
                 outlines=tuple(tuple(np.asarray(p, float) for p in pieces) for pieces in d["outlines"]),
                 original_outlines=tuple(np.asarray(o, float) for o in d["original_outlines"]),
                 wheel_positions=tuple(np.asarray(w, float) for w in d["wheel_positions"]),
-                wheels_locked=tuple(tuple(bool(b) for b in w) for w in d["wheels_locked"]),
+                wheels_locked=tuple(tuple(wheel_state(b) for b in w) for w in d["wheels_locked"]),
                 at_rest=tuple(bool(b) for b in d["at_rest"]), dt_s=float(d["dt_s"]),
                 notes=tuple(d.get("notes", ())),
                 first_closing_speed_ms=float(d.get("first_closing_speed_ms") or math.nan),

@@ -13,9 +13,25 @@ WHEEL_NAMES = ("LF", "RF", "LR", "RR")
 """Wheel order used everywhere: left front, right front, left rear, right rear."""
 
 
+def wheel_state(b) -> bool | float:
+    """One wheel's state as the simulator keeps it: ``True`` locked, ``False`` rolling, or a
+    brake factor strictly between 0 and 1 (a damaged wheel that drags). Raises ``ValueError``
+    for anything else."""
+    if isinstance(b, (bool, np.bool_)):
+        return bool(b)
+    f = float(b)
+    if not 0.0 <= f <= 1.0:  # also refuses NaN
+        raise ValueError(f"a brake factor must lie in [0, 1], got {b!r}")
+    return True if f == 1.0 else False if f == 0.0 else f
+
+
 def lock_bits(locked) -> str:
-    """One car's lock states as bits in :data:`WHEEL_NAMES` order, e.g. ``"1100"``."""
-    return "".join("1" if b else "0" for b in locked)
+    """One car's wheel states in :data:`WHEEL_NAMES` order: bits such as ``"1100"`` when every
+    wheel is locked or rolling, else the brake factors, e.g. ``"1,1,0.3,0"``."""
+    states = [wheel_state(b) for b in locked]
+    if all(isinstance(b, bool) for b in states):
+        return "".join("1" if b else "0" for b in states)
+    return ",".join(f"{float(b):g}" for b in states)
 
 
 CORNERING_STIFFNESS_PER_N = 16.0

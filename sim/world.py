@@ -38,7 +38,7 @@ from .kernel import (CT_TOUCHING, CT_WIDEST, EV_CONTACT, EV_STRIKE, CarParams, D
 from .scenario import Scenario
 from .trajectory import Trajectory
 from .units import kmh_to_ms
-from .vehicle import CORNERING_STIFFNESS_PER_N, Vehicle
+from .vehicle import CORNERING_STIFFNESS_PER_N, Vehicle, wheel_state
 
 MAX_VERTS = 8
 
@@ -137,7 +137,7 @@ def kernel_params(vehicles, locked, friction: float, rolling_resistance: float,
     return CarParams(
         car=np.array([[v.mass, v.yaw_inertia, v.cg_height or 0.0, v.wheelbase, v.track] for v in vehicles]),
         wpos=np.array([v.wheel_positions() for v in vehicles]), fz0=fz0,
-        locked=np.array(locked, dtype=np.bool_), calpha=CORNERING_STIFFNESS_PER_N * fz0,
+        brake=np.array(locked, dtype=np.float64), calpha=CORNERING_STIFFNESS_PER_N * fz0,
         mu=float(friction), f_roll=float(rolling_resistance), v_eps=config.v_eps_ms,
         v_stop=config.v_stop_ms, w_stop=config.w_stop_rad_s)
 
@@ -299,7 +299,7 @@ class World:
             if w is None:
                 raise SimulationError(f'{self.scenario.source}: vehicle[{c}] ({v.id}).wheels_locked: "unknown"; '
                                       f"give it, e.g. --wheels {v.id}=locked (locked, free, front, rear or bits like 1100)")
-            out.append(tuple(bool(b) for b in w))
+            out.append(tuple(wheel_state(b) for b in w))
         return tuple(out)
 
     def run(self, velocities: tuple[tuple[float, float, float], tuple[float, float, float]],
@@ -396,7 +396,7 @@ class World:
         run.after_first = after_first
         if after_first:
             run.touching()  # the run starts at the impact poses, where the crushed bodies meet
-        self._params.locked[:] = np.array(wheels, dtype=np.bool_)
+        self._params.brake[:] = np.array(wheels, dtype=np.float64)
         impacts: list[ImpactRecord] = []
         if first:
             hit = self._new_impact(run, *first)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from sim.scenario import Scenario, load_scenario
 from sim.world import WHEEL_PRESETS
+from sim.vehicle import wheel_state
 
 from ..outputs import OutputError, check_paths
 
@@ -55,15 +56,23 @@ def per_car(values: list[str] | None, flag: str, scn: Scenario, conv) -> dict:
     return out
 
 
-def parse_wheels(text: str) -> tuple[bool, bool, bool, bool]:
-    """``locked|free|front|rear`` or four bits LF,RF,LR,RR such as ``1100``."""
+def parse_wheels(text: str) -> tuple:
+    """``locked|free|front|rear``, four bits LF,RF,LR,RR such as ``1100``, or four brake factors
+    in [0, 1] such as ``1,1,0.3,0`` (1 locked, 0 rolling, between: a wheel that drags)."""
     t = text.strip().lower()
     if t in WHEEL_PRESETS:
         return WHEEL_PRESETS[t]
     bits = t.replace(",", "")
     if len(bits) == 4 and set(bits) <= {"0", "1"}:
         return tuple(b == "1" for b in bits)  # type: ignore[return-value]
-    raise ValueError(f"wheel state {text!r}: use locked, free, front, rear or four bits LF,RF,LR,RR like 1100")
+    parts = t.split(",")
+    if len(parts) == 4:
+        try:
+            return tuple(wheel_state(float(p)) for p in parts)
+        except ValueError:
+            pass
+    raise ValueError(f"wheel state {text!r}: use locked, free, front, rear, four bits LF,RF,LR,RR like 1100, "
+                     "or four brake factors in [0, 1] like 1,1,0.3,0")
 
 
 def number(lo: float, hi: float, unit: str = ""):

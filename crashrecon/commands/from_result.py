@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from sim.scenario import Scenario
 from sim.textfile import TextFileError, read_text
+from sim.vehicle import wheel_state
 
 from ..report import RESULT_FORMAT
 from .common import HEADING_DEG, SPEED_KMH, YAW_RATE_RAD_S, UsageError
@@ -80,9 +81,13 @@ def read_result_inputs(path: str, scn: Scenario) -> ResultInputs:
             speeds[v.id] = _num(path, f"vehicles.{v.id}.pre_impact_speed_kmh",
                                 _get(path, doc, *base, "pre_impact_speed_kmh"), *SPEED_KMH)
         w = _get(path, doc, *base, "wheels_locked")
-        if not (isinstance(w, list) and len(w) == 4 and all(isinstance(b, bool) for b in w)):
-            raise _fail(path, f"vehicles.{v.id}.wheels_locked", "expected four true/false values")
-        wheels[v.id] = tuple(w)
+        try:
+            if not (isinstance(w, list) and len(w) == 4):
+                raise ValueError
+            wheels[v.id] = tuple(wheel_state(b) for b in w)
+        except (ValueError, TypeError):
+            raise _fail(path, f"vehicles.{v.id}.wheels_locked",
+                        "expected four true/false values or brake factors in [0, 1]") from None
         pre = _get(path, doc, *base, "pre_impact_velocity")
         headings[v.id] = _num(path, f"vehicles.{v.id}.pre_impact_velocity.heading_of_travel_deg",
                               _get(path, pre, "heading_of_travel_deg"), *HEADING_DEG)
