@@ -229,7 +229,7 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
             "vehicles": [m.to_dict() for m in r.fit.marks]},
         "unknowns": list(r.unknowns),
         # unrounded, so that ``simulate --from`` runs exactly this answer again
-        "fitted": {"speed_kmh": dict(r.speeds_kmh),
+        "fitted": {"speed_kmh": dict(r.speeds_kmh), "values": dict(r.fitted_values),
                    "first_impact_centre_m": None if traj.impact(1) is None or traj.impact(1).source != "fitted"
                    else [float(c) for c in traj.impact(1).center]},
         "wheel_trials": [{"wheels": {scn.ids[c]: list(t.wheels[c]) for c in range(2)}, "objective": t.objective,
@@ -278,8 +278,11 @@ def format_reconstruction(r) -> list[str]:
     lines.append(f"  objective {r.fit.objective:.2f}: the sum of the squared rest misfits in tolerance units (1 per "
                  "coordinate at the tolerance), plus, where there are marks, each mark's distance along its body "
                  f"from the simulated second impact in units of the mark tolerance ({scn.tolerance.mark_m:g} m), "
-                 "squared")
+                 "squared" + (f", plus the priors' {r.fit.prior_penalty:.2f}" if r.fit.prior_penalty else ""))
     lines.append(f"  unknowns: {', '.join(r.unknowns) or '-'}")
+    if any(n.startswith(("pose_", "sideslip_")) for n in r.unknowns):
+        lines.append(f"  {scn.priors.text()}; "
+                     "their squared distances in sds are added to the objective")
     lines.append(f"  restitution: first impact e_n {num_text(r.restitution[0], 3)}, e_t {num_text(r.restitution[1], 3)}; "
                  f"later impacts e_n {num_text(r.second_restitution[0], 3)}, e_t {num_text(r.second_restitution[1], 3)}")
     lines.append(f"{'car':<4}{'speed km/h':>11}  {'interval inside tolerance':<27}{'travel deg':>11}{'yaw rad/s':>10}  "

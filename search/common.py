@@ -30,6 +30,8 @@ class SearchOptions:
     screen_evaluations: int = 120
     screen_keep: int = 3
     """Lock-state combinations that go on from the screening to the full search."""
+    fit_poses: bool = False
+    """Make each car's impact pose (x, y, heading) an unknown, with the scenario's priors."""
     fit_impact_centre: bool = False
     """Make the first impact's centre an unknown along the impact plane, inside the overlap."""
     start: str = "estimate"

@@ -41,6 +41,9 @@ class Fit:
     mark_residuals: tuple[float, ...] = ()
     """Each marked car's along-the-body error / mark tolerance; with marks but no simulated
     second impact, the largest possible error (half the outline) for each."""
+    prior_penalty: float = 0.0
+    """The share of ``objective`` that the priors of the collision's unknowns add (a search
+    that fits them: the squared distance of each from its prior mean, in sds)."""
 
     @property
     def marks_matched(self) -> bool | None:

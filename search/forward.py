@@ -10,6 +10,7 @@ search. The measured speeds in a scenario are never read here.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
@@ -17,6 +18,7 @@ import time
 import numpy as np
 from scipy.optimize import minimize
 
+from sim.first_impact import SimulationError
 from sim.scenario import Scenario
 from sim.trajectory import Trajectory
 from sim.world import Motion, World, initial_velocity
@@ -28,6 +30,11 @@ from .locks import WHEEL_CANDIDATES, per_wheel_mixtures, wheel_options
 from .result import Reconstruction, WheelTrial, fitting_trials, verdict_of
 
 SPEED_BOUNDS_KMH = (0.5, 200.0)
+POSE_BOUND_SD = 4.0
+"""Impact-pose offsets are searched within this many prior sds."""
+WORLD_CACHE_SIZE = 256
+NO_WORLD_FIT = Fit(2.0 * NO_COLLISION, (1e3,) * 6, None, False, False)
+"""The score of a point whose moved impact poses cannot collide (no simulation)."""
 SIDESLIP_BOUNDS_DEG = (-30.0, 30.0)
 YAW_BOUNDS_RAD_S = (-3.0, 3.0)
 
@@ -54,6 +61,14 @@ class Problem:
                 names.append(f"yaw_rate_rad_s.{v.id}")
                 lo.append(YAW_BOUNDS_RAD_S[0])
                 hi.append(YAW_BOUNDS_RAD_S[1])
+        pri = scn.priors
+        if opts.fit_poses:
+            for v in scn.vehicles:
+                for kind, sd in (("pose_dx_m", pri.pose_sd_m), ("pose_dy_m", pri.pose_sd_m),
+                                 ("pose_dheading_deg", pri.pose_heading_sd_deg)):
+                    names.append(f"{kind}.{v.id}")
+                    lo.append(-POSE_BOUND_SD * sd)
+                    hi.append(POSE_BOUND_SD * sd)
         if opts.fit_impact_centre:
             names.append("centre_m.first")
             lo.append(world.first.plane_extent_m[0])
@@ -73,6 +88,13 @@ class Problem:
                     self.e_fixed[key] = None if r is None else r.value
         self.names = tuple(names)
         self.bounds = list(zip(lo, hi))
+        sds = {"sideslip_deg": pri.travel_sd_deg, "pose_dx_m": pri.pose_sd_m, "pose_dy_m": pri.pose_sd_m,
+               "pose_dheading_deg": pri.pose_heading_sd_deg}
+        self.prior_sd = np.array([sds.get(n.split(".", 1)[0], np.inf) for n in self.names])
+        """Each unknown's prior sd (infinite: no prior; speeds and restitution are uniform in
+        their bounds)."""
+        self._pose_idx = [i for i, n in enumerate(self.names) if n.startswith("pose_")]
+        self._worlds: dict[bytes, World | None] = {}
         self.evaluations = 0
         self.runs: list = []
         """Every scipy optimiser result of this problem, in order."""
@@ -94,7 +116,7 @@ class Problem:
             kind, key = n.split(".", 1)
             if kind == "speed_kmh":
                 out.append(speeds_kmh[key])
-            elif kind in ("sideslip_deg", "yaw_rate_rad_s", "centre_m"):
+            elif kind in ("sideslip_deg", "yaw_rate_rad_s", "centre_m") or kind.startswith("pose_"):
                 out.append(0.0)
             else:
                 out.append(mid[n])
@@ -107,6 +129,8 @@ class Problem:
             kind = n.split(".", 1)[0]
             out.append({"speed_kmh": max(3.0, 0.15 * abs(xi)), "sideslip_deg": 5.0,
                         "yaw_rate_rad_s": 0.3, "centre_m": 0.1}.get(kind, 0.25 * (hi - lo)))
+            if kind.startswith("pose_"):
+                out[-1] = 0.125 * (hi - lo)  # one prior sd
         return np.array(out)
 
     def decode(self, x: np.ndarray) -> tuple[dict[str, Motion], tuple[float, float], tuple[float, float]]:
@@ -115,8 +139,11 @@ class Problem:
         motions = {}
         for v in self.scenario.vehicles:
             slip = vals.get(f"sideslip_deg.{v.id}", 0.0)
+            # the direction of travel is taken off the car's heading at the impact, moved or not
+            turn = vals.get(f"pose_dheading_deg.{v.id}")
+            explicit = f"sideslip_deg.{v.id}" in vals or turn is not None
             motions[v.id] = Motion(vals[f"speed_kmh.{v.id}"],
-                                   v.impact.heading_deg + slip if f"sideslip_deg.{v.id}" in vals else None,
+                                   v.impact.heading_deg + (turn or 0.0) + slip if explicit else None,
                                    vals.get(f"yaw_rate_rad_s.{v.id}", 0.0))
 
         def e(label):
@@ -126,23 +153,61 @@ class Problem:
 
         return motions, e("first"), e("second")
 
-    def centre(self, x: np.ndarray) -> tuple[float, float] | None:
+    def pose_offsets(self, x: np.ndarray) -> dict[str, tuple[float, float, float]]:
+        """Each car's impact-pose offset (dx m, dy m, dheading deg) at point ``x`` (empty when
+        the poses are not unknowns)."""
+        if not self._pose_idx:
+            return {}
+        vals = dict(zip(self.names, (float(v) for v in x)))
+        return {v.id: (vals[f"pose_dx_m.{v.id}"], vals[f"pose_dy_m.{v.id}"], vals[f"pose_dheading_deg.{v.id}"])
+                for v in self.scenario.vehicles}
+
+    def world_at(self, x: np.ndarray) -> World | None:
+        """The world of point ``x``: the search's own, or one built at the moved impact poses
+        (``None`` where those poses cannot collide, e.g. they no longer touch)."""
+        if not self._pose_idx:
+            return self.world
+        key = np.round(x[self._pose_idx], 6).tobytes()
+        if key not in self._worlds:
+            if len(self._worlds) >= WORLD_CACHE_SIZE:
+                self._worlds.pop(next(iter(self._worlds)))
+            try:
+                self._worlds[key] = World(self.scenario.moved_impact_poses(self.pose_offsets(x)), self.world.config)
+            except SimulationError:
+                self._worlds[key] = None
+        return self._worlds[key]
+
+    def centre(self, x: np.ndarray, world: World | None = None) -> tuple[float, float] | None:
         """The first impact's centre at point ``x`` when it is an unknown, else ``None``."""
         if "centre_m.first" not in self.names:
             return None
-        return self.world.first.centre_at(float(x[self.names.index("centre_m.first")]))
+        return (world or self.world).first.centre_at(float(x[self.names.index("centre_m.first")]))
 
-    def simulate(self, x: np.ndarray) -> Trajectory:
-        """One forward simulation at point ``x``."""
+    def prior_penalty(self, x: np.ndarray) -> float:
+        """The priors' share of the objective: the squared distance of each unknown with a prior
+        from its prior mean (the scenario's value, zero offset), in standard deviations."""
+        return float(np.sum((np.asarray(x, float) / self.prior_sd) ** 2))
+
+    def simulate(self, x: np.ndarray) -> Trajectory | None:
+        """One forward simulation at point ``x`` (``None`` where its impact poses cannot collide)."""
+        world = self.world_at(x)
+        if world is None:
+            return None
         motions, e1, e2 = self.decode(x)
-        vel = tuple(initial_velocity(v, motions[v.id]) for v in self.scenario.vehicles)
-        return self.world.run(vel, self.wheels, e1, e2, first_centre=self.centre(x))
+        vel = tuple(initial_velocity(v, motions[v.id]) for v in world.scenario.vehicles)
+        return world.run(vel, self.wheels, e1, e2, first_centre=self.centre(x, world))
 
-    def fit(self, x: np.ndarray) -> tuple[Fit, Trajectory]:
-        """Simulate and score (counts one evaluation)."""
+    def fit(self, x: np.ndarray) -> tuple[Fit, Trajectory | None]:
+        """Simulate and score, the priors' penalty included (counts one evaluation)."""
         self.evaluations += 1
         tr = self.simulate(x)
-        return evaluate(self.scenario, tr), tr
+        if tr is None:
+            return NO_WORLD_FIT, None
+        fit = evaluate(self.world_at(x).scenario, tr)
+        pen = self.prior_penalty(x)
+        if pen > 0.0 and fit.collision:
+            fit = dataclasses.replace(fit, objective=fit.objective + pen, prior_penalty=pen)
+        return fit, tr
 
     def clip(self, x: np.ndarray) -> np.ndarray:
         """Project onto the bounds."""
@@ -292,7 +357,7 @@ class _LockSearch:
     def _trial(self, p: Problem, combo, x, fit: Fit, stage: str) -> WheelTrial:
         motions, _, _ = p.decode(x)
         t = WheelTrial(combo, fit.objective, fit.inside, stage, (float(x[0]), float(x[1])),
-                       not motion_warnings(p.scenario, motions, "forward"),
+                       not motion_warnings((p.world_at(x) or p.world).scenario, motions, "forward"),
                        tuple(zip(p.names, map(float, x))))
         self.trials.append(t)
         return t
@@ -382,10 +447,11 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     evaluations = search.evaluations + sum(q.evaluations for q, _, _ in search.results.values()) - counted
     fit, traj = p.fit(x)
     motions, e1, e2 = p.decode(x)
-    notes = list(traj.notes) + motion_warnings(scn, motions, "forward") + notes
-    centre = p.centre(x)
+    notes = list(traj.notes) + motion_warnings((p.world_at(x) or p.world).scenario, motions, "forward") + notes
+    centre = p.centre(x, p.world_at(x))
+    notes += moved_notes(p, x)
     if centre is not None:
-        moved = math.dist(centre, world.first.center)
+        moved = math.dist(centre, p.world_at(x).first.center)
         at_centroid = x.copy()
         at_centroid[p.names.index("centre_m.first")] = 0.0
         before = p.fit(at_centroid)[0].objective
@@ -402,7 +468,28 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         wall_time_s=time.perf_counter() - t0, speed_intervals_kmh=intervals, wheel_trials=tuple(search.trials),
         unknowns=p.names, assumptions=search_assumptions(opts, p), notes=tuple(notes),
         optimizer_runs=tuple(search.optimizer_runs),
+        fitted_values=tuple((n, float(v)) for n, v in zip(p.names, x)),
     )
+
+
+def moved_notes(p: Problem, x: np.ndarray) -> list[str]:
+    """How far each unknown with a prior moved from its prior mean, in its units and in sds."""
+    vals = dict(zip(p.names, (float(v) for v in x)))
+    sd = dict(zip(p.names, p.prior_sd))
+    out = []
+    for v in p.scenario.vehicles:
+        k = f"sideslip_deg.{v.id}"
+        if k in vals:
+            out.append(f"vehicle {v.id}: direction of travel {vals[k]:+.1f} deg off the heading ({abs(vals[k]) / sd[k]:.1f} sd)")
+        if f"pose_dx_m.{v.id}" in vals:
+            d = [vals[f"{kind}.{v.id}"] for kind in ("pose_dx_m", "pose_dy_m", "pose_dheading_deg")]
+            s = [abs(d[i]) / sd[f"{kind}.{v.id}"] for i, kind in enumerate(("pose_dx_m", "pose_dy_m", "pose_dheading_deg"))]
+            out.append(f"vehicle {v.id}: impact pose moved by ({d[0]:+.2f} m, {d[1]:+.2f} m, {d[2]:+.1f} deg), "
+                       f"({s[0]:.1f}, {s[1]:.1f}, {s[2]:.1f}) sd")
+    pen = p.prior_penalty(x)
+    if out:
+        out.append(f"the priors add {pen:.2f} to the objective")
+    return out
 
 
 def _start_from_momentum(scn: Scenario, opts: SearchOptions, wheels, search: _LockSearch, notes: list) -> bool:
@@ -458,6 +545,7 @@ def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
         "max_evaluations_per_combination": opts.max_evaluations,
         "screen_evaluations_per_combination": opts.screen_evaluations, "screen_keep": opts.screen_keep,
         "mark_tolerance_m": p.scenario.tolerance.mark_m, "dt_s": opts.config.dt_s, "crush": opts.config.crush,
-        "start": opts.start, "fit_impact_centre": opts.fit_impact_centre,
+        "start": opts.start, "fit_impact_centre": opts.fit_impact_centre, "fit_poses": opts.fit_poses,
+        "priors": p.scenario.priors.as_json(),
         "wheel_candidates": list(WHEEL_CANDIDATES),
     }

@@ -96,6 +96,8 @@ class Reconstruction:
     """Method-specific intermediate results (the staged method's steps)."""
     optimizer_runs: tuple[dict, ...] = ()
     """Every scipy optimiser run: its stage, lock states, ``success``, ``message`` and ``nfev``."""
+    fitted_values: tuple[tuple[str, float], ...] = ()
+    """Every unknown's value at the answer, by name (forward search; empty otherwise)."""
 
     @property
     def converged(self) -> bool:

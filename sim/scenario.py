@@ -8,6 +8,8 @@ message that names the file and the field.
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 import re
 import tomllib
@@ -17,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .distributions import Distribution, UncertaintyDefaults, physical_range
+from .priors import PRIOR_KEYS, Priors
 from .textfile import TextFileError, read_text
 from .vehicle import Mark, Pose, Vehicle, wheel_state
 
@@ -135,6 +138,20 @@ class Scenario:
     """The inputs the file gives as distributions (v1.1); their nominal values are used above."""
     uncertainty: UncertaintyDefaults = UncertaintyDefaults()
     """How an uncertainty study varies what the file leaves exact."""
+    priors: Priors = Priors()
+    """Priors of the collision's own unknowns (format v1.2 ``[priors]``, else the defaults)."""
+
+    def moved_impact_poses(self, offsets: dict[str, tuple[float, float, float]]) -> Scenario:
+        """This scenario with each car's impact pose moved by ``offsets[id] = (dx m, dy m,
+        dheading deg)`` (cars not named stay)."""
+        if not offsets:
+            return self
+        out = []
+        for v in self.vehicles:
+            dx, dy, dh = offsets.get(v.id, (0.0, 0.0, 0.0))
+            p = v.impact
+            out.append(dataclasses.replace(v, impact=Pose(p.x + dx, p.y + dy, p.heading_deg + dh)))
+        return dataclasses.replace(self, vehicles=tuple(out))
 
     def vehicle(self, vid: str) -> Vehicle:
         """The vehicle with id ``vid``."""
@@ -445,7 +462,8 @@ class _Reader:
 def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
     """Build a :class:`Scenario` from a parsed TOML document, checking every field."""
     r = _Reader(source)
-    r.keys(data, {"name", "road", "impact", "second_impact", "tolerance", "vehicle", "measured", "uncertainty"}, "")
+    r.keys(data, {"name", "road", "impact", "second_impact", "tolerance", "vehicle", "measured", "uncertainty",
+                  "priors"}, "")
     name = r.text(data, "name", "")
     road_t = r.table(data, "road", "")
     r.keys(road_t, {"friction", "rolling_resistance"}, "road")
@@ -490,7 +508,18 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
         name=name, road=road, impact=impact, vehicles=vehicles,
         tolerance=tol, second_impact=second, measured_second_impact=k, source=source,
         warnings=tuple(r.warnings), distributions=tuple(r.distributions), uncertainty=r.uncertainty(data),
+        priors=_priors(r, data),
     )
+
+
+def _priors(r: _Reader, data: dict) -> Priors:
+    t = r.table(data, "priors", "", required=False)
+    if t is None:
+        return Priors()
+    r.keys(t, set(PRIOR_KEYS), "priors")
+    base = Priors()
+    vals = {k: r.number(t, k, "priors", getattr(base, k), lo=lo, hi=hi) for k, (lo, hi) in PRIOR_KEYS.items()}
+    return Priors(**vals, source=f"{r.source} [priors]")
 
 
 def _normal_share(mean: float, sd: float, lo: float, hi: float) -> float:

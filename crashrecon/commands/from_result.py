@@ -30,6 +30,8 @@ class ResultInputs:
     second_restitution: tuple[float, float]
     first_centre: tuple[float, float] | None
     """The first impact's centre where the result fitted it, else ``None`` (the scenario's)."""
+    pose_offsets: dict[str, tuple[float, float, float]]
+    """Each car's fitted impact-pose offset (dx m, dy m, dheading deg); empty when not fitted."""
     dt_s: float | None
     crush: str | None
     method: str
@@ -110,9 +112,16 @@ def read_result_inputs(path: str, scn: Scenario) -> ResultInputs:
         if not (isinstance(c, list) and len(c) == 2):
             raise _fail(path, field, "expected [x, y]")
         centre = (_num(path, field, c[0], -1e4, 1e4), _num(path, field, c[1], -1e4, 1e4))
+    values = fitted.get("values") if isinstance(fitted.get("values"), dict) else {}
+    offsets = {}
+    for v in scn.vehicles:
+        keys = [f"{kind}.{v.id}" for kind in ("pose_dx_m", "pose_dy_m", "pose_dheading_deg")]
+        if any(k in values for k in keys):
+            offsets[v.id] = tuple(_num(path, f"fitted.values.{k}", values.get(k), -10.0, 10.0 if i < 2 else 180.0)
+                                  for i, k in enumerate(keys))
     a = doc.get("assumptions") or {}
     dt = a.get("dt_s")
     crush = a.get("crush")
-    return ResultInputs(speeds, wheels, headings, yaws, rest[0], rest[1], centre,
+    return ResultInputs(speeds, wheels, headings, yaws, rest[0], rest[1], centre, offsets,
                         None if dt is None else _num(path, "assumptions.dt_s", dt, 1e-4, 0.05),
                         crush if crush in ("split", "full") else None, str(doc["method"])[:20])

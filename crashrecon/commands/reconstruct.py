@@ -22,7 +22,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
                         "(run-out inversion and conservation of momentum)")
     p.add_argument("--wheels", action="append", metavar="ID=STATE",
                    help="lock state of a car (overrides the scenario; unknown ones are inferred)")
-    p.add_argument("--fit-sideslip", action="store_true", help="also fit each car's direction of travel")
+    p.add_argument("--fit-sideslip", action="store_true",
+                   help="also fit each car's direction of travel (prior: normal about the heading, sd from the "
+                        "scenario's [priors], default 3 deg)")
+    p.add_argument("--fit-poses", action="store_true",
+                   help="also fit each car's impact pose (x, y, heading; priors: normal about the scenario's pose, "
+                        "default sd 0.1 m and 2 deg)")
     p.add_argument("--fit-yaw-rate", action="store_true", help="also fit each car's pre-impact yaw rate")
     p.add_argument("--sideslip", action="append", metavar="ID=DEG",
                    help="momentum method: a car's pre-impact direction of travel off its heading, deg CCW "
@@ -79,11 +84,13 @@ def _options(args, scn):
         raise UsageError(f"--max-evaluations {args.max_evaluations}: must be at least 10")
     engine_cfg = {} if args.engine == "kernel" else {"engine": "pymunk", "dt_s": PYMUNK_DT_S}
     sideslip = per_car(args.sideslip, "--sideslip", scn, number(*SIDESLIP_DEG, "deg"))
+    if args.fit_poses and args.method != "forward":
+        raise UsageError("--fit-poses: only the forward search fits the impact poses")
     if sideslip and args.method != "momentum":
         raise UsageError("--sideslip gives the momentum method its pre-impact directions of travel; use it with "
                          "--method momentum (the forward search fits them with --fit-sideslip)")
     return SearchOptions(fit_sideslip=args.fit_sideslip, fit_yaw_rate=args.fit_yaw_rate,
                          sideslip_deg=tuple(sideslip.items()),
                          fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush, **engine_cfg),
-                         fit_impact_centre=args.fit_impact_centre, start=args.start,
+                         fit_impact_centre=args.fit_impact_centre, start=args.start, fit_poses=args.fit_poses,
                          **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))

@@ -49,6 +49,8 @@ def run(args) -> int:
     scn = load_scenario(args.scenario)
     check_outputs(args, (args.scenario,) + ((args.from_result,) if args.from_result else ()))
     base = read_result_inputs(args.from_result, scn) if args.from_result else None
+    if base is not None:
+        scn = scn.moved_impact_poses(base.pose_offsets)
     speeds = per_car(args.speed, "--speed", scn, number(*SPEED_KMH, "km/h"))
     wheels = per_car(args.wheels, "--wheels", scn, parse_wheels)
     headings = per_car(args.heading_of_travel, "--heading-of-travel", scn, number(*HEADING_DEG, "deg"))
@@ -130,6 +132,7 @@ def from_result_sources(path: str, base, given: Given, scn: Scenario) -> dict:
         (["--restitution"] if given.e1 else []) + (["--second-restitution"] if given.e2 else [])
     return {"file": path, "method": base.method, "overridden": over,
             "speeds_kmh": {v.id: round(base.speeds_kmh[v.id], 3) for v in scn.vehicles},
+            "impact_pose_offsets": {k: list(v) for k, v in base.pose_offsets.items()},
             "first_centre": None if base.first_centre is None else list(base.first_centre)}
 
 
@@ -206,5 +209,7 @@ def assumption_lines(a: dict) -> list[str]:
         lines.append(f"from {fr['file']} ({fr['method']} result, speeds {sp} km/h): every fitted value"
                      + (f" except {', '.join(fr['overridden'])} (command line)" if fr["overridden"] else "")
                      + ("" if fr["first_centre"] is None else
-                        f"; first impact centre {report.point_text(fr['first_centre'])} m (fitted)"))
+                        f"; first impact centre {report.point_text(fr['first_centre'])} m (fitted)")
+                     + "".join(f"; {k}'s impact pose moved by ({d[0]:+.3f} m, {d[1]:+.3f} m, {d[2]:+.2f} deg) (fitted)"
+                               for k, d in fr.get("impact_pose_offsets", {}).items()))
     return lines
