@@ -13,8 +13,12 @@ tolerance units plus the marks' along-the-body errors in units of the mark toler
 states and restitution, the rest errors, where the second impact struck each marked body and the
 second-impact centre's distance from the measured centre. "inside the tolerance" means a fit:
 rest poses inside and every mark struck.
-Usage: ``python benchmarks/gap_at_test_speeds.py [SCENARIO ...]`` (default: every shipped JARI
-scenario); about 20 s per scenario.
+With ``--freedoms poses`` the three best lock-state combinations are then tuned again with the
+collision's own unknowns too (each car's impact pose and direction of travel, with the scenario's
+priors, whose penalty is part of the objective), and their values are printed.
+Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses] [SCENARIO ...]``
+(default: restitution only, every shipped JARI scenario); about a minute per scenario, three
+with ``--freedoms poses``.
 """
 
 from __future__ import annotations
@@ -31,7 +35,7 @@ from scipy.optimize import minimize
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from crashrecon.report import format_mark_matches  # noqa: E402
-from search.forward import Problem, SearchOptions  # noqa: E402
+from search.forward import Problem, SearchOptions, moved_notes  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.vehicle import lock_bits  # noqa: E402
 from sim.world import World  # noqa: E402
@@ -39,12 +43,15 @@ from sim.world import World  # noqa: E402
 HERE = os.path.dirname(os.path.abspath(__file__))
 STATES = list(itertools.product((True, False), repeat=4))
 BUDGET = 60
+POSE_BUDGET = 700
+POSE_FINALISTS = 3
 
 
-def best_at_test_speeds(scn):
+def best_at_test_speeds(scn, freedoms: str = "restitution"):
     world = World(scn)
     speeds = [v.measured_speed_kmh for v in scn.vehicles]
     best = None
+    ranked = []
     for combo in itertools.product(STATES, STATES):
         p = Problem(world, combo, SearchOptions())
         x0 = p.x0(dict(zip(scn.ids, speeds)))
@@ -63,27 +70,63 @@ def best_at_test_speeds(scn):
         else:
             x = x0
         fit, traj = p.fit(x)
+        ranked.append((fit.objective, combo))
         if best is None or fit.objective < best[0].objective:
-            best = (fit, traj, combo, p.decode(x))
+            best = (fit, traj, combo, p.decode(x), p, x)
+    if freedoms == "poses":
+        for _, combo in sorted(ranked, key=lambda r: r[0])[:POSE_FINALISTS]:
+            fit, traj, x, p = tune_all(world, combo, speeds)
+            if fit.objective < best[0].objective:
+                best = (fit, traj, combo, p.decode(x), p, x)
     return best
 
 
+def tune_all(world, combo, speeds):
+    """Restitution, impact poses and directions of travel at the test speeds (Nelder-Mead)."""
+    p = Problem(world, combo, SearchOptions(fit_poses=True, fit_sideslip=True))
+    x0 = p.x0(dict(zip(world.scenario.ids, speeds)))
+    free = list(range(2, len(x0)))
+
+    def f(y):
+        x = x0.copy()
+        x[free] = y
+        return p.fit(p.clip(x))[0].objective
+
+    simplex = [x0[free]] + [x0[free] + np.eye(len(free))[i] * p.steps(x0)[free][i] for i in range(len(free))]
+    r = minimize(f, x0[free], method="Nelder-Mead",
+                 options={"maxfev": POSE_BUDGET, "xatol": 1e-3, "adaptive": True, "initial_simplex": np.array(simplex)})
+    x = x0.copy()
+    x[free] = r.x
+    x = p.clip(x)
+    fit, traj = p.fit(x)
+    return fit, traj, x, p
+
+
 def main() -> None:
-    paths = sys.argv[1:] or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
+    args = sys.argv[1:]
+    freedoms = "restitution"
+    if args[:1] == ["--freedoms"]:
+        freedoms, args = args[1], args[2:]
+        if freedoms not in ("restitution", "poses"):
+            sys.exit(f"--freedoms {freedoms}: use restitution or poses")
+    paths = args or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
     for path in paths:
         scn = load_scenario(path)
-        fit, traj, combo, (_, e1, e2) = best_at_test_speeds(scn)
+        fit, traj, combo, (_, e1, e2), p, x = best_at_test_speeds(scn, freedoms)
         tol = scn.tolerance
         res = np.array(fit.residuals) * np.array([tol.x, tol.y, tol.heading_deg] * 2)
         speeds = ", ".join(f"{v.id} {v.measured_speed_kmh:.1f}" for v in scn.vehicles)
         print(f"{scn.name}: at the test speeds ({speeds} km/h), best of {len(STATES) ** 2} lock-state combinations "
-              f"with restitution fitted: objective {fit.objective:.2f}, "
+              f"with restitution{' and the poses and directions of travel' if freedoms == 'poses' else ''} fitted: "
+              f"objective {fit.objective:.2f}{f' (priors {fit.prior_penalty:.2f})' if fit.prior_penalty else ''}, "
               f"{'inside' if fit.inside else 'OUTSIDE'} the tolerance")
         print(f"  lock states A {lock_bits(combo[0])} B {lock_bits(combo[1])}; restitution first {e1[0]:.2f}/{e1[1]:.2f}"
               + ("" if e2 is None else f", later {e2[0]:.2f}/{e2[1]:.2f}"))
         for c, v in enumerate(scn.vehicles):
             dx, dy, dh = res[3 * c: 3 * c + 3]
             print(f"  {v.id} rest error {dx:+.2f} m, {dy:+.2f} m, {dh:+.1f} deg")
+        for line in moved_notes(p, x):
+            print(f"  {line}")
         k = traj.impact(2)
         if k is None:
             print("  no second impact")

@@ -1,7 +1,8 @@
-"""Scenario files, format v1.1: TOML in SI units, headings in degrees CCW from +X.
+"""Scenario files, format v1.2: TOML in SI units, headings in degrees CCW from +X.
 
 Format v1.1 lets some numbers be distributions for an uncertainty study (see :mod:`sim.inputs`);
-every v1 file is valid v1.1 and means the same. Every key is checked: a missing field, a wrong
+v1.2 adds ``[priors]`` (the collision's own unknowns), brake factors in ``wheels_locked`` and
+``tolerance.mark``. Every v1 and v1.1 file is valid v1.2 and means the same. Every key is checked: a missing field, a wrong
 type, an impossible value or an unknown key raises :class:`ScenarioError` with a one-line
 message that names the file and the field.
 """

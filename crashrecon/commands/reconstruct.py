@@ -16,7 +16,7 @@ from .media import add_media_flags, evidence, measured, write_media, write_repor
 def add_parser(sub) -> argparse.ArgumentParser:
     """The ``reconstruct`` subcommand, added to ``sub``."""
     p = sub.add_parser("reconstruct", allow_abbrev=False, help="find the pre-impact speeds that reproduce the rest poses")
-    p.add_argument("scenario", help="scenario file (TOML, format v1.1) with rest poses")
+    p.add_argument("scenario", help="scenario file (TOML, format v1.2) with rest poses")
     p.add_argument("--method", choices=("forward", "staged", "momentum"), default="forward",
                    help="forward Nelder-Mead search (default), the paper's staged method, or the momentum method "
                         "(run-out inversion and conservation of momentum)")

@@ -20,7 +20,7 @@ from .media import add_media_flags, evidence, measured, write_media, write_repor
 def add_parser(sub) -> argparse.ArgumentParser:
     """The ``simulate`` subcommand, added to ``sub``."""
     p = sub.add_parser("simulate", allow_abbrev=False, help="forward simulation from given pre-impact speeds")
-    p.add_argument("scenario", help="scenario file (TOML, format v1.1)")
+    p.add_argument("scenario", help="scenario file (TOML, format v1.2)")
     p.add_argument("--from", dest="from_result", metavar="RESULT.json",
                    help="start from everything a reconstruction result of this scenario fitted (speeds, wheels, "
                         "direction of travel, yaw rate, restitution, impact centre, step, crush); the other flags "

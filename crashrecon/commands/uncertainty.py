@@ -18,7 +18,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     """The ``uncertainty`` subcommand, added to ``sub``."""
     p = sub.add_parser("uncertainty", allow_abbrev=False,
                        help="Monte Carlo over the uncertain inputs: speed ranges and what drives them (Dask)")
-    p.add_argument("scenario", help="scenario file (TOML, format v1.1: inputs may be distributions)")
+    p.add_argument("scenario", help="scenario file (TOML, format v1.2: inputs may be distributions)")
     p.add_argument("--samples", type=int, default=200, help="number of samples (default 200)")
     p.add_argument("--seed", type=int, default=1, help="seed of the draws; each sample has its own (default 1)")
     g = p.add_mutually_exclusive_group()
