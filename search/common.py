@@ -30,6 +30,13 @@ class SearchOptions:
     screen_evaluations: int = 120
     screen_keep: int = 3
     """Lock-state combinations that go on from the screening to the full search."""
+    global_method: str = "none"
+    """A global stage before each full local search: "cma" (CMA-ES), "de" (differential
+    evolution) or "none"."""
+    global_evaluations: int = 600
+    """Simulations of the global stage per lock-state combination."""
+    seed: int = 1
+    """Seed of the global stage (the search is deterministic for a given seed)."""
     fit_poses: bool = False
     """Make each car's impact pose (x, y, heading) an unknown, with the scenario's priors."""
     fit_impact_centre: bool = False

@@ -26,6 +26,7 @@ from sim.world import Motion, World, initial_velocity
 from .common import SearchError, SearchOptions, check_can_start, optimizer_record, verdict_notes  # noqa: F401 (re-exported)
 from .estimate import momentum_start
 from .evidence import NO_COLLISION, Fit, evaluate, motion_warnings
+from .global_stage import global_search
 from .locks import WHEEL_CANDIDATES, per_wheel_mixtures, wheel_options
 from .result import Reconstruction, WheelTrial, fitting_trials, verdict_of
 
@@ -94,6 +95,8 @@ class Problem:
         """Each unknown's prior sd (infinite: no prior; speeds and restitution are uniform in
         their bounds)."""
         self._pose_idx = [i for i, n in enumerate(self.names) if n.startswith("pose_")]
+        self.best: tuple[float, np.ndarray, Fit] | None = None
+        """The best point any stage evaluated: ``(objective, x, fit)``."""
         self._worlds: dict[bytes, World | None] = {}
         self.evaluations = 0
         self.runs: list = []
@@ -207,6 +210,8 @@ class Problem:
         pen = self.prior_penalty(x)
         if pen > 0.0 and fit.collision:
             fit = dataclasses.replace(fit, objective=fit.objective + pen, prior_penalty=pen)
+        if self.best is None or fit.objective < self.best[0]:
+            self.best = (fit.objective, np.array(x, float), fit)
         return fit, tr
 
     def clip(self, x: np.ndarray) -> np.ndarray:
@@ -395,7 +400,15 @@ class _LockSearch:
             x1 = p.clip(x1)
             if p.fit(x1)[0].objective <= p.fit(start)[0].objective:
                 start = x1
+        if self.opts.global_method != "none":
+            xg, fg = global_search(p, start, self.opts.global_evaluations, self.opts.global_method,
+                                   self.opts.seed, self.tick)
+            if fg is not None and fg.objective < p.fit(start)[0].objective:
+                start = xg
         x, fit = nelder_mead(p, start, self.opts.max_evaluations, self.tick)
+        if p.best is not None and p.best[0] < fit.objective:
+            # never worse than a point the search evaluated (grid, screening or global stage)
+            x, fit = p.best[1].copy(), p.best[2]
         self.evaluations += p.evaluations
         self.optimizer_runs += [optimizer_record("full", r, combo) for r in p.runs]
         self._trial(p, combo, x, fit, "full")
@@ -411,8 +424,8 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     world = World(scn, opts.config)
     combos, inferred = wheel_options(scn, wheels)
     tick = progress.update if progress is not None else None
-    grid = len(GRID_FACTORS) ** 2
-    screen_cost = opts.screen_evaluations + grid
+    grid = len(GRID_FACTORS) ** 2 + (opts.global_evaluations if opts.global_method != "none" else 0)
+    screen_cost = opts.screen_evaluations + len(GRID_FACTORS) ** 2
     if progress is not None:
         progress.total = (len(combos) * screen_cost if len(combos) > 1 else 0) + \
             min(len(combos), opts.screen_keep) * (opts.max_evaluations + grid + 2)
@@ -546,6 +559,7 @@ def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
         "screen_evaluations_per_combination": opts.screen_evaluations, "screen_keep": opts.screen_keep,
         "mark_tolerance_m": p.scenario.tolerance.mark_m, "dt_s": opts.config.dt_s, "crush": opts.config.crush,
         "start": opts.start, "fit_impact_centre": opts.fit_impact_centre, "fit_poses": opts.fit_poses,
+        "global_stage": {"method": opts.global_method, "evaluations": opts.global_evaluations, "seed": opts.seed},
         "priors": p.scenario.priors.as_json(),
         "wheel_candidates": list(WHEEL_CANDIDATES),
     }

@@ -38,6 +38,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--start", choices=("estimate", "momentum"), default="estimate",
                    help="forward search start: estimate (momentum with run-out distances, grid, lock-state "
                         "screening; default) or momentum (the momentum method's speeds, lock states and centre)")
+    p.add_argument("--global", dest="global_method", choices=("none", "cma", "de"), default="none",
+                   help="a global stage before each full local search: cma (CMA-ES) or de (differential "
+                        "evolution) over every unknown inside its bounds (default none)")
+    p.add_argument("--global-evaluations", type=int, metavar="N", default=600,
+                   help="simulations of the global stage per lock-state combination (default 600)")
     p.add_argument("--fixed-restitution", action="store_true",
                    help="use the midpoints of restitution ranges instead of fitting them")
     p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
@@ -84,6 +89,10 @@ def _options(args, scn):
         raise UsageError(f"--max-evaluations {args.max_evaluations}: must be at least 10")
     engine_cfg = {} if args.engine == "kernel" else {"engine": "pymunk", "dt_s": PYMUNK_DT_S}
     sideslip = per_car(args.sideslip, "--sideslip", scn, number(*SIDESLIP_DEG, "deg"))
+    if args.global_method != "none" and args.method != "forward":
+        raise UsageError("--global: only the forward search has a global stage")
+    if not 10 <= args.global_evaluations <= 100000:
+        raise UsageError(f"--global-evaluations {args.global_evaluations}: must lie between 10 and 100000")
     if args.fit_poses and args.method != "forward":
         raise UsageError("--fit-poses: only the forward search fits the impact poses")
     if sideslip and args.method != "momentum":
@@ -93,4 +102,5 @@ def _options(args, scn):
                          sideslip_deg=tuple(sideslip.items()),
                          fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush, **engine_cfg),
                          fit_impact_centre=args.fit_impact_centre, start=args.start, fit_poses=args.fit_poses,
+                         global_method=args.global_method, global_evaluations=args.global_evaluations,
                          **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))

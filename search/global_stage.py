@@ -1,0 +1,75 @@
+"""A global stage before the local polish: CMA-ES (the ``cma`` package) or scipy's differential
+evolution over every unknown of a search, inside its bounds.
+
+A local Nelder-Mead from one start stops in the basin it starts in; the rest poses of a two-car
+crash have several (lock states, spin directions, a second impact or none). The global stage
+samples the whole box first, so the polish starts in the best basin it found. Both optimisers
+work on the unit cube (each unknown scaled by its bounds) and are seeded: the same inputs give
+the same answer.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+GLOBAL_METHODS = ("cma", "de")
+SIGMA0 = 0.3
+"""CMA-ES's initial step, as a share of each unknown's range: wide enough to leave the start's basin."""
+
+
+def unit_box(problem):
+    """The bounds as arrays ``(lo, span)``."""
+    lo = np.array([b[0] for b in problem.bounds], float)
+    hi = np.array([b[1] for b in problem.bounds], float)
+    return lo, hi - lo
+
+
+def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", seed: int = 1, tick=None):
+    """The best point the global optimiser finds in ``budget`` simulations, started around
+    ``x0``; returns ``(x, Fit)``. Every simulation goes through ``problem.fit`` (so the problem
+    keeps the best point any stage evaluated)."""
+    if method not in GLOBAL_METHODS:
+        raise ValueError(f"global method {method!r}: use one of {', '.join(GLOBAL_METHODS)}")
+    lo, span = unit_box(problem)
+    n = len(lo)
+    best = [np.inf, None, None]
+    used = [0]
+
+    def f(u) -> float:
+        if used[0] >= budget:
+            return float("inf")  # the budget is spent: the optimiser may finish its generation
+        x = lo + np.clip(np.asarray(u, float), 0.0, 1.0) * span
+        fit = problem.fit(x)[0]
+        used[0] += 1
+        if tick:
+            tick()
+        if fit.objective < best[0]:
+            best[:] = [fit.objective, x, fit]
+        return float(fit.objective)
+
+    u0 = np.clip((np.asarray(x0, float) - lo) / span, 0.0, 1.0)
+    if method == "cma":
+        import cma  # noqa: PLC0415 - only this stage needs it
+
+        # IPOP restarts: when a run converges (to 0.1 % of the box; the local polish does the rest)
+        # with budget left, start again from a random point of the box with twice the population,
+        # so that the stage does not end in the start's basin
+        rng = np.random.default_rng(seed)
+        start, popsize, run = u0, 4 + int(3 * np.log(n)), 0
+        while used[0] < budget - popsize:
+            es = cma.CMAEvolutionStrategy(start, SIGMA0, {"bounds": [0.0, 1.0], "seed": seed + run, "verbose": -9,
+                                                          "popsize": popsize, "tolfun": 1e-4, "tolx": 1e-3})
+            while not es.stop() and used[0] < budget:
+                pop = es.ask()
+                vals = [f(u) for u in pop]
+                es.tell(pop, vals)
+            start, popsize, run = rng.uniform(0.0, 1.0, n), 2 * popsize, run + 1
+    else:
+        from scipy.optimize import differential_evolution  # noqa: PLC0415
+
+        popsize = max(2, min(15, budget // (8 * n)))
+        maxiter = max(1, budget // (popsize * n) - 1)
+        differential_evolution(f, [(0.0, 1.0)] * n, x0=u0, popsize=popsize, maxiter=maxiter, seed=seed,
+                               polish=False, tol=0.0, init="sobol" if popsize * n >= 2 else "latinhypercube",
+                               updating="deferred")
+    return best[1], best[2]
