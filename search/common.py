@@ -37,6 +37,9 @@ class SearchOptions:
     """Simulations of the global stage per lock-state combination."""
     seed: int = 1
     """Seed of the global stage (the search is deterministic for a given seed)."""
+    fit_brakes: bool = False
+    """Where no locked/rolling combination fits, fit the inferred cars' brake factors in [0, 1]
+    (prior: :func:`sim.priors.brake_prior_penalty`)."""
     fit_poses: bool = False
     """Make each car's impact pose (x, y, heading) an unknown, with the scenario's priors."""
     fit_impact_centre: bool = False

@@ -19,6 +19,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from sim.first_impact import SimulationError
+from sim.priors import brake_prior_penalty
+from sim.vehicle import WHEEL_NAMES, lock_bits, wheel_state
 from sim.scenario import Scenario
 from sim.trajectory import Trajectory
 from sim.world import Motion, World, initial_velocity
@@ -43,7 +45,8 @@ YAW_BOUNDS_RAD_S = (-3.0, 3.0)
 class Problem:
     """The unknowns of one search, their bounds, and one forward simulation per point."""
 
-    def __init__(self, world: World, wheels, opts: SearchOptions, fit_restitution: bool | None = None):
+    def __init__(self, world: World, wheels, opts: SearchOptions, fit_restitution: bool | None = None,
+                 brake_cars: tuple[bool, bool] = (False, False)):
         self.world, self.wheels, self.opts = world, wheels, opts
         scn = world.scenario
         self.scenario = scn
@@ -70,6 +73,12 @@ class Problem:
                     names.append(f"{kind}.{v.id}")
                     lo.append(-POSE_BOUND_SD * sd)
                     hi.append(POSE_BOUND_SD * sd)
+        for c, v in enumerate(scn.vehicles):
+            if brake_cars[c]:
+                for w in WHEEL_NAMES:
+                    names.append(f"brake.{v.id}.{w}")
+                    lo.append(0.0)
+                    hi.append(1.0)
         if opts.fit_impact_centre:
             names.append("centre_m.first")
             lo.append(world.first.plane_extent_m[0])
@@ -95,6 +104,7 @@ class Problem:
         """Each unknown's prior sd (infinite: no prior; speeds and restitution are uniform in
         their bounds)."""
         self._pose_idx = [i for i, n in enumerate(self.names) if n.startswith("pose_")]
+        self._brake_idx = [i for i, n in enumerate(self.names) if n.startswith("brake.")]
         self.best: tuple[float, np.ndarray, Fit] | None = None
         """The best point any stage evaluated: ``(objective, x, fit)``."""
         self._worlds: dict[bytes, World | None] = {}
@@ -119,6 +129,9 @@ class Problem:
             kind, key = n.split(".", 1)
             if kind == "speed_kmh":
                 out.append(speeds_kmh[key])
+            elif kind == "brake":
+                vid, w = key.split(".")
+                out.append(float(self.wheels[self.scenario.ids.index(vid)][WHEEL_NAMES.index(w)]))
             elif kind in ("sideslip_deg", "yaw_rate_rad_s", "centre_m") or kind.startswith("pose_"):
                 out.append(0.0)
             else:
@@ -134,6 +147,8 @@ class Problem:
                         "yaw_rate_rad_s": 0.3, "centre_m": 0.1}.get(kind, 0.25 * (hi - lo)))
             if kind.startswith("pose_"):
                 out[-1] = 0.125 * (hi - lo)  # one prior sd
+            elif kind == "brake":
+                out[-1] = -0.3 if xi > 0.5 else 0.3  # into the box from a locked or a rolling wheel
         return np.array(out)
 
     def decode(self, x: np.ndarray) -> tuple[dict[str, Motion], tuple[float, float], tuple[float, float]]:
@@ -186,10 +201,25 @@ class Problem:
             return None
         return (world or self.world).first.centre_at(float(x[self.names.index("centre_m.first")]))
 
+    def wheels_at(self, x: np.ndarray):
+        """Both cars' wheel states at point ``x``: the problem's, with fitted brake factors."""
+        if not self._brake_idx:
+            return self.wheels
+        vals = dict(zip(self.names, (float(v) for v in x)))
+        out = []
+        for c, v in enumerate(self.scenario.vehicles):
+            out.append(tuple(wheel_state(min(max(vals[f"brake.{v.id}.{w}"], 0.0), 1.0))
+                             if f"brake.{v.id}.{w}" in vals else self.wheels[c][i] for i, w in enumerate(WHEEL_NAMES)))
+        return tuple(out)
+
     def prior_penalty(self, x: np.ndarray) -> float:
-        """The priors' share of the objective: the squared distance of each unknown with a prior
-        from its prior mean (the scenario's value, zero offset), in standard deviations."""
-        return float(np.sum((np.asarray(x, float) / self.prior_sd) ** 2))
+        """The priors' share of the objective: the squared distance of each unknown with a
+        normal prior from its mean (the scenario's value, zero offset), in standard deviations,
+        and each fitted brake factor's ``-2 log`` prior density relative to a locked or rolling
+        wheel's."""
+        x = np.asarray(x, float)
+        pen = float(np.sum((x / self.prior_sd) ** 2))
+        return pen + sum(brake_prior_penalty(min(max(float(x[i]), 0.0), 1.0)) for i in self._brake_idx)
 
     def simulate(self, x: np.ndarray) -> Trajectory | None:
         """One forward simulation at point ``x`` (``None`` where its impact poses cannot collide)."""
@@ -198,7 +228,7 @@ class Problem:
             return None
         motions, e1, e2 = self.decode(x)
         vel = tuple(initial_velocity(v, motions[v.id]) for v in world.scenario.vehicles)
-        return world.run(vel, self.wheels, e1, e2, first_centre=self.centre(x, world))
+        return world.run(vel, self.wheels_at(x), e1, e2, first_centre=self.centre(x, world))
 
     def fit(self, x: np.ndarray) -> tuple[Fit, Trajectory | None]:
         """Simulate and score, the priors' penalty included (counts one evaluation)."""
@@ -415,6 +445,23 @@ class _LockSearch:
         self.results[combo] = (p, x, fit)
         return p, x, fit
 
+    def brakes(self, combo, x_from, names_from, inferred) -> tuple[Problem, np.ndarray, Fit]:
+        """The inferred cars' brake factors as unknowns too (with their prior), from the best
+        point of lock states ``combo`` (``x_from`` over ``names_from``)."""
+        p = Problem(self.world, combo, self.opts, brake_cars=inferred)
+        vals = dict(zip(names_from, x_from))
+        start = p.x0({v.id: vals[f"speed_kmh.{v.id}"] for v in p.scenario.vehicles})
+        start = np.array([vals.get(n, s) for n, s in zip(p.names, start)])
+        x, fit = nelder_mead(p, start, self.opts.max_evaluations, self.tick)
+        if p.best is not None and p.best[0] < fit.objective:
+            x, fit = p.best[1].copy(), p.best[2]
+        self.evaluations += p.evaluations
+        self.optimizer_runs += [optimizer_record("brake factors", r, combo) for r in p.runs]
+        wheels = p.wheels_at(x)
+        self._trial(p, wheels, x, fit, "brakes")
+        self.results[wheels] = (p, x, fit)
+        return p, x, fit
+
 
 def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
                         wheels: dict[str, tuple[bool, ...]] | None = None, progress=None) -> Reconstruction:
@@ -450,6 +497,16 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
             search.full(combo, x)
         notes.append(f"no axle-level lock states fit; {len(mixtures)} per-wheel mixtures were screened "
                      "(one car at a time, the other at its best state)")
+    if opts.fit_brakes and any(inferred) and not fitting_trials(search.trials):
+        # nothing fits with wheels locked or rolling: let the inferred cars' wheels drag
+        best_combo, (bp, bx, _) = min(search.results.items(), key=lambda kv: kv[1][2].objective)
+        if progress is not None:
+            progress.total += opts.max_evaluations
+            progress.refresh()
+        search.brakes(best_combo, bx, bp.names, inferred)
+        notes.append(f"no locked/rolling wheel states fit; brake factors in [0, 1] were fitted from the best "
+                     f"({' '.join(lock_bits(w) for w in best_combo)}), with a prior that favours locked and rolling "
+                     "wheels")
     # the answer: the best fitting combination with a plausible motion, else the best of all
     ranked = sorted(search.results.items(), key=lambda kv: kv[1][2].objective)
     plausible = {t.wheels for t in search.trials if t.stage == "full" and t.inside and t.plausible}
@@ -476,7 +533,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     notes += verdict_notes(scn, verdict, search.trials, fit)
     return Reconstruction(
         scenario=scn, method="forward", motions=motions, restitution=e1 or scn.restitution("first"),
-        second_restitution=e2 or scn.restitution("second"), wheels=p.wheels, wheels_inferred=inferred,
+        second_restitution=e2 or scn.restitution("second"), wheels=p.wheels_at(x), wheels_inferred=inferred,
         trajectory=traj, fit=fit, verdict=verdict, evaluations=evaluations + 1,
         wall_time_s=time.perf_counter() - t0, speed_intervals_kmh=intervals, wheel_trials=tuple(search.trials),
         unknowns=p.names, assumptions=search_assumptions(opts, p), notes=tuple(notes),
@@ -499,6 +556,10 @@ def moved_notes(p: Problem, x: np.ndarray) -> list[str]:
             s = [abs(d[i]) / sd[f"{kind}.{v.id}"] for i, kind in enumerate(("pose_dx_m", "pose_dy_m", "pose_dheading_deg"))]
             out.append(f"vehicle {v.id}: impact pose moved by ({d[0]:+.2f} m, {d[1]:+.2f} m, {d[2]:+.1f} deg), "
                        f"({s[0]:.1f}, {s[1]:.1f}, {s[2]:.1f}) sd")
+        if f"brake.{v.id}.LF" in vals:
+            b = p.wheels_at(x)[p.scenario.ids.index(v.id)]
+            out.append(f"vehicle {v.id}: brake factors fitted, LF RF LR RR {lock_bits(b)} "
+                       "(1 locked, 0 rolling, between: dragging)")
     pen = p.prior_penalty(x)
     if out:
         out.append(f"the priors add {pen:.2f} to the objective")
@@ -559,6 +620,7 @@ def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
         "screen_evaluations_per_combination": opts.screen_evaluations, "screen_keep": opts.screen_keep,
         "mark_tolerance_m": p.scenario.tolerance.mark_m, "dt_s": opts.config.dt_s, "crush": opts.config.crush,
         "start": opts.start, "fit_impact_centre": opts.fit_impact_centre, "fit_poses": opts.fit_poses,
+        "fit_brakes": opts.fit_brakes,
         "global_stage": {"method": opts.global_method, "evaluations": opts.global_evaluations, "seed": opts.seed},
         "priors": p.scenario.priors.as_json(),
         "wheel_candidates": list(WHEEL_CANDIDATES),

@@ -8,6 +8,7 @@ better fit. Format v1.2 lets a scenario override them in ``[priors]``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 
@@ -31,8 +32,33 @@ class Priors:
     def text(self) -> str:
         """One line for the terminal."""
         return (f"priors ({self.source}): direction of travel off the heading sd {self.travel_sd_deg:g} deg; "
-                f"impact poses sd {self.pose_sd_m:g} m, {self.pose_heading_sd_deg:g} deg")
+                f"impact poses sd {self.pose_sd_m:g} m, {self.pose_heading_sd_deg:g} deg; brake factors "
+                f"{BRAKE_END_SHARE:g} locked, {BRAKE_END_SHARE:g} rolling (sd {BRAKE_END_SD:g}), "
+                f"{BRAKE_TAIL_SHARE:g} dragging anywhere in [0, 1]")
 
 
 PRIOR_KEYS = {"travel_sd_deg": (0.01, 45.0), "pose_sd_m": (0.001, 2.0), "pose_heading_sd_deg": (0.01, 45.0)}
 """The ``[priors]`` keys and their accepted ranges."""
+
+
+BRAKE_END_SHARE = 0.45
+"""Prior weight of a wheel being locked, and of it rolling freely (each)."""
+BRAKE_END_SD = 0.05
+"""Spread of the locked and the rolling states' peaks, as a brake factor."""
+BRAKE_TAIL_SHARE = 0.1
+"""Prior weight of a damaged wheel that drags: any factor in [0, 1], uniform."""
+
+
+def brake_prior_density(b: float) -> float:
+    """Prior density of a wheel's brake factor ``b`` in [0, 1]: two narrow peaks at 0 (rolling)
+    and 1 (locked) and a uniform tail for a damaged wheel that drags."""
+    def peak(d: float) -> float:
+        return math.exp(-0.5 * (d / BRAKE_END_SD) ** 2) / (BRAKE_END_SD * math.sqrt(2.0 * math.pi))
+    return BRAKE_END_SHARE * (peak(b) + peak(1.0 - b)) + BRAKE_TAIL_SHARE
+
+
+def brake_prior_penalty(b: float) -> float:
+    """``-2 log`` of the prior density relative to its peak: 0 for a locked or rolling wheel,
+    about 7.2 for a wheel dragging at half the locked force (as costly as 2.7 sd of a normal
+    prior)."""
+    return 2.0 * math.log(brake_prior_density(0.0) / brake_prior_density(b))

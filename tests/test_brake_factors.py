@@ -79,3 +79,53 @@ def test_the_command_line_takes_brake_factors_and_writes_them(tmp_path, capsys):
     assert doc["vehicles"]["A"]["wheels_locked"] == [True, True, 0.3, False]
     # the result file reads back (render) with the factors
     assert main(["render", str(out), "--png", str(tmp_path / "p.png")]) == 0
+
+
+def test_the_brake_prior_favours_locked_and_rolling_wheels():
+    from sim.priors import brake_prior_penalty  # noqa: PLC0415
+    assert brake_prior_penalty(0.0) == 0.0 and brake_prior_penalty(1.0) == pytest.approx(0.0, abs=1e-12)
+    assert brake_prior_penalty(0.5) == pytest.approx(2 * math.log((0.45 / (0.05 * math.sqrt(2 * math.pi)) + 0.1) / 0.1),
+                                                     rel=1e-6)
+    assert brake_prior_penalty(0.05) < brake_prior_penalty(0.2) and brake_prior_penalty(0.3) == pytest.approx(
+        brake_prior_penalty(0.7))
+
+
+def test_a_problem_with_brake_factors_runs_them_and_adds_their_prior():
+    from search.forward import Problem, SearchOptions  # noqa: PLC0415
+    from sim.priors import brake_prior_penalty  # noqa: PLC0415
+    from sim.scenario import load_scenario  # noqa: PLC0415
+    from sim.world import WHEEL_PRESETS, Motion, World, initial_velocity  # noqa: PLC0415
+    scn = load_scenario(os.path.join(SCENARIOS, "jari_t4.toml"))
+    world = World(scn)
+    locked = WHEEL_PRESETS["locked"]
+    p = Problem(world, (WHEEL_PRESETS["front"], locked), SearchOptions(), brake_cars=(True, False))
+    x = p.x0({"A": 50.0, "B": 40.0})
+    assert [x[p.names.index(f"brake.A.{w}")] for w in ("LF", "RF", "LR", "RR")] == [1.0, 1.0, 0.0, 0.0]
+    x[p.names.index("brake.A.LR")] = 0.4
+    assert p.wheels_at(x) == ((True, True, 0.4, False), locked)
+    fit, tr = p.fit(x)
+    assert fit.prior_penalty == pytest.approx(brake_prior_penalty(0.4))
+    motions, e1, e2 = p.decode(x)
+    vel = tuple(initial_velocity(v, motions[v.id]) for v in scn.vehicles)
+    same = world.run(vel, ((True, True, 0.4, False), locked), e1, e2)
+    assert np.array_equal(tr.states, same.states)
+
+
+def test_where_no_locked_or_rolling_state_fits_the_brake_factors_are_fitted():
+    import dataclasses  # noqa: PLC0415
+    from search.forward import SearchOptions, reconstruct_forward  # noqa: PLC0415
+    from sim.scenario import Tolerance, load_scenario  # noqa: PLC0415
+    from test_search import made_by_simulator  # noqa: PLC0415
+    from sim.world import WHEEL_PRESETS  # noqa: PLC0415
+    # JARI T4's oblique poses (a collinear rear-end fits any wheel state exactly with its two speeds)
+    base = load_scenario(os.path.join(SCENARIOS, "jari_t4.toml"))
+    scn, _ = made_by_simulator(base, {"A": 50.0, "B": 40.0},
+                               {"A": (0.5, 0.5, 0.5, 0.5), "B": WHEEL_PRESETS["locked"]}, (0.2, -0.3))
+    # a tolerance no search meets, so that nothing fits and the brake stage runs
+    scn = dataclasses.replace(scn, tolerance=Tolerance(1e-4, 1e-4, 1e-3),
+                              vehicles=(dataclasses.replace(scn.vehicles[0], wheels_locked=None), scn.vehicles[1]))
+    r = reconstruct_forward(scn, SearchOptions(fit_brakes=True, max_evaluations=80, screen_evaluations=20))
+    assert any("brake factors in [0, 1] were fitted" in n for n in r.notes)
+    assert any(t.stage == "brakes" for t in r.wheel_trials)
+    assert r.fit.objective <= min(t.objective for t in r.wheel_trials if t.stage != "brakes") + 1e-9
+    assert any("brake factors fitted" in n for n in r.notes) or all(isinstance(b, bool) for b in r.wheels[0])

@@ -25,6 +25,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--fit-sideslip", action="store_true",
                    help="also fit each car's direction of travel (prior: normal about the heading, sd from the "
                         "scenario's [priors], default 3 deg)")
+    p.add_argument("--fit-brakes", action="store_true",
+                   help="where no locked/rolling wheel states fit, also fit the inferred cars' brake factors in "
+                        "[0, 1] (a damaged wheel that drags), with a prior favouring locked and rolling wheels")
     p.add_argument("--fit-poses", action="store_true",
                    help="also fit each car's impact pose (x, y, heading; priors: normal about the scenario's pose, "
                         "default sd 0.1 m and 2 deg)")
@@ -93,6 +96,8 @@ def _options(args, scn):
         raise UsageError("--global: only the forward search has a global stage")
     if not 10 <= args.global_evaluations <= 100000:
         raise UsageError(f"--global-evaluations {args.global_evaluations}: must lie between 10 and 100000")
+    if args.fit_brakes and args.method != "forward":
+        raise UsageError("--fit-brakes: only the forward search fits brake factors")
     if args.fit_poses and args.method != "forward":
         raise UsageError("--fit-poses: only the forward search fits the impact poses")
     if sideslip and args.method != "momentum":
@@ -101,6 +106,6 @@ def _options(args, scn):
     return SearchOptions(fit_sideslip=args.fit_sideslip, fit_yaw_rate=args.fit_yaw_rate,
                          sideslip_deg=tuple(sideslip.items()),
                          fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush, **engine_cfg),
-                         fit_impact_centre=args.fit_impact_centre, start=args.start, fit_poses=args.fit_poses,
+                         fit_impact_centre=args.fit_impact_centre, start=args.start, fit_poses=args.fit_poses, fit_brakes=args.fit_brakes,
                          global_method=args.global_method, global_evaluations=args.global_evaluations,
                          **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))
