@@ -11,11 +11,10 @@ body, never the short way through it or across the ground.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 
-import numpy as np
-
-from sim.geometry import to_body
 from sim.vehicle import Vehicle
 
 SIDES = ("left", "rear", "right", "front")
@@ -47,34 +46,36 @@ class MarkMatch:
                 "error_m": round(self.error_m, 4), "matched": self.matched}
 
 
-def _edges(v: Vehicle) -> list[tuple[np.ndarray, np.ndarray]]:
-    o = v.outline()
-    return [(o[i], o[(i + 1) % 4]) for i in range(4)]
-
-
-def outline_position(v: Vehicle, p_body: np.ndarray) -> tuple[float, tuple[str, ...], np.ndarray]:
+def outline_position(v: Vehicle, p_body) -> tuple[float, tuple[str, ...], tuple[float, float]]:
     """Project a body-frame point onto the undeformed outline.
 
     Returns the perimeter coordinate of the projection (m, from the front-left corner,
     counter-clockwise), the sides it lies on (two at a corner) and the projected point.
     """
-    best, s0, out = None, 0.0, None
-    for i, (a, b) in enumerate(_edges(v)):
-        d = b - a
-        n = float(np.dot(d, d))
-        u = min(max(float(np.dot(p_body - a, d)) / n, 0.0), 1.0)
-        q = a + u * d
-        dist = float(np.hypot(*(p_body - q)))
+    # plain floats: this runs once per marked car in every evaluation of a search
+    px, py = float(p_body[0]), float(p_body[1])
+    f, r, h = v.front_x, v.rear_x, v.width / 2.0
+    corners = ((f, h), (r, h), (r, -h), (f, -h))
+    best, s0 = None, 0.0
+    for i in range(4):
+        ax, ay = corners[i]
+        bx, by = corners[(i + 1) % 4]
+        dx, dy = bx - ax, by - ay
+        n = dx * dx + dy * dy
+        u = min(max(((px - ax) * dx + (py - ay) * dy) / n, 0.0), 1.0)
+        qx, qy = ax + u * dx, ay + u * dy
+        dist = math.hypot(px - qx, py - qy)
+        length = math.sqrt(n)
         if best is None or dist < best[0] - 1e-12:
-            best, out = (dist, i, u), (s0 + u * np.sqrt(n), q)
-        s0 += float(np.sqrt(n))
-    _, i, u = best
+            best = (dist, i, u, s0 + u * length, (qx, qy))
+        s0 += length
+    _, i, u, s, q = best
     sides = [SIDES[i]]
     if u <= 1e-9:
         sides.append(SIDES[(i - 1) % 4])
     elif u >= 1.0 - 1e-9:
         sides.append(SIDES[(i + 1) % 4])
-    return out[0], tuple(sides), out[1]
+    return s, tuple(sides), q
 
 
 def perimeter_m(v: Vehicle) -> float:
@@ -82,8 +83,21 @@ def perimeter_m(v: Vehicle) -> float:
     return 2.0 * (v.length + v.width)
 
 
-def _along(side: str, q: np.ndarray) -> float:
+def _along(side: str, q) -> float:
     return float(q[0] if side in ("left", "right") else q[1])
+
+
+@lru_cache(maxsize=64)
+def _mark_coordinate(front_x: float, rear_x: float, width: float, side: str, offset: float) -> float:
+    # the mark's perimeter coordinate: the same for every evaluation of a search
+    h = width / 2.0
+    if side == "left":
+        return front_x - offset
+    if side == "rear":
+        return (front_x - rear_x) + (h - offset)
+    if side == "right":
+        return (front_x - rear_x) + width + (offset - rear_x)
+    return 2.0 * (front_x - rear_x) + width + (offset + h)
 
 
 def match_mark(v: Vehicle, center_world: tuple[float, float], pose: tuple[float, float, float],
@@ -91,9 +105,11 @@ def match_mark(v: Vehicle, center_world: tuple[float, float], pose: tuple[float,
     """Match a car's mark against an impact centre; ``pose`` is the car's (x, y, heading_rad)
     at the impact. The car must have a mark."""
     m = v.second_impact_mark
-    p = to_body(np.array([center_world], dtype=float), *pose)[0]
-    s, sides, q = outline_position(v, p)
-    s_mark, _, _ = outline_position(v, v.mark_point())
+    x, y, th = pose
+    c, sn = math.cos(th), math.sin(th)
+    ex, ey = center_world[0] - x, center_world[1] - y
+    s, sides, q = outline_position(v, (c * ex + sn * ey, -sn * ex + c * ey))
+    s_mark = _mark_coordinate(v.front_x, v.rear_x, v.width, m.side, m.offset)
     gap = abs(s - s_mark)
     err = min(gap, perimeter_m(v) - gap)
     along = _along(m.side if m.side in sides else sides[0], q)
