@@ -70,6 +70,6 @@ def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", see
         popsize = max(2, min(15, budget // (8 * n)))
         maxiter = max(1, budget // (popsize * n) - 1)
         differential_evolution(f, [(0.0, 1.0)] * n, x0=u0, popsize=popsize, maxiter=maxiter, seed=seed,
-                               polish=False, tol=0.0, init="sobol" if popsize * n >= 2 else "latinhypercube",
+                               polish=False, tol=0.0, init="sobol",
                                updating="deferred")
     return best[1], best[2]

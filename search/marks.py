@@ -46,15 +46,8 @@ class MarkMatch:
                 "error_m": round(self.error_m, 4), "matched": self.matched}
 
 
-def outline_position(v: Vehicle, p_body) -> tuple[float, tuple[str, ...], tuple[float, float]]:
-    """Project a body-frame point onto the undeformed outline.
-
-    Returns the perimeter coordinate of the projection (m, from the front-left corner,
-    counter-clockwise), the sides it lies on (two at a corner) and the projected point.
-    """
-    # plain floats: this runs once per marked car in every evaluation of a search
-    px, py = float(p_body[0]), float(p_body[1])
-    f, r, h = v.front_x, v.rear_x, v.width / 2.0
+def _project(f: float, r: float, h: float, px: float, py: float):
+    # plain floats: this runs for every marked car in every evaluation of a search
     corners = ((f, h), (r, h), (r, -h), (f, -h))
     best, s0 = None, 0.0
     for i in range(4):
@@ -78,6 +71,21 @@ def outline_position(v: Vehicle, p_body) -> tuple[float, tuple[str, ...], tuple[
     return s, tuple(sides), q
 
 
+def outline_position(v: Vehicle, p_body) -> tuple[float, tuple[str, ...], tuple[float, float]]:
+    """Project a body-frame point onto the undeformed outline.
+
+    Returns the perimeter coordinate of the projection (m, from the front-left corner,
+    counter-clockwise), the sides it lies on (two at a corner) and the projected point.
+    """
+    return _project(v.front_x, v.rear_x, v.width / 2.0, float(p_body[0]), float(p_body[1]))
+
+
+@lru_cache(maxsize=64)
+def _mark_coordinate(f: float, r: float, h: float, mx: float, my: float) -> float:
+    # the mark's own perimeter coordinate: the same in every evaluation of a search
+    return _project(f, r, h, mx, my)[0]
+
+
 def perimeter_m(v: Vehicle) -> float:
     """Length of the undeformed outline, m."""
     return 2.0 * (v.length + v.width)
@@ -85,19 +93,6 @@ def perimeter_m(v: Vehicle) -> float:
 
 def _along(side: str, q) -> float:
     return float(q[0] if side in ("left", "right") else q[1])
-
-
-@lru_cache(maxsize=64)
-def _mark_coordinate(front_x: float, rear_x: float, width: float, side: str, offset: float) -> float:
-    # the mark's perimeter coordinate: the same for every evaluation of a search
-    h = width / 2.0
-    if side == "left":
-        return front_x - offset
-    if side == "rear":
-        return (front_x - rear_x) + (h - offset)
-    if side == "right":
-        return (front_x - rear_x) + width + (offset - rear_x)
-    return 2.0 * (front_x - rear_x) + width + (offset + h)
 
 
 def match_mark(v: Vehicle, center_world: tuple[float, float], pose: tuple[float, float, float],
@@ -109,7 +104,8 @@ def match_mark(v: Vehicle, center_world: tuple[float, float], pose: tuple[float,
     c, sn = math.cos(th), math.sin(th)
     ex, ey = center_world[0] - x, center_world[1] - y
     s, sides, q = outline_position(v, (c * ex + sn * ey, -sn * ex + c * ey))
-    s_mark = _mark_coordinate(v.front_x, v.rear_x, v.width, m.side, m.offset)
+    mx, my = v.mark_point()
+    s_mark = _mark_coordinate(v.front_x, v.rear_x, v.width / 2.0, float(mx), float(my))
     gap = abs(s - s_mark)
     err = min(gap, perimeter_m(v) - gap)
     along = _along(m.side if m.side in sides else sides[0], q)

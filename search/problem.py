@@ -212,9 +212,10 @@ class Problem:
         pen = float(np.sum((x / self.prior_sd) ** 2))
         return pen + sum(brake_prior_penalty(min(max(float(x[i]), 0.0), 1.0)) for i in self._brake_idx)
 
-    def simulate(self, x: np.ndarray) -> Trajectory | None:
-        """One forward simulation at point ``x`` (``None`` where its impact poses cannot collide)."""
-        world = self.world_at(x)
+    def simulate(self, x: np.ndarray, world: World | None = None) -> Trajectory | None:
+        """One forward simulation at point ``x`` (``None`` where its impact poses cannot collide);
+        ``world`` is :meth:`world_at` of ``x`` when the caller has it already."""
+        world = world or self.world_at(x)
         if world is None:
             return None
         motions, e1, e2 = self.decode(x)
@@ -224,10 +225,11 @@ class Problem:
     def fit(self, x: np.ndarray) -> tuple[Fit, Trajectory | None]:
         """Simulate and score, the priors' penalty included (counts one evaluation)."""
         self.evaluations += 1
-        tr = self.simulate(x)
+        world = self.world_at(x)
+        tr = None if world is None else self.simulate(x, world)
         if tr is None:
             return NO_WORLD_FIT, None
-        fit = evaluate(self.world_at(x).scenario, tr)
+        fit = evaluate(world.scenario, tr)
         pen = self.prior_penalty(x)
         if pen > 0.0 and fit.collision:
             fit = dataclasses.replace(fit, objective=fit.objective + pen, prior_penalty=pen)

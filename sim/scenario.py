@@ -10,7 +10,6 @@ message that names the file and the field.
 from __future__ import annotations
 
 import dataclasses
-
 import math
 import re
 import tomllib
