@@ -152,6 +152,10 @@ class Engine:
             self._cancel(futures)
         return out
 
+    def pool(self, chunks_per_worker: int = 2) -> "EnginePool":
+        """A ``map(fn, items)`` over the cluster for samplers that take a pool (dynesty, emcee)."""
+        return EnginePool(self, chunks_per_worker)
+
     def _where(self) -> str:
         return f"the Dask scheduler at {self.address}" if self.address else "the local Dask cluster"
 
@@ -189,3 +193,42 @@ class Engine:
     def __exit__(self, *exc) -> bool:
         self.close()
         return False
+
+
+def _apply_chunk(fn, chunk: list) -> list:
+    return [fn(item) for item in chunk]
+
+
+class EnginePool:
+    """A pool for a sampler: ``map(fn, items)`` runs the items on the cluster in a few chunks
+    and returns the results in order. A sampler maps the same function again and again; it is
+    sent to the workers once, not with every batch."""
+
+    def __init__(self, engine: Engine, chunks_per_worker: int = 2):
+        self.engine = engine
+        self.size = engine.info.workers if engine.info is not None else 1
+        self.chunks = max(1, chunks_per_worker * self.size)
+        self._fn = None
+        self._future = None
+
+    def map(self, fn, items) -> list:
+        """``[fn(item) for item in items]``, on the cluster."""
+        items = list(items)
+        if not items:
+            return []
+        client = self.engine._client
+        if fn is not self._fn:
+            [self._future] = client.scatter([fn], broadcast=True)
+            self._fn = fn
+        n = min(self.chunks, len(items))
+        bounds = [round(k * len(items) / n) for k in range(n + 1)]
+        chunks = [items[bounds[k]:bounds[k + 1]] for k in range(n)]
+        try:
+            futures = client.map(_apply_chunk, [self._future] * n, chunks, pure=False)
+            out = [r for part in client.gather(futures) for r in part]
+        except Exception as e:
+            if not (isinstance(e, _lost_cluster_errors()) or client.status != "running"):
+                raise
+            raise EngineError(f"lost {self.engine._where()} while it ran the work (stopped, or the network "
+                              "to it is down)") from None
+        return out

@@ -66,7 +66,7 @@ def study_dict(study: Study) -> dict:
                               measured_speed_kmh=v.measured_speed_kmh)
     so, opts = study.plan.sample, study.plan.options
     return {
-        "format": FORMAT, "version": VERSION, "scenario": scn.name, "scenario_file": scn.source,
+        "format": FORMAT, "version": VERSION, "method": "inputs", "scenario": scn.name, "scenario_file": scn.source,
         "samples": s["samples"], "seed": study.plan.seed, "converged_samples": s["converged_samples"],
         "fits": s["fits"],
         "failed_samples": s["failed_samples"], "vehicles": vehicles,

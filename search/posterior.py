@@ -22,8 +22,10 @@ where or on how many workers the likelihood runs.
 from __future__ import annotations
 
 import hashlib
+import logging
 import math
 import pickle
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,11 +53,11 @@ class SamplerOptions:
     """Nested sampling: live points per mode."""
     dlogz: float = 0.5
     """Nested sampling stops when the remaining evidence is below this (log units)."""
-    max_calls: int = 12000
+    max_calls: int = 50000
     """Likelihood calls per mode at most."""
     method: str = "rwalk"
     """dynesty's way of drawing a new point inside the likelihood contour."""
-    batch: int = 8
+    batch: int = 32
     """Points proposed, and likelihoods evaluated, at once (fixed: the answer must not depend on
     the number of workers)."""
     walkers: int = 0
@@ -227,8 +229,11 @@ def _dynesty_mode(plan: PosteriorPlan, mode: int, pool, on_calls=None) -> ModePo
             on_calls(ncall - seen[0])
         seen[0] = ncall
 
-    sampler.run_nested(dlogz=so.dlogz, maxcall=so.max_calls, print_progress=on_calls is not None,
-                       print_func=report)
+    with warnings.catch_warnings():
+        # stopping at the call limit is reported with the result, not as a Python warning
+        warnings.simplefilter("ignore", UserWarning)
+        sampler.run_nested(dlogz=so.dlogz, maxcall=so.max_calls, print_progress=on_calls is not None,
+                           print_func=report)
     r = sampler.results
     logwt = np.asarray(r.logwt)
     w = np.exp(logwt - logwt.max())
@@ -236,7 +241,8 @@ def _dynesty_mode(plan: PosteriorPlan, mode: int, pool, on_calls=None) -> ModePo
     blob = np.asarray(r.blob, float).reshape(len(w), 2)
     return ModePosterior(plan.modes[mode], np.asarray(r.samples), w, blob[:, 0] > 0.5, blob[:, 1], int(np.sum(r.ncall)),
                          float(r.logz[-1]), float(r.logzerr[-1]),
-                         {"iterations": int(r.niter), "efficiency_pct": float(r.eff)})
+                         {"iterations": int(r.niter), "efficiency_pct": float(r.eff),
+                          "stopped_at_call_limit": bool(np.sum(r.ncall) >= so.max_calls)})
 
 
 def _emcee_mode(plan: PosteriorPlan, mode: int, pool, on_calls=None) -> ModePosterior:
@@ -261,6 +267,7 @@ def _emcee_mode(plan: PosteriorPlan, mode: int, pool, on_calls=None) -> ModePost
     chain = sampler.get_chain(discard=burn, flat=True)
     blobs = np.asarray(sampler.get_blobs(discard=burn, flat=True), float).reshape(len(chain), 2)
     diag = {"walkers": nw, "steps": so.steps, "acceptance": float(np.mean(sampler.acceptance_fraction))}
+    logging.getLogger("emcee").setLevel(logging.ERROR)  # a short chain is reported below, not logged
     try:
         tau = sampler.get_autocorr_time(discard=burn, quiet=True)
         diag["autocorr_steps"] = float(np.max(tau))
@@ -307,11 +314,30 @@ class Posterior:
         return xs, ws / ws.sum(), idx
 
 
-def run_posterior(plan: PosteriorPlan, pool=None, on_calls=None) -> Posterior:
-    """Sample every mode of the plan (MCMC: the first mode only, it gives no evidence to weigh
+def sampled_modes(plan: PosteriorPlan) -> range:
+    """The modes a plan's sampler samples (MCMC: the first only; it gives no evidence to weigh
     modes with)."""
-    modes = range(len(plan.modes)) if plan.sampler.sampler == "dynesty" else range(1)
-    return Posterior(plan, tuple(sample_mode(plan, m, pool, on_calls) for m in modes))
+    return range(len(plan.modes)) if plan.sampler.sampler == "dynesty" else range(1)
+
+
+def sample_mode_task(plan: PosteriorPlan, mode: int) -> ModePosterior:
+    """One mode sampled where it runs (a task of an engine's ``map``)."""
+    return sample_mode(plan, mode)
+
+
+def run_posterior(plan: PosteriorPlan, pool=None, on_calls=None, mode_map=None, on_mode=None) -> Posterior:
+    """Sample every mode of the plan. With ``mode_map`` (an engine's ``map(fn, shared, items,
+    on_result)``) and several modes, each mode runs whole as one task; otherwise the modes run
+    in turn with their likelihood calls on ``pool``. The samples are the same either way."""
+    modes = sampled_modes(plan)
+    if mode_map is not None and len(modes) > 1:
+        return Posterior(plan, tuple(mode_map(sample_mode_task, plan, list(modes), on_result=on_mode)))
+    out = []
+    for m in modes:
+        out.append(sample_mode(plan, m, pool, on_calls))
+        if on_mode is not None:
+            on_mode(out[-1])
+    return Posterior(plan, tuple(out))
 
 
 def weighted_quantile(x: np.ndarray, w: np.ndarray, q: float) -> float:

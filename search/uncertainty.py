@@ -31,7 +31,8 @@ from .forward import Problem
 from .result import Reconstruction, fitting_trials
 
 FORMAT = "crashrecon-uncertainty"
-VERSION = 1
+VERSION = 2
+"""Version 2: a document says its ``method`` ("posterior" or "inputs")."""
 JACOBIAN_STEPS = {"speed_kmh": 0.5, "sideslip_deg": 0.5, "yaw_rate_rad_s": 0.02, "centre_m": 0.02}
 """Central-difference steps of the nominal Jacobian by kind of unknown (restitution: 0.02)."""
 

@@ -236,7 +236,7 @@ def test_the_command_writes_the_contract(tmp_path, capsys):
     out = capsys.readouterr().out
     assert rc == 0
     doc = json.loads(js.read_text())
-    assert doc["format"] == "crashrecon-uncertainty" and doc["version"] == 1
+    assert doc["format"] == "crashrecon-uncertainty" and doc["version"] == 2 and doc["method"] == "inputs"
     assert (doc["samples"], doc["seed"], doc["converged_samples"]) == (8, 4, 8)
     assert doc["engine"] == {"kind": "local", "workers": 1, "scheduler": "local"}
     assert doc["wall_time_s"] > 0

@@ -1,4 +1,5 @@
-"""``crashrecon uncertainty``: Monte Carlo over the inputs that vary, on a Dask cluster."""
+"""``crashrecon uncertainty``: the posterior of the unknowns (default), or Monte Carlo over the
+inputs that vary; either on a Dask cluster."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import argparse
 from pathlib import Path
 
 from sim.world import CRUSH_MODES, SimConfig, World
+
+from search.posterior import SamplerOptions
 
 from .. import report
 from ..outputs import Outputs
@@ -17,9 +20,25 @@ from .media import evidence, measured, page_pictures
 def add_parser(sub) -> argparse.ArgumentParser:
     """The ``uncertainty`` subcommand, added to ``sub``."""
     p = sub.add_parser("uncertainty", allow_abbrev=False,
-                       help="Monte Carlo over the uncertain inputs: speed ranges and what drives them (Dask)")
+                       help="speeds as a posterior (nested sampling), or Monte Carlo over the uncertain inputs (Dask)")
     p.add_argument("scenario", help="scenario file (TOML, format v1.2: inputs may be distributions)")
-    p.add_argument("--samples", type=int, default=200, help="number of samples (default 200)")
+    p.add_argument("--method", choices=("posterior", "inputs"), default="posterior",
+                   help="posterior: sample the unknowns given the evidence (default); inputs: draw the assumed "
+                        "inputs and re-fit each draw")
+    p.add_argument("--samples", type=int, default=None, help="--method inputs: number of samples (default 200)")
+    p.add_argument("--sampler", choices=("dynesty", "emcee"), default="dynesty",
+                   help="--method posterior: nested sampling (default; weighs lock states by their evidence) or "
+                        "ensemble MCMC (one lock-state combination)")
+    p.add_argument("--live-points", type=int, default=None, metavar="N",
+                   help=f"nested sampling: live points per lock-state combination (default {SamplerOptions.live_points})")
+    p.add_argument("--max-calls", type=int, default=None, metavar="N",
+                   help=f"likelihood calls per lock-state combination at most (default {SamplerOptions.max_calls})")
+    p.add_argument("--modes", type=int, default=None, metavar="K",
+                   help=f"lock-state combinations sampled, best first (default {SamplerOptions.max_modes})")
+    p.add_argument("--fit-sideslip", action="store_true", help="--method posterior: directions of travel are unknowns")
+    p.add_argument("--fit-poses", action="store_true", help="--method posterior: impact poses are unknowns")
+    p.add_argument("--fit-brakes", action="store_true",
+                   help="--method posterior: the inferred cars' brake factors are unknowns (one mode)")
     p.add_argument("--seed", type=int, default=1, help="seed of the draws; each sample has its own (default 1)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, metavar="K",
@@ -39,7 +58,106 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
+POSTERIOR_ONLY = ("sampler", "live_points", "max_calls", "modes", "fit_sideslip", "fit_poses", "fit_brakes")
+LIMITS = {"live_points": (10, 2000), "max_calls": (100, 10_000_000), "modes": (1, 16)}
+
+
 def run(args) -> int:
+    """The posterior, or Monte Carlo over the inputs that vary."""
+    if args.method == "posterior":
+        return run_posterior(args)
+    given = [f"--{k.replace('_', '-')}" for k in POSTERIOR_ONLY
+             if getattr(args, k) not in (None, False) and not (k == "sampler" and args.sampler == "dynesty")]
+    if given:
+        raise UsageError(f"{', '.join(given)}: only with --method posterior")
+    if args.samples is None:
+        args.samples = 200
+    return run_inputs(args)
+
+
+def sampler_options(args) -> SamplerOptions:
+    """The sampler the flags ask for, each value checked."""
+    kw = {"sampler": args.sampler}
+    for k, (lo, hi) in LIMITS.items():
+        v = getattr(args, k)
+        if v is not None:
+            if not lo <= v <= hi:
+                raise UsageError(f"--{k.replace('_', '-')} {v}: must lie between {lo} and {hi}")
+            kw["max_modes" if k == "modes" else k] = v
+    return SamplerOptions(**kw)
+
+
+def run_posterior(args) -> int:
+    """The posterior of the speeds and the collision's unknowns given the evidence."""
+    from search import SearchOptions  # noqa: PLC0415
+
+    from .. import posterior_study  # noqa: PLC0415
+
+    scn = scenario_for_search(args)
+    if args.samples is not None:
+        raise UsageError(f"--samples {args.samples}: only with --method inputs (the posterior's sampler decides "
+                         "how many points it needs; see --live-points and --max-calls)")
+    check_sampling(1, args.seed, "--seed", lo=1)
+    wheels = per_car(args.wheels, "--wheels", scn, parse_wheels)
+    so = sampler_options(args)
+    opts = SearchOptions(config=SimConfig(crush=args.crush), fit_sideslip=args.fit_sideslip,
+                         fit_poses=args.fit_poses, fit_brakes=args.fit_brakes)
+    warn(scn, World(scn, opts.config).first)
+    engine = dask_engine(args)
+    print(f"{scn.name}: posterior, {scn.source}; sampler {so.sampler}, seed {args.seed}")
+    print(f"  {scn.priors.text()}")
+    with engine:
+        print(f"  engine: Dask, {engine.info.describe()}", flush=True)
+        with progress(args, f"{scn.name} nominal") as bar, progress(args, f"{scn.name} posterior", "call") as cbar:
+            result = posterior_study.run_posterior_study(scn, engine, args.seed, wheels, opts, so,
+                                                         nominal_progress=bar, call_progress=cbar)
+    doc = posterior_study.posterior_dict(result)
+    for line in posterior_study.format_posterior(doc):
+        print(line)
+    for n in doc["notes"]:
+        print(f"note: {n}")
+    _write_posterior(args, doc, result)
+    return 0
+
+
+def _write_posterior(args, doc: dict, result) -> None:
+    """The posterior's files, then the lines that say so."""
+    with Outputs() as out:
+        said = []
+        if args.json:
+            report.write_json(out.stage(args.json), doc)
+            said.append(f"wrote {args.json}")
+        if args.png or args.report:
+            chart = posterior_chart(doc, out.stage(args.png) if args.png else None)
+        if args.png:
+            said.append(f"wrote {args.png}")
+        if args.report:
+            from .. import html_report  # noqa: PLC0415
+
+            r = result.nominal
+            title = f"{r.scenario.name} (nominal forward reconstruction, {r.verdict.replace('_', ' ')})"
+            plate, gif = page_pictures(args, r.trajectory, measured(r.scenario), title, r.speeds_kmh,
+                                       evidence(r.scenario))
+            page = html_report.build_posterior(report.finite(doc), chart,
+                                               report.finite(report.reconstruction_dict(r)), plate, gif)
+            report.write_text(out.stage(args.report), page)
+            said.append(f"wrote {args.report}")
+    for line in said:
+        print(line)
+
+
+def posterior_chart(doc: dict, path: Path | None) -> bytes:
+    """The posterior's chart (speed histograms and corner plot) as PNG bytes, written to
+    ``path`` as well when given."""
+    from render.posterior_chart import posterior_chart_png  # noqa: PLC0415
+
+    png = posterior_chart_png(doc)
+    if path is not None:
+        Path(path).write_bytes(png)
+    return png
+
+
+def run_inputs(args) -> int:
     """Monte Carlo over the inputs that vary: speed ranges and what drives them."""
     from sim.inputs import varied_inputs  # noqa: PLC0415
     from search import SearchOptions  # noqa: PLC0415
