@@ -23,7 +23,6 @@ from sim.world import Motion, World, initial_velocity
 from .common import SearchOptions
 from .evidence import NO_COLLISION, Fit, evaluate
 
-SPEED_BOUNDS_KMH = (0.5, 200.0)
 POSE_BOUND_SD = 4.0
 """Impact-pose offsets are searched within this many prior sds."""
 WORLD_CACHE_SIZE = 256
@@ -44,8 +43,8 @@ class Problem:
         names, lo, hi = [], [], []
         for v in scn.vehicles:
             names.append(f"speed_kmh.{v.id}")
-            lo.append(SPEED_BOUNDS_KMH[0])
-            hi.append(SPEED_BOUNDS_KMH[1])
+            lo.append(scn.priors.speed_min_kmh)
+            hi.append(scn.priors.speed_max_kmh)
         if opts.fit_sideslip:
             for v in scn.vehicles:
                 names.append(f"sideslip_deg.{v.id}")

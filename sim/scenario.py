@@ -519,6 +519,9 @@ def _priors(r: _Reader, data: dict) -> Priors:
     r.keys(t, set(PRIOR_KEYS), "priors")
     base = Priors()
     vals = {k: r.number(t, k, "priors", getattr(base, k), lo=lo, hi=hi) for k, (lo, hi) in PRIOR_KEYS.items()}
+    if vals["speed_min_kmh"] >= vals["speed_max_kmh"]:
+        raise r.fail("priors.speed_min_kmh", f"{vals['speed_min_kmh']:g} km/h: must be below speed_max_kmh "
+               f"({vals['speed_max_kmh']:g} km/h)")
     return Priors(**vals, source=f"{r.source} [priors]")
 
 

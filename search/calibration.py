@@ -1,0 +1,121 @@
+"""Simulation-based calibration of the posterior: synthetic cases drawn from the priors, their
+evidence simulated with the likelihood's own noise, each reconstructed blind.
+
+A case takes a base scenario's cars and impact poses and draws, from its own seed: both speeds
+(uniform over the scenario's speed prior), each wheel locked or rolling (one half each), and the
+restitution of both impacts (uniform over the scenario's ranges). It simulates that motion (a
+draw in which the cars do not strike each other or do not come to rest is drawn again), adds to
+each rest coordinate a normal error with sd its tolerance, and keeps no marks (the marks'
+likelihood is not calibrated here). Impact poses, masses and friction stay at the base values:
+the posterior holds them fixed too. If the posterior is right, the true speed lies inside the
+90 % interval in 90 % of the cases.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+
+from sim.scenario import ImpactSpec, Restitution, Scenario
+from sim.vehicle import Pose
+from sim.world import Motion, World, initial_velocity
+
+from .common import SearchOptions
+from .posterior import SamplerOptions, SerialPool, plan_posterior, run_posterior
+from .posterior_summary import summarize_posterior
+
+MAX_DRAWS = 50
+"""Draws of one case before it gives up finding a motion in which the cars collide and stop."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One synthetic case: its scenario (the evidence) and the truth behind it."""
+
+    index: int
+    scenario: Scenario
+    speeds_kmh: tuple[float, float]
+    wheels: tuple
+    restitution: tuple[tuple[float, float], tuple[float, float] | None]
+
+
+def _draw_restitution(rng, spec: ImpactSpec | None) -> tuple[float, float] | None:
+    if spec is None:
+        return None
+    n, t = spec.restitution_normal, spec.restitution_tangential
+    return (float(rng.uniform(n.lo, n.hi)) if n.is_range else n.value,
+            float(rng.uniform(t.lo, t.hi)) if t.is_range else t.value)
+
+
+def draw_case(base: Scenario, seed: int, index: int, options: SearchOptions = SearchOptions()) -> Case:
+    """Case ``index`` of a calibration run with ``seed``: its truth drawn from the priors, its
+    evidence simulated."""
+    rng = np.random.default_rng([seed, index])
+    world = World(base, options.config)
+    pri, tol = base.priors, base.tolerance
+    for _ in range(MAX_DRAWS):
+        speeds = tuple(float(s) for s in rng.uniform(pri.speed_min_kmh, pri.speed_max_kmh, 2))
+        wheels = tuple(tuple(float(b) for b in rng.integers(0, 2, 4)) for _ in range(2))
+        e1, e2 = _draw_restitution(rng, base.impact), _draw_restitution(rng, base.second_impact)
+        vel = tuple(initial_velocity(v, Motion(s)) for v, s in zip(base.vehicles, speeds))
+        tr = world.run(vel, wheels, e1, e2)
+        if tr.impact(1) is None or not tr.first_closing_speed_ms > 0.0 or not all(tr.at_rest):
+            continue
+        noise = rng.standard_normal((2, 3)) * np.array([tol.x, tol.y, tol.heading_deg])
+        cars = []
+        for c, v in enumerate(base.vehicles):
+            p = tr.rest_pose(c)
+            cars.append(dataclasses.replace(
+                v, rest=Pose(p.x + noise[c, 0], p.y + noise[c, 1], p.heading_deg + noise[c, 2]),
+                wheels_locked=wheels[c], second_impact_mark=None, measured_speed_kmh=speeds[c]))
+        second = base.second_impact if tr.impact(2) is not None else None
+        scn = dataclasses.replace(base, name=f"{base.name} case {index}", vehicles=tuple(cars),
+                                  second_impact=second, measured_second_impact=None,
+                                  source=f"calibration seed {seed} case {index}")
+        return Case(index, scn, speeds, wheels, (e1, e2))
+    raise RuntimeError(f"case {index}: no colliding motion that comes to rest in {MAX_DRAWS} draws")
+
+
+def fixed_restitution(base: Scenario) -> Scenario:
+    """``base`` with each restitution range replaced by its midpoint (fewer unknowns: for a
+    quick calibration)."""
+    def fix(spec: ImpactSpec | None) -> ImpactSpec | None:
+        if spec is None:
+            return None
+        n, t = spec.restitution_normal.value, spec.restitution_tangential.value
+        return dataclasses.replace(spec, restitution_normal=Restitution(n, n), restitution_tangential=Restitution(t, t))
+    return dataclasses.replace(base, impact=fix(base.impact), second_impact=fix(base.second_impact))
+
+
+def run_case(case: Case, options: SearchOptions, sampler: SamplerOptions, seed: int) -> dict:
+    """Reconstruct one case blind (its lock states given) and say whether each true speed lies
+    inside the posterior's 90 % interval."""
+    from .forward import reconstruct_forward  # noqa: PLC0415
+
+    t0 = time.perf_counter()
+    nominal = reconstruct_forward(case.scenario, options)
+    plan = plan_posterior(nominal, options, seed, sampler)
+    post = run_posterior(plan, SerialPool())
+    s = summarize_posterior(post)
+    cars = []
+    for c, v in enumerate(case.scenario.vehicles):
+        sp = s["vehicles"][v.id]["speed_kmh"]
+        truth = case.speeds_kmh[c]
+        cars.append({"id": v.id, "truth_kmh": truth, "median": sp["median"], "p05": sp["p05"], "p95": sp["p95"],
+                     "inside": bool(sp["p05"] <= truth <= sp["p95"]),
+                     "half_width_pct": 50.0 * (sp["p95"] - sp["p05"]) / truth})
+    return {"index": case.index, "cars": cars, "calls": s["diagnostics"]["likelihood_calls"],
+            "fit_share": s["fit_share"], "wall_s": time.perf_counter() - t0,
+            "wheels": " ".join("".join(str(int(b)) for b in w) for w in case.wheels)}
+
+
+def coverage(rows: list[dict]) -> tuple[float, float]:
+    """The share of true speeds inside their 90 % intervals and the median half-width in % of
+    the true speed."""
+    cars = [c for r in rows for c in r["cars"]]
+    if not cars:
+        return math.nan, math.nan
+    return (sum(c["inside"] for c in cars) / len(cars), float(np.median([c["half_width_pct"] for c in cars])))
