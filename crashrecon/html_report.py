@@ -127,6 +127,160 @@ def build_uncertainty(doc: dict, chart_png: bytes | None, nominal_doc: dict, pla
     return "\n".join(x for x in out if x)
 
 
+TOP_CORRELATIONS = 5
+"""Unknowns listed per car under "What the speeds move with", strongest first."""
+
+
+def _span(v, digits: int, key: str, scale: float | None = None) -> str:
+    """A number in running text, keyed like :func:`_num`'s cells."""
+    text = num_text(None if v is None else v * scale, digits) if scale else num_text(v, digits)
+    attr = f' data-scale="{scale:g}"' if scale else ""
+    return f'<span data-key="{_e(key)}"{attr}>{text}</span>'
+
+
+def _prior_text(p: dict) -> str:
+    """One prior in words, as :meth:`search.prior_model.PriorSpec.text` puts it."""
+    kind, lo, hi = p.get("kind"), p.get("lo"), p.get("hi")
+    if kind == "uniform":
+        return f"{p['name']}: uniform {_plain(lo)} to {_plain(hi)}"
+    if kind == "normal":
+        return f"{p['name']}: normal, mean 0, sd {_plain(p.get('sd'))}, cut to {_plain(lo)} to {_plain(hi)}"
+    if kind == "brake":
+        return f"{p['name']}: brake-factor mixture (locked / rolling / dragging) on {_plain(lo)} to {_plain(hi)}"
+    return f"{p.get('name', '-')}: {_plain({k: v for k, v in p.items() if k != 'name'})}"
+
+
+def _sampler_text(s: dict) -> str:
+    """The sampler and the settings it used; a zero or missing setting belongs to the other sampler."""
+    skip = ("name", "seed", "batch")
+    # a call budget reads as 50000, not as _plain's 4 significant digits
+    rest = [f"{k.replace('_', ' ')} {v if isinstance(v, int) and not isinstance(v, bool) else _plain(v)}"
+            for k, v in s.items() if k not in skip and v not in (None, 0, "")]
+    return f"{s.get('name', '-')} ({', '.join(rest)})" if rest else str(s.get("name", "-"))
+
+
+def build_posterior(doc: dict, chart_png: bytes | None, nominal_doc: dict, plate_png: bytes | None = None,
+                    animation_gif: bytes | None = None) -> str:
+    """The page for a posterior study (``method: "posterior"``): the speeds' intervals, the wheels'
+    lock probabilities, the lock-state modes with their evidence, the other unknowns, the priors
+    and the likelihood, what the speeds move with, the chart, then the nominal reconstruction it
+    started from (``nominal_doc``, a reconstruction document).
+
+    Unknown names hold dots (``e_n.first``), so a key such as ``unknowns.e_n.first.p05`` names
+    the document's ``unknowns["e_n.first"]["p05"]``."""
+    eng, diag = doc.get("engine") or {}, doc.get("diagnostics") or {}
+    out = _head(f"{doc['scenario']}: posterior") + [
+        f"<p>Scenario file: {_e(doc.get('scenario_file', '-'))}</p>",
+        f"<p>Sampler {_e(_sampler_text(doc.get('sampler') or {}))}, seed {_span(doc.get('seed'), 0, 'seed')}; "
+        f"{_e(eng.get('workers', '-'))} workers ({_e(eng.get('kind', '-'))}: {_e(eng.get('scheduler', '-'))}), "
+        f"{_span(doc.get('wall_time_s'), 1, 'wall_time_s')} s; "
+        f"{_span(diag.get('likelihood_calls'), 0, 'diagnostics.likelihood_calls')} likelihood calls, "
+        f"effective sample size {_span(diag.get('ess'), 0, 'diagnostics.ess')}; "
+        f"{_span(doc.get('fit_share'), 1, 'fit_share', scale=100.0)} % of the posterior mass brings the rest "
+        "poses inside the tolerance.</p>",
+        "<h2>Speeds</h2><table><tr><th>car</th><th>median km/h</th><th>5 % km/h</th><th>95 % km/h</th>"
+        "<th>mean km/h</th><th>sd km/h</th><th>nominal km/h</th><th>measured km/h (scoring only)</th></tr>"]
+    for vid, v in doc["vehicles"].items():
+        sp = v.get("speed_kmh") or {}
+        cells = [f"<td>{_e(vid)}</td>"] + [_num(sp.get(k), 1, f"vehicles.{vid}.speed_kmh.{k}")
+                                           for k in ("median", "p05", "p95", "mean", "sd")]
+        cells += [_num(v.get("nominal_speed_kmh"), 1, f"vehicles.{vid}.nominal_speed_kmh"),
+                  _num(v.get("measured_speed_kmh"), 1, f"vehicles.{vid}.measured_speed_kmh")]
+        out.append(_row(cells))
+    out.append("</table><p>The measured speeds are for scoring only: the posterior does not use them.</p>")
+    out += _posterior_wheels(doc) + _posterior_modes(doc) + _posterior_unknowns(doc)
+    out.append("<h2>Priors and likelihood</h2><ul>" + "".join(f"<li>{_e(_prior_text(p))}</li>"
+                                                           for p in doc.get("priors") or []))
+    if doc.get("collision_priors"):
+        out.append(f"<li>collision: {_e(_plain(doc['collision_priors']))}</li>")
+    out.append("</ul>")
+    if doc.get("likelihood"):
+        out.append(f"<p>Likelihood: {_e(doc['likelihood'])}.</p>")
+    out.append("<h2>What the speeds move with</h2><p>Pearson correlation of each unknown with the car's speed "
+               "over the posterior, strongest first.</p>")
+    for vid, v in doc["vehicles"].items():
+        rows = [(k, r) for k, r in enumerate(v.get("correlations") or [])]
+        rows.sort(key=lambda kr: -abs(kr[1].get("correlation") or 0.0))
+        if not rows:
+            out.append(f"<p>{_e(vid)}: no other unknown varies.</p>")
+            continue
+        out.append(f"<table><tr><th>unknown</th><th>correlation with {_e(vid)}'s speed</th></tr>")
+        for k, r in rows[:TOP_CORRELATIONS]:
+            out.append(_row([f"<td>{_e(r['unknown'])}</td>",
+                             _num(r.get("correlation"), 2, f"vehicles.{vid}.correlations.{k}.correlation")]))
+        out.append("</table>")
+    out.append(_image(chart_png, "image/png", "speed histograms and corner plot of the posterior draws"))
+    notes = doc.get("notes") or []
+    if notes:
+        out.append("<h2>What the intervals mean</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
+    out.append("<h2>Nominal reconstruction</h2>")
+    out.append(verdict_paragraph(nominal_doc))
+    out += _result_body(nominal_doc, plate_png, animation_gif)
+    out.append("</body></html>")
+    return "\n".join(x for x in out if x)
+
+
+def _posterior_wheels(doc: dict) -> list[str]:
+    wheels = [w for v in doc["vehicles"].values() for w in (v.get("wheels") or {})]
+    names = list(dict.fromkeys(wheels))
+    if not names:
+        return []
+    out = ["<h2>Wheels</h2><p>Per wheel, the posterior probability that it is locked and its mean brake "
+           "factor (1 locked, 0 rolling).</p><table><tr><th rowspan='2'>car</th>"
+           + "".join(f"<th colspan='2'>{_e(w)}</th>" for w in names) + "</tr><tr>"
+           + "<th>P(locked)</th><th>mean brake</th>" * len(names) + "</tr>"]
+    for vid, v in doc["vehicles"].items():
+        ws = v.get("wheels") or {}
+        cells = [f"<td>{_e(vid)}</td>"]
+        for w in names:
+            x = ws.get(w) or {}
+            cells += [_num(x.get("p_locked"), 2, f"vehicles.{vid}.wheels.{w}.p_locked" if w in ws else None),
+                      _num(x.get("brake_mean"), 2, f"vehicles.{vid}.wheels.{w}.brake_mean" if w in ws else None)]
+        out.append(_row(cells))
+    return out + ["</table>"]
+
+
+def _posterior_modes(doc: dict) -> list[str]:
+    modes = doc.get("modes") or []
+    if not modes:
+        return []
+    ids = list(doc["vehicles"])
+    out = ["<h2>Lock-state modes</h2><p>Each lock-state combination sampled on its own and weighed by its "
+           f"evidence Z; wheels LF RF LR RR per car ({_e(' '.join(ids))}).</p>"
+           "<table><tr><th>wheels</th><th>probability</th><th>log Z &plusmn; error</th><th>likelihood calls</th>"
+           "<th>ESS</th><th>best chi2</th><th>fit share</th>"
+           + "".join(f"<th>{_e(vid)} median km/h (5 - 95 %)</th>" for vid in ids) + "</tr>"]
+    for k, m in enumerate(modes):
+        capped = " (stopped at the call limit)" if (m.get("diagnostics") or {}).get("stopped_at_call_limit") else ""
+        cells = [f'<td><span data-key="modes.{k}.wheels">{_e(m.get("wheels", "-"))}</span>{_e(capped)}</td>',
+                 _num(m.get("probability"), 3, f"modes.{k}.probability"),
+                 f'<td class="num">{_span(m.get("log_evidence"), 2, f"modes.{k}.log_evidence")} &plusmn; '
+                 f'{_span(m.get("log_evidence_error"), 2, f"modes.{k}.log_evidence_error")}</td>',
+                 _num(m.get("likelihood_calls"), 0, f"modes.{k}.likelihood_calls"),
+                 _num(m.get("ess"), 0, f"modes.{k}.ess"),
+                 _num(m.get("best_chi2"), 2, f"modes.{k}.best_chi2"),
+                 _num(m.get("fit_share"), 2, f"modes.{k}.fit_share")]
+        for vid in ids:
+            sp = (m.get("speed_kmh") or {}).get(vid)
+            cells.append("<td>-</td>" if not sp else
+                         f'<td class="num">{_span(sp.get("median"), 1, f"modes.{k}.speed_kmh.{vid}.median")} '
+                         f'({_span(sp.get("p05"), 1, f"modes.{k}.speed_kmh.{vid}.p05")} - '
+                         f'{_span(sp.get("p95"), 1, f"modes.{k}.speed_kmh.{vid}.p95")})</td>')
+        out.append(_row(cells))
+    return out + ["</table>"]
+
+
+def _posterior_unknowns(doc: dict) -> list[str]:
+    unknowns = doc.get("unknowns") or {}
+    if not unknowns:
+        return []
+    out = ["<h2>Other unknowns</h2><table><tr><th>unknown</th><th>median</th><th>5 %</th><th>95 %</th></tr>"]
+    for name, u in unknowns.items():
+        out.append(_row([f"<td>{_e(name)}</td>"] + [_num(u.get(k), 3, f"unknowns.{name}.{k}")
+                                                    for k in ("median", "p05", "p95")]))
+    return out + ["</table>"]
+
+
 def _speeds(doc: dict) -> str:
     rows = ["<h2>Speeds</h2><table><tr><th>car</th><th>pre-impact speed km/h</th><th>interval inside the "
             "tolerance km/h</th><th>measured km/h (scoring only)</th><th>wheels LF RF LR RR</th></tr>"]

@@ -442,7 +442,7 @@ def test_a_signal_to_the_process_group_during_a_dask_run_is_one_line(tmp_path, c
     scn = tmp_path / "t3.toml"
     shutil.copy(os.path.join(ROOT, "scenarios", "jari_t3.toml"), scn)
     out = tmp_path / "r.json"
-    extra = (["--samples", "100000", "--json", str(out)] if command == "uncertainty" else
+    extra = (["--method", "inputs", "--samples", "100000", "--json", str(out)] if command == "uncertainty" else
              ["--uncertainty", "100000", "--method", "forward", "--json", str(out), "--markdown", str(tmp_path / "r.md")])
     proc = subprocess.Popen([sys.executable, "-m", "crashrecon.cli", command, str(scn), "--workers", "2", "--quiet",
                              *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
@@ -479,7 +479,7 @@ def test_losing_the_dask_scheduler_is_one_line_naming_it(tmp_path):
     worker = subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--no-dashboard"], **quiet)
     scn = tmp_path / "t3.toml"
     shutil.copy(os.path.join(ROOT, "scenarios", "jari_t3.toml"), scn)
-    proc = subprocess.Popen([sys.executable, "-m", "crashrecon.cli", "uncertainty", str(scn), "--samples", "100000",
+    proc = subprocess.Popen([sys.executable, "-m", "crashrecon.cli", "uncertainty", str(scn), "--method", "inputs", "--samples", "100000",
                              "--scheduler", address, "--quiet", "--json", str(tmp_path / "u.json")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
     try:

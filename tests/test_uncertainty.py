@@ -95,7 +95,7 @@ def test_a_malformed_distribution_is_one_line_exit_2_nothing_written(tmp_path, c
     path = tmp_path / "bad.toml"
     path.write_text(to_toml(d))
     out = tmp_path / "out.json"
-    rc = main(["uncertainty", str(path), "--samples", "2", "--json", str(out), "--quiet"])
+    rc = main(["uncertainty", str(path), "--method", "inputs", "--samples", "2", "--json", str(out), "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and f"{path}: {message}" in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
@@ -231,7 +231,7 @@ def test_the_command_writes_the_contract(tmp_path, capsys):
     path = tmp_path / "mu.toml"
     path.write_text(to_toml(study_dict_rear_end()))
     js, png, page = tmp_path / "u.json", tmp_path / "u.png", tmp_path / "u.html"
-    rc = main(["uncertainty", str(path), "--samples", "8", "--seed", "4", "--workers", "1", "--json", str(js),
+    rc = main(["uncertainty", str(path), "--method", "inputs", "--samples", "8", "--seed", "4", "--workers", "1", "--json", str(js),
                "--png", str(png), "--report", str(page), "--quiet"])
     out = capsys.readouterr().out
     assert rc == 0
@@ -261,7 +261,11 @@ def test_the_command_writes_the_contract(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("flags,message", [
-    (["--samples", "0"], "--samples 0: must lie between 1 and 100000"),
+    (["--method", "inputs", "--samples", "0"], "--samples 0: must lie between 1 and 100000"),
+    (["--samples", "5"], "--samples 5: only with --method inputs"),
+    (["--method", "inputs", "--sampler", "emcee"], "--sampler: only with --method posterior"),
+    (["--live-points", "5"], "--live-points 5: must lie between 10 and 2000"),
+    (["--modes", "0"], "--modes 0: must lie between 1 and 16"),
     (["--seed", "-1"], "--seed -1: must be 0 or more"),
     (["--workers", "0"], "--workers 0: must lie between 1 and 256"),
     (["--scheduler", "localhost"], "--scheduler localhost: expected an address such as tcp://host:8786"),
@@ -279,7 +283,7 @@ def test_an_unreachable_scheduler_is_one_line_and_nothing_written(tmp_path, caps
     path = tmp_path / "mu.toml"
     path.write_text(to_toml(study_dict_rear_end()))
     js = tmp_path / "u.json"
-    rc = main(["uncertainty", str(path), "--quiet", "--samples", "2", "--scheduler", "tcp://127.0.0.1:9",
+    rc = main(["uncertainty", str(path), "--method", "inputs", "--quiet", "--samples", "2", "--scheduler", "tcp://127.0.0.1:9",
                "--json", str(js)])
     err = capsys.readouterr().err
     assert rc == 2 and "cannot start or reach tcp://127.0.0.1:9" in err and len(err.strip().splitlines()) == 1
@@ -291,7 +295,7 @@ def test_nothing_to_vary_is_refused(tmp_path, capsys):
     d["uncertainty"] = {"friction": 0.0, "mass_percent": 0.0, "rest_sd_tolerance": 0.0}
     path = tmp_path / "exact.toml"
     path.write_text(to_toml(d))
-    rc = main(["uncertainty", str(path), "--quiet"])
+    rc = main(["uncertainty", str(path), "--method", "inputs", "--quiet"])
     assert rc == 2 and "nothing varies" in capsys.readouterr().err
 
 
@@ -323,7 +327,7 @@ def test_render_draws_a_study_chart_again_and_refuses_an_animation(tmp_path, cap
     path = tmp_path / "mu.toml"
     path.write_text(to_toml(study_dict_rear_end()))
     js = tmp_path / "u.json"
-    assert main(["uncertainty", str(path), "--samples", "3", "--workers", "1", "--json", str(js), "--quiet"]) == 0
+    assert main(["uncertainty", str(path), "--method", "inputs", "--samples", "3", "--workers", "1", "--json", str(js), "--quiet"]) == 0
     png = tmp_path / "again.png"
     assert main(["render", str(js), "--png", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
