@@ -1,9 +1,14 @@
-"""Wall time of an uncertainty study: 1,000 samples of JARI T1, lock states given.
+"""Wall time of the uncertainty commands on JARI T1.
 
-The lock states are the ones a forward reconstruction infers (that run is not timed). The timed
-part is what ``crashrecon uncertainty --wheels ...`` does: start a local Dask cluster on every
-core, the nominal reconstruction, the plan, the samples, the summary. Each of REPEATS runs is
-printed; the last line is ``uncertainty_1000_s=<median seconds>``.
+The input study: 1,000 samples, lock states given (the ones a forward reconstruction infers;
+that run is not timed). The timed part is what ``crashrecon uncertainty --method inputs --wheels
+...`` does: start a local Dask cluster on every core, the nominal reconstruction, the plan, the
+samples, the summary; printed as ``uncertainty_1000_s=<median seconds>``.
+
+The posterior: what ``crashrecon uncertainty`` does by default, all timed: the cluster, the
+nominal reconstruction with the lock states inferred (it picks the modes), the nested sampling of
+each mode, the summary; the last line is ``posterior_s=<median seconds>``. Each of REPEATS runs of
+either is printed.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from crashrecon.engine import Engine  # noqa: E402
+from crashrecon.posterior_study import run_posterior_study  # noqa: E402
 from crashrecon.study import run_study  # noqa: E402
 from search import SearchOptions, reconstruct  # noqa: E402
 from search.uncertainty import wheel_bits  # noqa: E402
@@ -44,7 +50,19 @@ def main() -> None:
               f"lock states {bits}, {s['converged_samples']} of {SAMPLES} samples fit, "
               f"{s['evaluations_per_sample']:.1f} simulations per sample; "
               f"A median {a['median']}, B median {b['median']}", flush=True)
+    print(f"uncertainty_1000_s={statistics.median(times):.1f}", flush=True)
+    post = []
+    for k in range(REPEATS):
+        t0 = time.perf_counter()
+        with Engine() as eng:
+            st = run_posterior_study(scn, eng, seed=1)
+        post.append(time.perf_counter() - t0)
+        a, b = (st.summary["vehicles"][v]["speed_kmh"] for v in scn.ids)
+        print(f"posterior run {k + 1}: {post[-1]:.1f} s ({eng.info.workers} workers), {len(st.posterior.modes)} modes, "
+              f"{st.summary['diagnostics']['likelihood_calls']} likelihood calls; A {a['median']:.1f} "
+              f"({a['p05']:.1f}-{a['p95']:.1f}), B {b['median']:.1f} ({b['p05']:.1f}-{b['p95']:.1f}) km/h", flush=True)
     print(f"uncertainty_1000_s={statistics.median(times):.1f}")
+    print(f"posterior_s={statistics.median(post):.1f}")
 
 
 if __name__ == "__main__":

@@ -165,3 +165,48 @@ def coverage_markdown(rows: list[dict], s: dict) -> str:
                "have a range (some sample fits)" + ("" if not w else
                f"; widths {w[0]:.1f} to {w[2]:.1f} km/h, median {w[1]:.1f}") + "\n")
     return "\n".join(out)
+
+
+def posterior_rows(doc: dict) -> list[dict]:
+    """Per car with a measured speed, whether the posterior's 5-95 % interval holds it, and
+    the unknown its speed moves with most."""
+    rows = []
+    for vid, v in doc["vehicles"].items():
+        meas = v.get("measured_speed_kmh")
+        if meas is None:
+            continue
+        sp = v["speed_kmh"]
+        top = (v.get("correlations") or [None])[0]
+        rows.append({
+            "scenario": doc["scenario"], "vehicle": vid, "measured_speed_kmh": meas,
+            "median_kmh": sp["median"], "p05_kmh": sp["p05"], "p95_kmh": sp["p95"],
+            "half_width_pct": 50.0 * (sp["p95"] - sp["p05"]) / meas if meas else None,
+            "covered": bool(sp["p05"] <= meas <= sp["p95"]), "fit_share": doc["fit_share"],
+            "moves_with": None if top is None else [top["unknown"], top["correlation"]],
+            "lock_states": [[m["wheels"], m["probability"]] for m in doc["modes"]],
+            "likelihood_calls": doc["diagnostics"]["likelihood_calls"], "wall_time_s": doc["wall_time_s"],
+        })
+    return rows
+
+
+def posterior_summary(rows: list[dict]) -> dict:
+    """How many cars the posterior intervals hold, and their median half-width in % of the test speed."""
+    halves = [r["half_width_pct"] for r in rows if r["half_width_pct"] is not None]
+    return {"cars": len(rows), "covered": sum(r["covered"] for r in rows),
+            "median_half_width_pct": statistics.median(halves) if halves else None}
+
+
+def posterior_markdown(rows: list[dict], s: dict) -> str:
+    """The posterior coverage table as markdown."""
+    out = ["### Posterior: does the 5-95 % interval hold the test speed?\n",
+           "| scenario | car | test km/h | median km/h | 5-95 % km/h | half-width % | mass that fits | moves most with | holds the test speed |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        mw = "-" if not r["moves_with"] else f"{r['moves_with'][0]} ({r['moves_with'][1]:+.2f})"
+        out.append(f"| {r['scenario']} | {r['vehicle']} | {_f(r['measured_speed_kmh'])} | {_f(r['median_kmh'])} | "
+                   f"{r['p05_kmh']:.1f} - {r['p95_kmh']:.1f} | {_f(r['half_width_pct'])} | {r['fit_share']:.0%} | {mw} | "
+                   f"{'yes' if r['covered'] else 'no'} |")
+    h = s["median_half_width_pct"]
+    out.append(f"\n{s['covered']} of {s['cars']} cars inside their 5-95 % interval; median half-width "
+               f"{'-' if h is None else f'{h:.1f}'} % of the test speed\n")
+    return "\n".join(out)

@@ -195,3 +195,19 @@ def test_summary_probabilities_of_locking_follow_the_modes(case_plan):
     for c, vid in enumerate(("A", "B")):
         got = [s["vehicles"][vid]["wheels"][w]["p_locked"] for w in ("LF", "RF", "LR", "RR")]
         assert got == pytest.approx([float(b >= 0.9) for b in wheels[c]])
+
+
+def test_validate_rows_say_whether_the_interval_holds_the_test_speed(case):
+    from crashrecon import validate
+    from crashrecon.posterior_study import posterior_dict, run_posterior_study
+
+    nominal = reconstruct_forward(case.scenario, SearchOptions(max_evaluations=300))
+    doc = posterior_dict(run_posterior_study(case.scenario, None, 5, nominal=nominal, sampler=QUICK))
+    rows = validate.posterior_rows(doc)
+    assert [r["measured_speed_kmh"] for r in rows] == list(case.speeds_kmh)
+    for r in rows:
+        assert r["covered"] == (r["p05_kmh"] <= r["measured_speed_kmh"] <= r["p95_kmh"])
+        assert r["half_width_pct"] == pytest.approx(50 * (r["p95_kmh"] - r["p05_kmh"]) / r["measured_speed_kmh"])
+    s = validate.posterior_summary(rows)
+    assert s["covered"] == sum(r["covered"] for r in rows) and s["cars"] == 2
+    assert f"{s['covered']} of 2 cars inside" in validate.posterior_markdown(rows, s)

@@ -25,7 +25,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--uncertainty", type=int, default=0, metavar="N",
                    help="also run an uncertainty study of N samples per scenario (forward method) and say whether "
                         "its 5-95 %% range holds each test speed (default 0: off)")
-    p.add_argument("--seed", type=int, default=1, help="seed of the uncertainty studies (default 1)")
+    p.add_argument("--posterior", action="store_true",
+                   help="also sample each scenario's posterior (nested sampling, default settings) and say whether "
+                        "its 5-95 %% interval holds each test speed")
+    p.add_argument("--seed", type=int, default=1, help="seed of the uncertainty studies and posteriors (default 1)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, metavar="K",
                    help="run the reconstructions and studies on a local Dask cluster of K workers")
@@ -48,12 +51,16 @@ def run(args) -> int:
     skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]
     opts = SearchOptions(config=SimConfig(crush=args.crush))
-    engine = dask_engine(args) if (args.workers or args.scheduler or args.uncertainty) else None
-    coverage = []
+    if args.posterior and "forward" not in methods:
+        raise UsageError(f"--posterior: needs the forward method (--method {args.method} leaves it out)")
+    engine = dask_engine(args) if (args.workers or args.scheduler or args.uncertainty or args.posterior) else None
+    coverage, post_rows = [], []
     with engine or contextlib.nullcontext():
         results = _reconstruct_all(args, engine, usable, methods, opts)
         if args.uncertainty:
             coverage = _coverage(args, engine, usable, results, opts)
+        if args.posterior:
+            post_rows = _posterior_coverage(args, engine, usable, results, opts)
     rows = [row for method in methods for scn in usable for row in validate.rows_for(results[(scn.source, method)])]
     summaries = {m: validate.summary([r for r in rows if r["method"] == m]) for m in methods}
     md = validate.markdown(rows, summaries)
@@ -63,6 +70,10 @@ def run(args) -> int:
         cov_summary = validate.coverage_summary(coverage)
         md += "\n" + validate.coverage_markdown(coverage, cov_summary)
         doc["uncertainty"] = {"samples": args.uncertainty, "seed": args.seed, "rows": coverage, "summary": cov_summary}
+    if args.posterior:
+        post_summary = validate.posterior_summary(post_rows)
+        md += "\n" + validate.posterior_markdown(post_rows, post_summary)
+        doc["posterior"] = {"seed": args.seed, "rows": post_rows, "summary": post_summary}
     print()
     print(md)
     for s in skipped:
@@ -135,3 +146,22 @@ def _coverage(args, engine, usable, results: dict, opts) -> list[dict]:
             f"{vid} {study.span_text(v['speed_kmh'])}" for vid, v in doc["vehicles"].items()) +
             f", {doc['converged_samples']} of {doc['samples']} samples fit, {st.wall_time_s:.1f} s", flush=True)
     return coverage
+
+
+def _posterior_coverage(args, engine, usable, results: dict, opts) -> list[dict]:
+    """The posterior of each scenario around its forward reconstruction, and whether each
+    5-95 % interval holds the test speed (a row per car)."""
+    from .. import posterior_study, validate  # noqa: PLC0415
+
+    rows = []
+    for scn in usable:
+        with progress(args, f"{scn.name} posterior", "call") as bar:
+            st = posterior_study.run_posterior_study(scn, engine, args.seed, options=opts,
+                                                     nominal=results[(scn.source, "forward")], call_progress=bar)
+        doc = posterior_study.posterior_dict(st)
+        rows += validate.posterior_rows(doc)
+        print(f"{scn.name} [posterior]: " + ", ".join(
+            f"{vid} {v['speed_kmh']['median']:.1f} ({v['speed_kmh']['p05']:.1f} - {v['speed_kmh']['p95']:.1f}) km/h"
+            for vid, v in doc["vehicles"].items()) +
+            f", {doc['diagnostics']['likelihood_calls']} calls, {st.wall_time_s:.1f} s", flush=True)
+    return rows
