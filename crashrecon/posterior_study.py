@@ -78,7 +78,7 @@ def posterior_dict(study: PosteriorStudy) -> dict:
                    "fit_sideslip": opts.fit_sideslip, "fit_poses": opts.fit_poses, "fit_brakes": opts.fit_brakes,
                    "tolerance": {"x_m": scn.tolerance.x, "y_m": scn.tolerance.y,
                                  "heading_deg": scn.tolerance.heading_deg}},
-        "notes": posterior_notes(s, len(study.plan.modes)),
+        "notes": posterior_notes(s, len(study.plan.modes), any(nom.wheels_inferred)),
         "draws": s["draws"],
     }
 

@@ -63,7 +63,8 @@ class SamplerOptions:
     walkers: int = 0
     """emcee: walkers (0: twice the unknowns plus two)."""
     steps: int = 400
-    """emcee: steps per walker (the first half is discarded as burn-in)."""
+    """emcee: steps per walker, at most ``max_calls`` over the walkers (the first half is
+    discarded as burn-in)."""
     max_modes: int = 3
     """Lock-state combinations sampled, best first."""
 
@@ -252,6 +253,7 @@ def _emcee_mode(plan: PosteriorPlan, mode: int, pool, on_calls=None) -> ModePost
     ndim = len(plan.names)
     nw = so.walkers or 2 * ndim + 2
     nw += nw % 2
+    steps = max(2, min(so.steps, so.max_calls // nw))
     rng = np.random.default_rng([plan.seed, mode])
     p = _problem(plan, mode)
     x0 = np.array(plan.starts[mode])
@@ -260,13 +262,13 @@ def _emcee_mode(plan: PosteriorPlan, mode: int, pool, on_calls=None) -> ModePost
     init = np.clip(x0 + scale * rng.standard_normal((nw, ndim)), lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
     sampler = emcee.EnsembleSampler(nw, ndim, LogPosterior(plan, mode), pool=pool)
     sampler.random_state = np.random.RandomState(int(rng.integers(2 ** 31))).get_state()
-    for _ in sampler.sample(init, iterations=so.steps):
+    for _ in sampler.sample(init, iterations=steps):
         if on_calls is not None:
             on_calls(nw)
-    burn = so.steps // 2
+    burn = steps // 2
     chain = sampler.get_chain(discard=burn, flat=True)
     blobs = np.asarray(sampler.get_blobs(discard=burn, flat=True), float).reshape(len(chain), 2)
-    diag = {"walkers": nw, "steps": so.steps, "acceptance": float(np.mean(sampler.acceptance_fraction))}
+    diag = {"walkers": nw, "steps": steps, "acceptance": float(np.mean(sampler.acceptance_fraction))}
     logging.getLogger("emcee").setLevel(logging.ERROR)  # a short chain is reported below, not logged
     try:
         tau = sampler.get_autocorr_time(discard=burn, quiet=True)
@@ -275,7 +277,7 @@ def _emcee_mode(plan: PosteriorPlan, mode: int, pool, on_calls=None) -> ModePost
     except Exception:  # noqa: BLE001 - emcee refuses an estimate on short chains; say so instead
         diag["autocorr_steps"] = None
     w = np.full(len(chain), 1.0 / len(chain))
-    return ModePosterior(plan.modes[mode], chain, w, blobs[:, 0] > 0.5, blobs[:, 1], nw * so.steps, None, None, diag)
+    return ModePosterior(plan.modes[mode], chain, w, blobs[:, 0] > 0.5, blobs[:, 1], nw * steps, None, None, diag)
 
 
 def sample_mode(plan: PosteriorPlan, mode: int, pool=None, on_calls=None) -> ModePosterior:

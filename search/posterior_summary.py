@@ -89,12 +89,15 @@ def summarize_posterior(post: Posterior) -> dict:
                     "method": so.method, "batch": so.batch, "walkers": so.walkers, "steps": so.steps,
                     "max_modes": so.max_modes, "seed": plan.seed},
         "diagnostics": {"likelihood_calls": int(sum(m.likelihood_calls for m in post.modes)),
-                        "ess": float(1.0 / np.sum(ws ** 2)), "modes_sampled": len(post.modes)},
+                        # one mode: its own estimate (MCMC's equal weights would count every draw)
+                        "ess": post.modes[0].ess if len(post.modes) == 1 else float(1.0 / np.sum(ws ** 2)),
+                        "modes_sampled": len(post.modes),
+                        "brake_factors": any(plan.brake_cars)},
         "draws": {"names": list(names), "values": xs[pick].tolist(), "mode": [int(i) for i in idx[pick]]},
     }
 
 
-def posterior_notes(summary: dict, modes_offered: int) -> list[str]:
+def posterior_notes(summary: dict, modes_offered: int, wheels_inferred: bool = True) -> list[str]:
     """What the posterior's numbers mean, in words."""
     out = []
     share = summary["fit_share"]
@@ -111,8 +114,9 @@ def posterior_notes(summary: dict, modes_offered: int) -> list[str]:
     if summary["diagnostics"]["modes_sampled"] < modes_offered:
         out.append("the ensemble sampler gives no evidence to weigh lock states with: only the first combination "
                    "was sampled")
-    out.append("lock-state combinations other than those sampled are taken to have negligible posterior mass "
-               "(they fitted worse in the forward screening)")
+    if wheels_inferred and not summary["diagnostics"].get("brake_factors"):
+        out.append("lock-state combinations other than those sampled are taken to have negligible posterior mass "
+                   "(they fitted worse in the forward screening)")
     short = [m["wheels"] for m in summary["modes"] if m["diagnostics"].get("stopped_at_call_limit")]
     if short:
         out.append(f"the sampling of {', '.join(short)} stopped at its call limit before the evidence converged "
