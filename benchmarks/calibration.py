@@ -53,6 +53,7 @@ def main() -> None:
     ap.add_argument("--fixed-restitution", action="store_true", help="restitution at its midpoints (speeds only)")
     ap.add_argument("--live-points", type=int, default=SamplerOptions.live_points)
     ap.add_argument("--max-calls", type=int, default=SamplerOptions.max_calls)
+    ap.add_argument("--likelihood", choices=("normal", "scaled"), default=SamplerOptions.likelihood)
     ap.add_argument("--workers", type=int, default=None)
     args = ap.parse_args()
     base = load_scenario(args.scenario)
@@ -60,11 +61,13 @@ def main() -> None:
                                                                  speed_max_kmh=args.speeds[1]))
     if args.fixed_restitution:
         base = fixed_restitution(base)
-    sampler = SamplerOptions(live_points=args.live_points, max_calls=args.max_calls, max_modes=1)
+    sampler = SamplerOptions(live_points=args.live_points, max_calls=args.max_calls, max_modes=1,
+                             likelihood=args.likelihood)
     job = Job(base, args.seed, SearchOptions(), sampler)
     print(f"calibration: {args.cases} cases on {base.name}'s cars, seed {args.seed}, speeds uniform "
           f"{args.speeds[0]:g}-{args.speeds[1]:g} km/h, restitution {'fixed' if args.fixed_restitution else 'unknown'}, "
-          f"lock states given; dynesty {sampler.live_points} live points, at most {sampler.max_calls} calls", flush=True)
+          f"lock states given; dynesty {sampler.live_points} live points, at most {sampler.max_calls} calls, "
+          f"likelihood {sampler.likelihood}", flush=True)
     t0 = time.perf_counter()
 
     def said(row: dict) -> None:

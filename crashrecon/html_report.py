@@ -141,6 +141,8 @@ def _span(v, digits: int, key: str, scale: float | None = None) -> str:
 def _prior_text(p: dict) -> str:
     """One prior in words, as :meth:`search.prior_model.PriorSpec.text` puts it."""
     kind, lo, hi = p.get("kind"), p.get("lo"), p.get("hi")
+    if kind == "loguniform":
+        return f"{p['name']}: log-uniform {_plain(lo)} to {_plain(hi)}"
     if kind == "uniform":
         return f"{p['name']}: uniform {_plain(lo)} to {_plain(hi)}"
     if kind == "normal":

@@ -97,7 +97,7 @@ def format_posterior(doc: dict) -> list[str]:
              f"({eng['kind']}: {eng['scheduler']}), {doc['wall_time_s']:.1f} s",
              f"  nominal forward reconstruction: {doc['nominal']['verdict']}, wheels {doc['nominal']['wheels']}, " +
              ", ".join(f"{k} {num_text(v, 1)} km/h" for k, v in doc["nominal"]["speeds_kmh"].items()),
-             "  priors: " + "; ".join(_prior_text(p) for p in doc["priors"]),
+             "  priors: " + "; ".join(p["text"] for p in doc["priors"]),
              f"  likelihood: {doc['likelihood']}",
              f"  {d['likelihood_calls']} likelihood calls, effective sample size {d['ess']:.0f}, "
              f"{doc['fit_share']:.0%} of the posterior mass fits inside the tolerance"]
@@ -115,11 +115,3 @@ def format_posterior(doc: dict) -> list[str]:
     for n, sp in doc["unknowns"].items():
         lines.append(f"  {n}: {num_text(sp['median'], 3)} ({num_text(sp['p05'], 3)} - {num_text(sp['p95'], 3)})")
     return lines
-
-
-def _prior_text(p: dict) -> str:
-    if p["kind"] == "uniform":
-        return f"{p['name']} uniform {p['lo']:g}..{p['hi']:g}"
-    if p["kind"] == "normal":
-        return f"{p['name']} normal(0, {p['sd']:g})"
-    return f"{p['name']} brake mixture"

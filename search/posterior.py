@@ -39,6 +39,9 @@ from .prior_model import PriorSpec, PriorTransform, log_prior, prior_specs
 from .problem import Problem
 from .uncertainty import wheel_bits
 
+MISFIT_SCALE = "misfit_scale"
+MISFIT_SCALE_BOUNDS = (1.0, 30.0)
+"""The scaled likelihood's prior range of ``s`` (errors from 1 to 30 tolerances)."""
 LOCKED_BRAKE = 0.9
 """A wheel counts as locked when its brake factor is at least this (the prior's locked peak)."""
 
@@ -67,6 +70,10 @@ class SamplerOptions:
     discarded as burn-in)."""
     max_modes: int = 3
     """Lock-state combinations sampled, best first."""
+    likelihood: str = "normal"
+    """"normal": each error normal with sd its tolerance; "scaled": sd ``s`` times the
+    tolerance with the scale ``s`` an unknown (log-uniform on ``MISFIT_SCALE_BOUNDS``), so that a
+    model that cannot reach the evidence widens its intervals instead of narrowing them."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +94,16 @@ class PosteriorPlan:
     key: str = ""
     """A digest of the rest, so that a worker builds each mode's problem once."""
 
+    @property
+    def scaled(self) -> bool:
+        """The likelihood's scale is an unknown (the last one)."""
+        return bool(self.names) and self.names[-1] == MISFIT_SCALE
+
+    @property
+    def problem_names(self) -> tuple[str, ...]:
+        """The unknowns of the forward problem (all but the likelihood's scale)."""
+        return self.names[:-1] if self.scaled else self.names
+
 
 _PROBLEMS: dict[tuple[str, int], Problem] = {}
 
@@ -98,20 +115,27 @@ def _problem(plan: PosteriorPlan, mode: int) -> Problem:
             _PROBLEMS.clear()
         world = World(plan.scenario, plan.options.config)
         p = Problem(world, plan.modes[mode], plan.options, brake_cars=plan.brake_cars)
-        if p.names != plan.names:
+        if p.names != plan.problem_names:
             raise ValueError(f"unknowns {p.names} differ from the plan's {plan.names}")
         _PROBLEMS[k] = p
     return _PROBLEMS[k]
 
 
 def chi_square(scn: Scenario, fit) -> float:
-    """``-2 log L`` of a scored simulation (infinite for no collision)."""
+    """The sum of squared errors in tolerance units of a scored simulation (infinite for no
+    collision): ``-2 log L`` of the normal likelihood."""
     if not fit.collision:
         return math.inf
     chi2 = sum(r * r for r in fit.residuals) + sum(r * r for r in fit.mark_residuals)
     if scn.second_impact is not None and not fit.mark_residuals and not fit.second_impact:
         chi2 += MISSING_SECOND_IMPACT
     return chi2
+
+
+def scaled_log_likelihood(chi2: float, n: int, scale: float) -> float:
+    """``log L`` of ``n`` normal errors with sd ``scale`` times their tolerances whose squared
+    sum in tolerance units is ``chi2``."""
+    return -0.5 * chi2 / (scale * scale) - n * math.log(scale)
 
 
 class Likelihood:
@@ -123,11 +147,17 @@ class Likelihood:
 
     def __call__(self, x) -> tuple[float, np.ndarray]:
         p = _problem(self.plan, self.mode)
-        fit, tr = p.fit(np.asarray(x, float))
+        x = np.asarray(x, float)
+        fit, tr = p.fit(x[:-1] if self.plan.scaled else x)
         chi2 = chi_square(self.plan.scenario, fit)
         if tr is not None and any(e.energy_gained_j > 0.0 for e in tr.impacts):
             chi2 = math.inf
-        logl = -0.5 * chi2 if math.isfinite(chi2) else -math.inf
+        if not math.isfinite(chi2):
+            logl = -math.inf
+        elif self.plan.scaled:
+            logl = scaled_log_likelihood(chi2, len(fit.residuals) + len(fit.mark_residuals), float(x[-1]))
+        else:
+            logl = -0.5 * chi2
         return logl, np.array([float(fit.inside), chi2])
 
 
@@ -173,7 +203,12 @@ def plan_posterior(reconstruction, options: SearchOptions, seed: int,
                 modes.append(t.wheels)
                 starts[t.wheels] = dict(t.unknowns)
     p = Problem(world, modes[0], options, brake_cars=brake_cars)
-    specs = prior_specs(p.names, p.bounds, p.prior_sd)
+    names, specs = p.names, prior_specs(p.names, p.bounds, p.prior_sd)
+    if sampler.likelihood == "scaled":
+        names += (MISFIT_SCALE,)
+        specs += (PriorSpec(MISFIT_SCALE, "loguniform", *MISFIT_SCALE_BOUNDS),)
+    elif sampler.likelihood != "normal":
+        raise ValueError(f"likelihood {sampler.likelihood!r}: expected normal or scaled")
     start_x = []
     for m in modes:
         vals = starts.get(m, {})
@@ -181,10 +216,16 @@ def plan_posterior(reconstruction, options: SearchOptions, seed: int,
         for k, n in enumerate(p.names):
             if n in vals:
                 x[k] = vals[n]
-        start_x.append(tuple(float(v) for v in p.clip(x)))
-    plan = PosteriorPlan(scn, options, tuple(modes), brake_cars, p.names, specs, tuple(start_x), seed, sampler)
+        x = tuple(float(v) for v in p.clip(x))
+        if sampler.likelihood == "scaled":
+            # the forward answer's own misfit per error, as a start
+            n = 6 + sum(v.second_impact_mark is not None for v in scn.vehicles)
+            x += (min(max(math.sqrt(max(reconstruction.fit.objective, 0.0) / n), MISFIT_SCALE_BOUNDS[0] * 1.01),
+                      MISFIT_SCALE_BOUNDS[1] * 0.99),)
+        start_x.append(x)
+    plan = PosteriorPlan(scn, options, tuple(modes), brake_cars, names, specs, tuple(start_x), seed, sampler)
     key = hashlib.sha256(pickle.dumps(plan)).hexdigest()[:16]
-    return PosteriorPlan(scn, options, tuple(modes), brake_cars, p.names, specs, tuple(start_x), seed, sampler, key)
+    return PosteriorPlan(scn, options, tuple(modes), brake_cars, names, specs, tuple(start_x), seed, sampler, key)
 
 
 @dataclass(frozen=True, eq=False)
@@ -257,8 +298,10 @@ def _emcee_mode(plan: PosteriorPlan, mode: int, pool, on_calls=None) -> ModePost
     rng = np.random.default_rng([plan.seed, mode])
     p = _problem(plan, mode)
     x0 = np.array(plan.starts[mode])
-    lo, hi = np.array(p.bounds).T
-    scale = 0.1 * np.abs(p.steps(x0))
+    lo, hi = np.array([(s.lo, s.hi) for s in plan.specs]).T
+    scale = 0.1 * np.abs(p.steps(x0[:len(plan.problem_names)]))
+    if plan.scaled:
+        scale = np.append(scale, 0.1 * x0[-1])
     init = np.clip(x0 + scale * rng.standard_normal((nw, ndim)), lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
     sampler = emcee.EnsembleSampler(nw, ndim, LogPosterior(plan, mode), pool=pool)
     sampler.random_state = np.random.RandomState(int(rng.integers(2 ** 31))).get_state()

@@ -19,6 +19,9 @@ LIKELIHOOD_TEXT = ("normal in each rest coordinate with sd its tolerance; each m
                    "the outline when there is none); zero for a motion without a collision or with an impulse "
                    "that creates energy")
 
+SCALED_TEXT = ("; s, the errors' common scale in tolerances, is an unknown (log-uniform 1-30): a model that cannot "
+               "reach the evidence widens its intervals")
+
 
 def wheel_states(post: Posterior, xs: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """Brake factor of every wheel per pooled sample: (n, 2, 4)."""
@@ -83,7 +86,10 @@ def summarize_posterior(post: Posterior) -> dict:
         "modes": modes,
         "priors": [s.as_json() for s in plan.specs],
         "collision_priors": scn.priors.as_json(),
-        "likelihood": LIKELIHOOD_TEXT,
+        "likelihood": LIKELIHOOD_TEXT if not plan.scaled else LIKELIHOOD_TEXT.replace(
+            "with sd its tolerance", "with sd s x its tolerance").replace(
+            "with sd the mark tolerance", "with sd s x the mark tolerance") + SCALED_TEXT,
+        "likelihood_kind": "scaled" if plan.scaled else "normal",
         "fit_share": float(sum(p * (m.weights @ m.inside) for p, m in zip(probs, post.modes))),
         "sampler": {"name": so.sampler, "live_points": so.live_points, "dlogz": so.dlogz, "max_calls": so.max_calls,
                     "method": so.method, "batch": so.batch, "walkers": so.walkers, "steps": so.steps,

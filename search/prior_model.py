@@ -26,8 +26,9 @@ BRAKE_GRID = 4001
 
 @dataclass(frozen=True)
 class PriorSpec:
-    """One unknown's prior: ``"uniform"`` on [lo, hi], ``"normal"`` (mean 0, ``sd``) truncated to
-    [lo, hi], or ``"brake"`` (the brake-factor mixture on [0, 1])."""
+    """One unknown's prior: ``"uniform"`` on [lo, hi], ``"loguniform"`` on [lo, hi] (lo > 0),
+    ``"normal"`` (mean 0, ``sd``) truncated to [lo, hi], or ``"brake"`` (the brake-factor mixture
+    on [0, 1])."""
 
     name: str
     kind: str
@@ -39,6 +40,8 @@ class PriorSpec:
         """The value at quantile ``u`` in [0, 1]."""
         if self.kind == "uniform":
             return self.lo + u * (self.hi - self.lo)
+        if self.kind == "loguniform":
+            return float(self.lo * (self.hi / self.lo) ** u)
         if self.kind == "normal":
             a, b = ndtr(self.lo / self.sd), ndtr(self.hi / self.sd)
             return float(min(max(self.sd * ndtri(a + u * (b - a)), self.lo), self.hi))
@@ -51,6 +54,8 @@ class PriorSpec:
             return -math.inf
         if self.kind == "uniform":
             return -math.log(self.hi - self.lo)
+        if self.kind == "loguniform":
+            return -math.log(x * math.log(self.hi / self.lo))
         if self.kind == "normal":
             mass = ndtr(self.hi / self.sd) - ndtr(self.lo / self.sd)
             return -0.5 * (x / self.sd) ** 2 - math.log(self.sd * math.sqrt(2 * math.pi) * mass)
@@ -60,6 +65,8 @@ class PriorSpec:
         """One phrase, e.g. ``speed_kmh.A uniform 0.5..200``."""
         if self.kind == "uniform":
             return f"{self.name} uniform {self.lo:g}..{self.hi:g}"
+        if self.kind == "loguniform":
+            return f"{self.name} log-uniform {self.lo:g}..{self.hi:g}"
         if self.kind == "normal":
             return f"{self.name} normal sd {self.sd:g} in {self.lo:g}..{self.hi:g}"
         return f"{self.name} brake mixture (locked / rolling / dragging)"
@@ -67,7 +74,7 @@ class PriorSpec:
     def as_json(self) -> dict:
         """Plain values for a result file."""
         return {"name": self.name, "kind": self.kind, "lo": self.lo, "hi": self.hi,
-                "sd": self.sd if math.isfinite(self.sd) else None}
+                "sd": self.sd if math.isfinite(self.sd) else None, "text": self.text()}
 
 
 @lru_cache(maxsize=1)

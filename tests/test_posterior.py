@@ -211,3 +211,31 @@ def test_validate_rows_say_whether_the_interval_holds_the_test_speed(case):
     s = validate.posterior_summary(rows)
     assert s["covered"] == sum(r["covered"] for r in rows) and s["cars"] == 2
     assert f"{s['covered']} of 2 cars inside" in validate.posterior_markdown(rows, s)
+
+
+def test_the_scaled_likelihood_peaks_where_the_scale_is_the_errors_rms():
+    from search.posterior import scaled_log_likelihood
+
+    chi2, n = 57.0, 8
+    best = math.sqrt(chi2 / n)
+    grid = np.linspace(1.0, 6.0, 5001)
+    vals = [scaled_log_likelihood(chi2, n, s) for s in grid]
+    assert grid[int(np.argmax(vals))] == pytest.approx(best, abs=1e-3)
+    assert scaled_log_likelihood(chi2, n, 1.0) == -0.5 * chi2
+
+
+def test_a_log_uniform_prior_has_its_closed_form():
+    s = PriorSpec("misfit_scale", "loguniform", 1.0, 30.0)
+    assert s.transform(0.5) == pytest.approx(math.sqrt(30.0))
+    grid = np.geomspace(1.0, 30.0, 20001)
+    assert np.trapezoid(np.exp([s.log_density(x) for x in grid]), grid) == pytest.approx(1.0, abs=1e-4)
+
+
+def test_a_scaled_plan_adds_the_scale_as_its_last_unknown(case):
+    nominal = reconstruct_forward(case.scenario, SearchOptions(max_evaluations=300))
+    plan = plan_posterior(nominal, SearchOptions(), 5, dataclasses.replace(QUICK, likelihood="scaled"))
+    assert plan.scaled and plan.names[-1] == "misfit_scale" and plan.specs[-1].kind == "loguniform"
+    x = np.array(plan.starts[0])
+    logl, blob = Likelihood(plan, 0)(x)
+    n = 6  # no marks in a calibration case
+    assert logl == pytest.approx(-0.5 * blob[1] / x[-1] ** 2 - n * math.log(x[-1]))

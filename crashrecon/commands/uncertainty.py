@@ -35,6 +35,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help=f"likelihood calls per lock-state combination at most (default {SamplerOptions.max_calls})")
     p.add_argument("--modes", type=int, default=None, metavar="K",
                    help=f"lock-state combinations sampled, best first (default {SamplerOptions.max_modes})")
+    p.add_argument("--likelihood", choices=("normal", "scaled"), default=None,
+                   help="--method posterior: each error normal with sd its tolerance (normal), or sd s x the "
+                        f"tolerance with s unknown (scaled; default {SamplerOptions.likelihood})")
     p.add_argument("--fit-sideslip", action="store_true", help="--method posterior: directions of travel are unknowns")
     p.add_argument("--fit-poses", action="store_true", help="--method posterior: impact poses are unknowns")
     p.add_argument("--fit-brakes", action="store_true",
@@ -58,7 +61,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
-POSTERIOR_ONLY = ("sampler", "live_points", "max_calls", "modes", "fit_sideslip", "fit_poses", "fit_brakes")
+POSTERIOR_ONLY = ("sampler", "live_points", "max_calls", "modes", "likelihood", "fit_sideslip", "fit_poses",
+                  "fit_brakes")
 LIMITS = {"live_points": (10, 2000), "max_calls": (100, 10_000_000), "modes": (1, 16)}
 
 
@@ -78,6 +82,8 @@ def run(args) -> int:
 def sampler_options(args) -> SamplerOptions:
     """The sampler the flags ask for, each value checked."""
     kw = {"sampler": args.sampler}
+    if args.likelihood is not None:
+        kw["likelihood"] = args.likelihood
     for k, (lo, hi) in LIMITS.items():
         v = getattr(args, k)
         if v is not None:
