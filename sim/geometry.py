@@ -43,7 +43,8 @@ def area(poly: np.ndarray) -> float:
     if len(poly) < 3:
         return 0.0
     x, y = poly[:, 0], poly[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    # the shoelace sum without np.roll's copies: this runs thousands of times per world built
+    return 0.5 * float(x[:-1] @ y[1:] - x[1:] @ y[:-1] + x[-1] * y[0] - x[0] * y[-1])
 
 
 def centroid(poly: np.ndarray) -> np.ndarray:
@@ -129,22 +130,62 @@ def edge_inside_length(a: np.ndarray, i: int, b: np.ndarray) -> float:
     return max(0.0, t1 - t0) * float(np.linalg.norm(q - p))
 
 
+def _area_beyond(pts: list[tuple[float, float]], proj: list[float], s: float) -> float:
+    """Area of the convex polygon ``pts`` where the projection ``proj`` is at least ``s``
+    (plain floats: a polygon of a few vertices, evaluated a few times per world)."""
+    out = []
+    n = len(pts)
+    for i in range(n):
+        j = (i + 1) % n
+        si, sj = proj[i] - s, proj[j] - s
+        if si >= 0.0:
+            out.append(pts[i])
+        if (si >= 0.0) != (sj >= 0.0):
+            f = si / (si - sj)
+            out.append((pts[i][0] + f * (pts[j][0] - pts[i][0]), pts[i][1] + f * (pts[j][1] - pts[i][1])))
+    m = len(out)
+    if m < 3:
+        return 0.0
+    return 0.5 * sum(out[k][0] * out[(k + 1) % m][1] - out[(k + 1) % m][0] * out[k][1] for k in range(m))
+
+
 def split_line_offset(poly: np.ndarray, point: np.ndarray, normal: np.ndarray, share_beyond: float) -> float:
     """Offset ``s`` along ``normal`` of the line through ``point + s * normal`` (across ``normal``)
-    that leaves ``share_beyond`` of the convex polygon's area on the side ``normal`` points to."""
-    n = np.asarray(normal, float)
-    tangent = np.array([n[1], -n[0]])  # the normal points to the left of the tangent
-    total = area(poly)
-    proj = (poly - point) @ n
-    lo, hi = float(proj.min()), float(proj.max())
-    for _ in range(60):  # bisection on a monotone area: 60 halvings reach float resolution
-        mid = 0.5 * (lo + hi)
-        beyond = area(clip_halfplane(poly, point + mid * n, tangent, keep_left=True))
-        if beyond > share_beyond * total:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+    that leaves ``share_beyond`` of the convex polygon's area on the side ``normal`` points to.
+
+    The area beyond the line falls monotonically with ``s`` and is a quadratic in ``s`` between
+    two consecutive vertices' projections, so the vertex bracketing the target area and a
+    quadratic through three points of that interval give ``s`` exactly (up to rounding).
+    """
+    nx, ny = float(normal[0]), float(normal[1])
+    px, py = float(point[0]), float(point[1])
+    pts = [(float(x), float(y)) for x, y in poly]
+    proj = [(x - px) * nx + (y - py) * ny for x, y in pts]
+    total = _area_beyond(pts, proj, min(proj))
+    target = share_beyond * total
+    levels = sorted(set(proj))
+    areas = [_area_beyond(pts, proj, t) for t in levels]  # falling from total to 0
+    k = next((i for i in range(1, len(levels)) if areas[i] <= target), len(levels) - 1)
+    a, b = levels[k - 1], levels[k]
+    fa, fb = areas[k - 1], areas[k]
+    if fa == fb or b == a:
+        return a
+    m = 0.5 * (a + b)
+    fm = _area_beyond(pts, proj, m)
+    # f(s) = fa + c1 (s - a) + c2 (s - a)(s - b) through (a, fa), (m, fm), (b, fb)
+    c1 = (fb - fa) / (b - a)
+    c2 = (fm - fa - c1 * (m - a)) / ((m - a) * (m - b))
+    # solve c2 u^2 + (c1 - c2 (b - a)) u + (fa - target) = 0 for u = s - a in [0, b - a]
+    qa, qb, qc = c2, c1 - c2 * (b - a), fa - target
+    if abs(qa) < 1e-15 * max(abs(qb), 1e-300):
+        u = -qc / qb
+    else:
+        disc = math.sqrt(max(qb * qb - 4.0 * qa * qc, 0.0))
+        # the numerically stable root pair; keep the one inside the interval
+        q = -0.5 * (qb + math.copysign(disc, qb))
+        roots = [r for r in ((q / qa) if qa else math.inf, (qc / q) if q else math.inf) if math.isfinite(r)]
+        u = min(roots, key=lambda r: max(-r, r - (b - a), 0.0))
+    return a + min(max(u, 0.0), b - a)
 
 
 def crushed_outlines(wa: np.ndarray, wb: np.ndarray, center: np.ndarray, normal: np.ndarray,
