@@ -183,6 +183,7 @@ def posterior_rows(doc: dict) -> list[dict]:
             "half_width_pct": 50.0 * (sp["p95"] - sp["p05"]) / meas if meas else None,
             "covered": bool(sp["p05"] <= meas <= sp["p95"]), "fit_share": doc["fit_share"],
             "moves_with": None if top is None else [top["unknown"], top["correlation"]],
+            "misfit_scale": (doc["unknowns"].get("misfit_scale") or {}).get("median"),
             "lock_states": [[m["wheels"], m["probability"]] for m in doc["modes"]],
             "likelihood_calls": doc["diagnostics"]["likelihood_calls"], "wall_time_s": doc["wall_time_s"],
         })
@@ -199,12 +200,13 @@ def posterior_summary(rows: list[dict]) -> dict:
 def posterior_markdown(rows: list[dict], s: dict) -> str:
     """The posterior coverage table as markdown."""
     out = ["### Posterior: does the 5-95 % interval hold the test speed?\n",
-           "| scenario | car | test km/h | median km/h | 5-95 % km/h | half-width % | mass that fits | moves most with | holds the test speed |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "| scenario | car | test km/h | median km/h | 5-95 % km/h | half-width % | mass that fits | error scale s | moves most with | holds the test speed |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         mw = "-" if not r["moves_with"] else f"{r['moves_with'][0]} ({r['moves_with'][1]:+.2f})"
         out.append(f"| {r['scenario']} | {r['vehicle']} | {_f(r['measured_speed_kmh'])} | {_f(r['median_kmh'])} | "
-                   f"{r['p05_kmh']:.1f} - {r['p95_kmh']:.1f} | {_f(r['half_width_pct'])} | {r['fit_share']:.0%} | {mw} | "
+                   f"{r['p05_kmh']:.1f} - {r['p95_kmh']:.1f} | {_f(r['half_width_pct'])} | {r['fit_share']:.0%} | "
+                   f"{_f(r.get('misfit_scale'))} | {mw} | "
                    f"{'yes' if r['covered'] else 'no'} |")
     h = s["median_half_width_pct"]
     out.append(f"\n{s['covered']} of {s['cars']} cars inside their 5-95 % interval; median half-width "

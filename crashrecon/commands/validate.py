@@ -28,6 +28,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--posterior", action="store_true",
                    help="also sample each scenario's posterior (nested sampling, default settings) and say whether "
                         "its 5-95 %% interval holds each test speed")
+    p.add_argument("--likelihood", choices=("normal", "scaled"), default=None,
+                   help="--posterior: the likelihood (see uncertainty --likelihood)")
     p.add_argument("--seed", type=int, default=1, help="seed of the uncertainty studies and posteriors (default 1)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, metavar="K",
@@ -51,6 +53,8 @@ def run(args) -> int:
     skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]
     opts = SearchOptions(config=SimConfig(crush=args.crush))
+    if args.likelihood is not None and not args.posterior:
+        raise UsageError("--likelihood: only with --posterior")
     if args.posterior and "forward" not in methods:
         raise UsageError(f"--posterior: needs the forward method (--method {args.method} leaves it out)")
     engine = dask_engine(args) if (args.workers or args.scheduler or args.uncertainty or args.posterior) else None
@@ -73,7 +77,8 @@ def run(args) -> int:
     if args.posterior:
         post_summary = validate.posterior_summary(post_rows)
         md += "\n" + validate.posterior_markdown(post_rows, post_summary)
-        doc["posterior"] = {"seed": args.seed, "rows": post_rows, "summary": post_summary}
+        doc["posterior"] = {"seed": args.seed, "likelihood": (args.likelihood or "default"), "rows": post_rows,
+                            "summary": post_summary}
     print()
     print(md)
     for s in skipped:
@@ -151,12 +156,15 @@ def _coverage(args, engine, usable, results: dict, opts) -> list[dict]:
 def _posterior_coverage(args, engine, usable, results: dict, opts) -> list[dict]:
     """The posterior of each scenario around its forward reconstruction, and whether each
     5-95 % interval holds the test speed (a row per car)."""
+    from search.posterior import SamplerOptions  # noqa: PLC0415
+
     from .. import posterior_study, validate  # noqa: PLC0415
 
+    sampler = SamplerOptions() if args.likelihood is None else SamplerOptions(likelihood=args.likelihood)
     rows = []
     for scn in usable:
         with progress(args, f"{scn.name} posterior", "call") as bar:
-            st = posterior_study.run_posterior_study(scn, engine, args.seed, options=opts,
+            st = posterior_study.run_posterior_study(scn, engine, args.seed, options=opts, sampler=sampler,
                                                      nominal=results[(scn.source, "forward")], call_progress=bar)
         doc = posterior_study.posterior_dict(st)
         rows += validate.posterior_rows(doc)
