@@ -117,14 +117,7 @@ def build_uncertainty(doc: dict, chart_png: bytes | None, nominal_doc: dict, pla
     if doc.get("modes"):
         out.append("<p>Lock states that fit, per start: " + ", ".join(
             f"{_e(m['wheels'])} in {m['samples']} samples" for m in doc["modes"]) + ".</p>")
-    notes = doc.get("notes") or []
-    if notes:
-        out.append("<h2>What the ranges mean</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
-    out.append("<h2>Nominal reconstruction</h2>")
-    out.append(verdict_paragraph(nominal_doc))
-    out += _result_body(nominal_doc, plate_png, animation_gif)
-    out.append("</body></html>")
-    return "\n".join(x for x in out if x)
+    return _study_tail(out, doc, "What the ranges mean", nominal_doc, plate_png, animation_gif)
 
 
 TOP_CORRELATIONS = 5
@@ -212,14 +205,7 @@ def build_posterior(doc: dict, chart_png: bytes | None, nominal_doc: dict, plate
                              _num(r.get("correlation"), 2, f"vehicles.{vid}.correlations.{k}.correlation")]))
         out.append("</table>")
     out.append(_image(chart_png, "image/png", "speed histograms and corner plot of the posterior draws"))
-    notes = doc.get("notes") or []
-    if notes:
-        out.append("<h2>What the intervals mean</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
-    out.append("<h2>Nominal reconstruction</h2>")
-    out.append(verdict_paragraph(nominal_doc))
-    out += _result_body(nominal_doc, plate_png, animation_gif)
-    out.append("</body></html>")
-    return "\n".join(x for x in out if x)
+    return _study_tail(out, doc, "What the intervals mean", nominal_doc, plate_png, animation_gif)
 
 
 def _posterior_wheels(doc: dict) -> list[str]:
@@ -281,6 +267,19 @@ def _posterior_unknowns(doc: dict) -> list[str]:
         out.append(_row([f"<td>{_e(name)}</td>"] + [_num(u.get(k), 3, f"unknowns.{name}.{k}")
                                                     for k in ("median", "p05", "p95")]))
     return out + ["</table>"]
+
+
+def _study_tail(out: list[str], doc: dict, notes_title: str, nominal_doc: dict, plate_png: bytes | None,
+                animation_gif: bytes | None) -> str:
+    """A study page's notes, then the nominal reconstruction it started from; the page's text."""
+    notes = doc.get("notes") or []
+    if notes:
+        out.append(f"<h2>{_e(notes_title)}</h2><ul>" + "".join(f"<li>{_e(n)}</li>" for n in notes) + "</ul>")
+    out.append("<h2>Nominal reconstruction</h2>")
+    out.append(verdict_paragraph(nominal_doc))
+    out += _result_body(nominal_doc, plate_png, animation_gif)
+    out.append("</body></html>")
+    return "\n".join(x for x in out if x)
 
 
 def _speeds(doc: dict) -> str:

@@ -37,7 +37,6 @@ from .common import SearchOptions
 from .evidence import MISSING_SECOND_IMPACT
 from .prior_model import PriorSpec, PriorTransform, log_prior, prior_specs
 from .problem import Problem
-from .uncertainty import wheel_bits
 
 MISFIT_SCALE = "misfit_scale"
 MISFIT_SCALE_BOUNDS = (1.0, 30.0)

@@ -118,38 +118,7 @@ def run_posterior(args) -> int:
             result = posterior_study.run_posterior_study(scn, engine, args.seed, wheels, opts, so,
                                                          nominal_progress=bar, call_progress=cbar)
     doc = posterior_study.posterior_dict(result)
-    for line in posterior_study.format_posterior(doc):
-        print(line)
-    for n in doc["notes"]:
-        print(f"note: {n}")
-    _write_posterior(args, doc, result)
-    return 0
-
-
-def _write_posterior(args, doc: dict, result) -> None:
-    """The posterior's files, then the lines that say so."""
-    with Outputs() as out:
-        said = []
-        if args.json:
-            report.write_json(out.stage(args.json), doc)
-            said.append(f"wrote {args.json}")
-        if args.png or args.report:
-            chart = posterior_chart(doc, out.stage(args.png) if args.png else None)
-        if args.png:
-            said.append(f"wrote {args.png}")
-        if args.report:
-            from .. import html_report  # noqa: PLC0415
-
-            r = result.nominal
-            title = f"{r.scenario.name} (nominal forward reconstruction, {r.verdict.replace('_', ' ')})"
-            plate, gif = page_pictures(args, r.trajectory, measured(r.scenario), title, r.speeds_kmh,
-                                       evidence(r.scenario))
-            page = html_report.build_posterior(report.finite(doc), chart,
-                                               report.finite(report.reconstruction_dict(r)), plate, gif)
-            report.write_text(out.stage(args.report), page)
-            said.append(f"wrote {args.report}")
-    for line in said:
-        print(line)
+    return _finish(args, doc, result, posterior_study.format_posterior(doc), posterior_chart, "build_posterior")
 
 
 def posterior_chart(doc: dict, path: Path | None) -> bytes:
@@ -189,43 +158,39 @@ def run_inputs(args) -> int:
             result = study.run_study(scn, engine, args.samples, args.seed, wheels, opts,
                                      nominal_progress=bar, sample_progress=sbar)
     doc = study.study_dict(result)
-    for line in study.format_study(doc):
+    return _finish(args, doc, result, study.format_study(doc), study_chart, "build_uncertainty")
+
+
+def _finish(args, doc: dict, result, lines: list[str], chart_fn, page_builder: str) -> int:
+    """Print a result's lines and notes, write its files (JSON, chart, page), then say so."""
+    from .. import html_report  # noqa: PLC0415
+
+    for line in lines:
         print(line)
     for n in doc["notes"]:
         print(f"note: {n}")
-    _write(args, doc, result)
-    return 0
-
-
-def _write(args, doc: dict, result) -> None:
-    """The study's files, then the lines that say so."""
     with Outputs() as out:
         said = []
         if args.json:
             report.write_json(out.stage(args.json), doc)
             said.append(f"wrote {args.json}")
         if args.png or args.report:
-            chart = study_chart(doc, out.stage(args.png) if args.png else None)
+            chart = chart_fn(doc, out.stage(args.png) if args.png else None)
         if args.png:
             said.append(f"wrote {args.png}")
         if args.report:
-            said += _write_study_report(args, out, doc, result, chart)
+            # the page ends with the nominal reconstruction, its plate and animation
+            r = result.nominal
+            title = f"{r.scenario.name} (nominal forward reconstruction, {r.verdict.replace('_', ' ')})"
+            plate, gif = page_pictures(args, r.trajectory, measured(r.scenario), title, r.speeds_kmh,
+                                       evidence(r.scenario))
+            page = getattr(html_report, page_builder)(report.finite(doc), chart,
+                                                      report.finite(report.reconstruction_dict(r)), plate, gif)
+            report.write_text(out.stage(args.report), page)
+            said.append(f"wrote {args.report}")
     for line in said:
         print(line)
-
-
-def _write_study_report(args, out: Outputs, doc: dict, result, chart: bytes) -> list[str]:
-    """The study's page: ranges, inputs, sensitivities and ``chart``, then the nominal
-    reconstruction with its plate and animation."""
-    from .. import html_report  # noqa: PLC0415
-
-    r = result.nominal
-    title = f"{r.scenario.name} (nominal forward reconstruction, {r.verdict.replace('_', ' ')})"
-    plate, gif = page_pictures(args, r.trajectory, measured(r.scenario), title, r.speeds_kmh, evidence(r.scenario))
-    page = html_report.build_uncertainty(report.finite(doc), chart, report.finite(report.reconstruction_dict(r)),
-                                         plate, gif)
-    report.write_text(out.stage(args.report), page)
-    return [f"wrote {args.report}"]
+    return 0
 
 
 def study_chart(doc: dict, path: Path | None) -> bytes:
