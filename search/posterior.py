@@ -41,6 +41,8 @@ from .problem import Problem
 MISFIT_SCALE = "misfit_scale"
 MISFIT_SCALE_BOUNDS = (1.0, 30.0)
 """The scaled likelihood's prior range of ``s`` (errors from 1 to 30 tolerances)."""
+MIN_LIVE_PER_UNKNOWN = 2
+"""Nested sampling uses at least this many live points per unknown, plus one."""
 LOCKED_BRAKE = 0.9
 """A wheel counts as locked when its brake factor is at least this (the prior's locked peak)."""
 
@@ -260,7 +262,8 @@ def _dynesty_mode(plan: PosteriorPlan, mode: int, pool, on_calls=None) -> ModePo
     so = plan.sampler
     rng = np.random.default_rng([plan.seed, mode])
     ndim = len(plan.names)
-    sampler = dynesty.NestedSampler(Likelihood(plan, mode), PriorTransform(plan.specs), ndim, nlive=so.live_points,
+    nlive = max(so.live_points, MIN_LIVE_PER_UNKNOWN * ndim + 1)  # fewer cannot span the unknowns' space
+    sampler = dynesty.NestedSampler(Likelihood(plan, mode), PriorTransform(plan.specs), ndim, nlive=nlive,
                                     bound="multi", sample=so.method, rstate=rng, pool=pool, queue_size=so.batch,
                                     use_pool={"prior_transform": False}, blob=True)
     seen = [0]
@@ -282,7 +285,7 @@ def _dynesty_mode(plan: PosteriorPlan, mode: int, pool, on_calls=None) -> ModePo
     blob = np.asarray(r.blob, float).reshape(len(w), 2)
     return ModePosterior(plan.modes[mode], np.asarray(r.samples), w, blob[:, 0] > 0.5, blob[:, 1], int(np.sum(r.ncall)),
                          float(r.logz[-1]), float(r.logzerr[-1]),
-                         {"iterations": int(r.niter), "efficiency_pct": float(r.eff),
+                         {"iterations": int(r.niter), "efficiency_pct": float(r.eff), "live_points": nlive,
                           "stopped_at_call_limit": bool(np.sum(r.ncall) >= so.max_calls)})
 
 

@@ -123,6 +123,10 @@ def posterior_notes(summary: dict, modes_offered: int, wheels_inferred: bool = T
     if wheels_inferred and not summary["diagnostics"].get("brake_factors"):
         out.append("lock-state combinations other than those sampled are taken to have negligible posterior mass "
                    "(they fitted worse in the forward screening)")
+    raised = {m["diagnostics"].get("live_points") for m in summary["modes"]} - {None, summary["sampler"]["live_points"]}
+    if raised and summary["sampler"]["name"] == "dynesty":
+        out.append(f"{max(raised)} live points were used instead of {summary['sampler']['live_points']}: nested "
+                   "sampling needs more than two per unknown")
     short = [m["wheels"] for m in summary["modes"] if m["diagnostics"].get("stopped_at_call_limit")]
     if short:
         out.append(f"the sampling of {', '.join(short)} stopped at its call limit before the evidence converged "
