@@ -30,15 +30,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.first_impact import SimulationError
+from sim.inputs import varied_inputs, with_values
 from sim.scenario import Scenario
 from sim.world import World
 
 from .common import SearchOptions
 from .evidence import MISSING_SECOND_IMPACT
-from .prior_model import PriorSpec, PriorTransform, log_prior, prior_specs
+from .prior_model import PriorSpec, PriorTransform, input_spec, log_prior, prior_specs
 from .problem import Problem
 
 MISFIT_SCALE = "misfit_scale"
+INPUT_PREFIX = "input."
 MISFIT_SCALE_BOUNDS = (1.0, 30.0)
 """The scaled likelihood's prior range of ``s`` (errors from 1 to 30 tolerances)."""
 MIN_LIVE_PER_UNKNOWN = 2
@@ -71,6 +74,9 @@ class SamplerOptions:
     discarded as burn-in)."""
     max_modes: int = 3
     """Lock-state combinations sampled, best first."""
+    with_inputs: bool = False
+    """Make the assumed inputs that vary (friction, masses, ...: their distributions, format
+    v1.1) unknowns too; the measured rest poses' spread is the likelihood's already."""
     likelihood: str = "normal"
     """"normal": each error normal with sd its tolerance; "scaled": sd ``s`` times the
     tolerance with the scale ``s`` an unknown (log-uniform on ``MISFIT_SCALE_BOUNDS``), so that a
@@ -101,9 +107,14 @@ class PosteriorPlan:
         return bool(self.names) and self.names[-1] == MISFIT_SCALE
 
     @property
+    def inputs(self) -> tuple[str, ...]:
+        """The assumed inputs that are unknowns (names as in :func:`sim.inputs.varied_inputs`)."""
+        return tuple(n[len(INPUT_PREFIX):] for n in self.names if n.startswith(INPUT_PREFIX))
+
+    @property
     def problem_names(self) -> tuple[str, ...]:
-        """The unknowns of the forward problem (all but the likelihood's scale)."""
-        return self.names[:-1] if self.scaled else self.names
+        """The unknowns of the forward problem (all but the assumed inputs and the scale)."""
+        return tuple(n for n in self.names if n != MISFIT_SCALE and not n.startswith(INPUT_PREFIX))
 
 
 _PROBLEMS: dict[tuple[str, int], Problem] = {}
@@ -147,15 +158,26 @@ class Likelihood:
         self.plan, self.mode = plan, mode
 
     def __call__(self, x) -> tuple[float, np.ndarray]:
-        p = _problem(self.plan, self.mode)
+        plan = self.plan
         x = np.asarray(x, float)
-        fit, tr = p.fit(x[:-1] if self.plan.scaled else x)
+        k = len(plan.problem_names)
+        if plan.inputs:
+            # the scenario at these inputs: its own world (no cache: every point differs)
+            scn = with_values(plan.scenario, dict(zip(plan.inputs, (float(v) for v in x[k:k + len(plan.inputs)]))))
+            try:
+                p = Problem(World(scn, plan.options.config), plan.modes[self.mode], plan.options,
+                            brake_cars=plan.brake_cars)
+            except SimulationError:
+                return -math.inf, np.array([0.0, math.inf])
+        else:
+            p = _problem(plan, self.mode)
+        fit, tr = p.fit(x[:k])
         chi2 = chi_square(self.plan.scenario, fit)
         if tr is not None and any(e.energy_gained_j > 0.0 for e in tr.impacts):
             chi2 = math.inf
         if not math.isfinite(chi2):
             logl = -math.inf
-        elif self.plan.scaled:
+        elif plan.scaled:
             logl = scaled_log_likelihood(chi2, len(fit.residuals) + len(fit.mark_residuals), float(x[-1]))
         else:
             logl = -0.5 * chi2
@@ -205,6 +227,13 @@ def plan_posterior(reconstruction, options: SearchOptions, seed: int,
                 starts[t.wheels] = dict(t.unknowns)
     p = Problem(world, modes[0], options, brake_cars=brake_cars)
     names, specs = p.names, prior_specs(p.names, p.bounds, p.prior_sd)
+    inputs = ()
+    if sampler.with_inputs:
+        # the rest poses' spread is the likelihood's; impact poses are unknowns of their own with --fit-poses
+        inputs = tuple(d for d in varied_inputs(scn) if ".rest." not in d.name
+                       and not (options.fit_poses and ".impact." in d.name))
+        names += tuple(INPUT_PREFIX + d.name for d in inputs)
+        specs += tuple(input_spec(d) for d in inputs)
     if sampler.likelihood == "scaled":
         names += (MISFIT_SCALE,)
         specs += (PriorSpec(MISFIT_SCALE, "loguniform", *MISFIT_SCALE_BOUNDS),)
@@ -217,7 +246,7 @@ def plan_posterior(reconstruction, options: SearchOptions, seed: int,
         for k, n in enumerate(p.names):
             if n in vals:
                 x[k] = vals[n]
-        x = tuple(float(v) for v in p.clip(x))
+        x = tuple(float(v) for v in p.clip(x)) + tuple(float(d.nominal) for d in inputs)
         if sampler.likelihood == "scaled":
             # the forward answer's own misfit per error, as a start
             n = 6 + sum(v.second_impact_mark is not None for v in scn.vehicles)
@@ -302,6 +331,8 @@ def _emcee_mode(plan: PosteriorPlan, mode: int, pool, on_calls=None) -> ModePost
     x0 = np.array(plan.starts[mode])
     lo, hi = np.array([(s.lo, s.hi) for s in plan.specs]).T
     scale = 0.1 * np.abs(p.steps(x0[:len(plan.problem_names)]))
+    scale = np.append(scale, [0.1 * (s.sd if s.kind == "normal" else s.hi - s.lo)
+                              for s in plan.specs[len(plan.problem_names):len(plan.problem_names) + len(plan.inputs)]])
     if plan.scaled:
         scale = np.append(scale, 0.1 * x0[-1])
     init = np.clip(x0 + scale * rng.standard_normal((nw, ndim)), lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))

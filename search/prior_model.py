@@ -27,14 +27,16 @@ BRAKE_GRID = 4001
 @dataclass(frozen=True)
 class PriorSpec:
     """One unknown's prior: ``"uniform"`` on [lo, hi], ``"loguniform"`` on [lo, hi] (lo > 0),
-    ``"normal"`` (mean 0, ``sd``) truncated to [lo, hi], or ``"brake"`` (the brake-factor mixture
-    on [0, 1])."""
+    ``"normal"`` (``mean``, ``sd``) truncated to [lo, hi], or ``"brake"`` (the brake-factor
+    mixture on [0, 1])."""
 
     name: str
     kind: str
     lo: float
     hi: float
     sd: float = math.inf
+    mean: float = 0.0
+    """The normal prior's mean (the scenario's value of an assumed input; 0 for an offset)."""
 
     def transform(self, u: float) -> float:
         """The value at quantile ``u`` in [0, 1]."""
@@ -43,8 +45,8 @@ class PriorSpec:
         if self.kind == "loguniform":
             return float(self.lo * (self.hi / self.lo) ** u)
         if self.kind == "normal":
-            a, b = ndtr(self.lo / self.sd), ndtr(self.hi / self.sd)
-            return float(min(max(self.sd * ndtri(a + u * (b - a)), self.lo), self.hi))
+            a, b = ndtr((self.lo - self.mean) / self.sd), ndtr((self.hi - self.mean) / self.sd)
+            return float(min(max(self.mean + self.sd * ndtri(a + u * (b - a)), self.lo), self.hi))
         grid, cdf = _brake_table()
         return float(np.interp(u, cdf, grid))
 
@@ -57,8 +59,8 @@ class PriorSpec:
         if self.kind == "loguniform":
             return -math.log(x * math.log(self.hi / self.lo))
         if self.kind == "normal":
-            mass = ndtr(self.hi / self.sd) - ndtr(self.lo / self.sd)
-            return -0.5 * (x / self.sd) ** 2 - math.log(self.sd * math.sqrt(2 * math.pi) * mass)
+            mass = ndtr((self.hi - self.mean) / self.sd) - ndtr((self.lo - self.mean) / self.sd)
+            return -0.5 * ((x - self.mean) / self.sd) ** 2 - math.log(self.sd * math.sqrt(2 * math.pi) * mass)
         return math.log(brake_prior_density(x) / _brake_mass())
 
     def text(self) -> str:
@@ -68,13 +70,14 @@ class PriorSpec:
         if self.kind == "loguniform":
             return f"{self.name} log-uniform {self.lo:g}..{self.hi:g}"
         if self.kind == "normal":
-            return f"{self.name} normal sd {self.sd:g} in {self.lo:g}..{self.hi:g}"
+            around = f"mean {self.mean:g} " if self.mean else ""
+            return f"{self.name} normal {around}sd {self.sd:g} in {self.lo:g}..{self.hi:g}"
         return f"{self.name} brake mixture (locked / rolling / dragging)"
 
     def as_json(self) -> dict:
         """Plain values for a result file."""
         return {"name": self.name, "kind": self.kind, "lo": self.lo, "hi": self.hi,
-                "sd": self.sd if math.isfinite(self.sd) else None, "text": self.text()}
+                "sd": self.sd if math.isfinite(self.sd) else None, "mean": self.mean, "text": self.text()}
 
 
 @lru_cache(maxsize=1)
@@ -126,3 +129,10 @@ def log_prior(specs: tuple[PriorSpec, ...], x: np.ndarray) -> float:
         if total == -math.inf:
             return total
     return total
+
+
+def input_spec(d) -> PriorSpec:
+    """The prior of an assumed input from its distribution (:class:`sim.inputs.Distribution`)."""
+    if d.kind == "uniform":
+        return PriorSpec(f"input.{d.name}", "uniform", float(d.a), float(d.b))
+    return PriorSpec(f"input.{d.name}", "normal", float(d.lo), float(d.hi), float(d.b), float(d.a))

@@ -239,3 +239,17 @@ def test_a_scaled_plan_adds_the_scale_as_its_last_unknown(case):
     logl, blob = Likelihood(plan, 0)(x)
     n = 6  # no marks in a calibration case
     assert logl == pytest.approx(-0.5 * blob[1] / x[-1] ** 2 - n * math.log(x[-1]))
+
+
+def test_the_assumed_inputs_as_unknowns_leave_the_likelihood_alone_at_their_nominal_values(case, case_plan):
+    nominal = reconstruct_forward(case.scenario, SearchOptions(max_evaluations=300))
+    plan = plan_posterior(nominal, SearchOptions(), 5, dataclasses.replace(QUICK, with_inputs=True))
+    assert plan.inputs == ("road.friction", "A.mass", "B.mass")  # the defaults; rest poses are the likelihood's
+    assert plan.specs[plan.names.index("input.road.friction")].kind == "uniform"
+    x = np.array(plan.starts[0])
+    k = len(plan.problem_names)
+    assert Likelihood(plan, 0)(x)[0] == pytest.approx(Likelihood(case_plan, 0)(x[:k])[0], rel=1e-12)
+    # a lighter car A, everything else the same, moves the rest poses: the likelihood changes
+    y = x.copy()
+    y[plan.names.index("input.A.mass")] *= 0.97
+    assert Likelihood(plan, 0)(y)[0] != Likelihood(plan, 0)(x)[0]

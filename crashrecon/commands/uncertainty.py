@@ -38,6 +38,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--likelihood", choices=("normal", "scaled"), default=None,
                    help="--method posterior: each error normal with sd its tolerance (normal), or sd s x the "
                         f"tolerance with s unknown (scaled; default {SamplerOptions.likelihood})")
+    p.add_argument("--with-inputs", action="store_true",
+                   help="--method posterior: the assumed inputs that vary (friction, masses, ...; their distributions "
+                        "as priors) are unknowns too")
     p.add_argument("--fit-sideslip", action="store_true", help="--method posterior: directions of travel are unknowns")
     p.add_argument("--fit-poses", action="store_true", help="--method posterior: impact poses are unknowns")
     p.add_argument("--fit-brakes", action="store_true",
@@ -61,8 +64,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
     return p
 
 
-POSTERIOR_ONLY = ("sampler", "live_points", "max_calls", "modes", "likelihood", "fit_sideslip", "fit_poses",
-                  "fit_brakes")
+POSTERIOR_ONLY = ("sampler", "live_points", "max_calls", "modes", "likelihood", "with_inputs", "fit_sideslip",
+                  "fit_poses", "fit_brakes")
 LIMITS = {"live_points": (10, 2000), "max_calls": (100, 10_000_000), "modes": (1, 16)}
 
 
@@ -81,7 +84,7 @@ def run(args) -> int:
 
 def sampler_options(args) -> SamplerOptions:
     """The sampler the flags ask for, each value checked."""
-    kw = {"sampler": args.sampler}
+    kw = {"sampler": args.sampler, "with_inputs": args.with_inputs}
     if args.likelihood is not None:
         kw["likelihood"] = args.likelihood
     for k, (lo, hi) in LIMITS.items():
