@@ -16,11 +16,12 @@ conservation of momentum (no restitution or impact centre needed as input)."""
 
 
 def reconstruct(scenario, method: str = "forward", options: SearchOptions | None = None,
-                wheels: dict[str, tuple[bool, ...]] | None = None, progress=None) -> Reconstruction:
+                wheels: dict[str, tuple[bool, ...]] | None = None, progress=None, pool=None) -> Reconstruction:
     """Reconstruct ``scenario`` with ``method`` (one of :data:`METHODS`).
 
     ``wheels`` gives lock states per car id where the scenario leaves them unknown (the others
-    are inferred); ``progress`` is a tqdm-like bar or ``None``.
+    are inferred); ``progress`` is a tqdm-like bar or ``None``; ``pool`` (a ``map(fn, items)``)
+    scores the forward search's global stage on its workers.
     """
     from .forward import reconstruct_forward  # noqa: PLC0415 - the methods import this package
     from .momentum import reconstruct_momentum  # noqa: PLC0415
@@ -30,6 +31,8 @@ def reconstruct(scenario, method: str = "forward", options: SearchOptions | None
     if run is None:
         raise SearchError(f"method {method!r}: use {', '.join(METHODS)}")
     check_can_start(scenario)
+    if pool is not None and method == "forward":
+        return run(scenario, options or SearchOptions(), wheels, progress=progress, pool=pool)
     return run(scenario, options or SearchOptions(), wheels, progress=progress)
 
 

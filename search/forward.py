@@ -163,8 +163,8 @@ def speed_interval(problem: Problem, x: np.ndarray, i: int, step_kmh: float = 0.
 class _LockSearch:
     """Searches of one scenario over lock-state combinations, counting every simulation."""
 
-    def __init__(self, world: World, opts: SearchOptions, tick):
-        self.world, self.opts, self.tick = world, opts, tick
+    def __init__(self, world: World, opts: SearchOptions, tick, pool=None):
+        self.world, self.opts, self.tick, self.pool = world, opts, tick, pool
         self.evaluations = 0
         self.trials: list[WheelTrial] = []
         self.results: dict = {}
@@ -213,7 +213,7 @@ class _LockSearch:
                 start = x1
         if self.opts.global_method != "none":
             xg, fg = global_search(p, start, self.opts.global_evaluations, self.opts.global_method,
-                                   self.opts.seed, self.tick)
+                                   self.opts.seed, self.tick, self.pool)
             if fg is not None and fg.objective < p.fit(start)[0].objective:
                 start = xg
         x, fit = nelder_mead(p, start, self.opts.max_evaluations, self.tick)
@@ -245,8 +245,9 @@ class _LockSearch:
 
 
 def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
-                        wheels: dict[str, tuple[bool, ...]] | None = None, progress=None) -> Reconstruction:
-    """Forward Nelder-Mead reconstruction (the main method)."""
+                        wheels: dict[str, tuple[bool, ...]] | None = None, progress=None, pool=None) -> Reconstruction:
+    """Forward Nelder-Mead reconstruction (the main method); ``pool`` (a ``map(fn, items)``,
+    e.g. the Dask engine's) scores the global stage's generations on its workers."""
     check_can_start(scn)
     t0 = time.perf_counter()
     world = World(scn, opts.config)
@@ -257,7 +258,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     if progress is not None:
         progress.total = (len(combos) * screen_cost if len(combos) > 1 else 0) + \
             min(len(combos), opts.screen_keep) * (opts.max_evaluations + grid + 2)
-    search = _LockSearch(world, opts, tick)
+    search = _LockSearch(world, opts, tick, pool)
     notes = []
     started = _start_from_momentum(scn, opts, wheels, search, notes) if opts.start == "momentum" else False
     if not started:

@@ -24,10 +24,13 @@ def unit_box(problem):
     return lo, hi - lo
 
 
-def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", seed: int = 1, tick=None):
+def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", seed: int = 1, tick=None,
+                  pool=None):
     """The best point the global optimiser finds in ``budget`` simulations, started around
-    ``x0``; returns ``(x, Fit)``. Every simulation goes through ``problem.fit`` (so the problem
-    keeps the best point any stage evaluated)."""
+    ``x0``; returns ``(x, Fit)``. Each generation is scored at once: in this process through
+    ``problem.fit``, or with ``pool`` (a ``map(fn, items)``, e.g. the Dask engine's) on its
+    workers; either way the problem keeps the best point any stage evaluated, and the answer is
+    the same."""
     if method not in GLOBAL_METHODS:
         raise ValueError(f"global method {method!r}: use one of {', '.join(GLOBAL_METHODS)}")
     lo, span = unit_box(problem)
@@ -35,17 +38,26 @@ def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", see
     best = [np.inf, None, None]
     used = [0]
 
-    def f(u) -> float:
-        if used[0] >= budget:
-            return float("inf")  # the budget is spent: the optimiser may finish its generation
-        x = lo + np.clip(np.asarray(u, float), 0.0, 1.0) * span
-        fit = problem.fit(x)[0]
-        used[0] += 1
-        if tick:
-            tick()
-        if fit.objective < best[0]:
-            best[:] = [fit.objective, x, fit]
-        return float(fit.objective)
+    def scored(xs: list[np.ndarray]) -> list:
+        if pool is None:
+            return [problem.fit(x)[0] for x in xs]
+        fits = pool.map(problem.remote(), xs)
+        for x, fit in zip(xs, fits):
+            problem.record(x, fit)
+        return fits
+
+    def generation(us) -> list[float]:
+        """Objectives of a generation (points past the budget score infinity, unsimulated)."""
+        take = max(0, min(len(us), budget - used[0]))
+        xs = [lo + np.clip(np.asarray(u, float), 0.0, 1.0) * span for u in us[:take]]
+        fits = scored(xs)
+        used[0] += take
+        for x, fit in zip(xs, fits):
+            if tick:
+                tick()
+            if fit.objective < best[0]:
+                best[:] = [fit.objective, x, fit]
+        return [float(fit.objective) for fit in fits] + [float("inf")] * (len(us) - take)
 
     u0 = np.clip((np.asarray(x0, float) - lo) / span, 0.0, 1.0)
     if method == "cma":
@@ -61,15 +73,19 @@ def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", see
                                                           "popsize": popsize, "tolfun": 1e-4, "tolx": 1e-3})
             while not es.stop() and used[0] < budget:
                 pop = es.ask()
-                vals = [f(u) for u in pop]
-                es.tell(pop, vals)
+                es.tell(pop, generation(pop))
             start, popsize, run = rng.uniform(0.0, 1.0, n), 2 * popsize, run + 1
     else:
         from scipy.optimize import differential_evolution  # noqa: PLC0415
 
         popsize = max(2, min(15, budget // (8 * n)))
         maxiter = max(1, budget // (popsize * n) - 1)
-        differential_evolution(f, [(0.0, 1.0)] * n, x0=u0, popsize=popsize, maxiter=maxiter, seed=seed,
-                               polish=False, tol=0.0, init="sobol",
-                               updating="deferred")
+        # vectorized: scipy hands over a whole generation, as columns
+        def columns(us) -> np.ndarray:
+            us = np.asarray(us, float)
+            return np.array(generation(list((us[:, None] if us.ndim == 1 else us).T)))
+
+        differential_evolution(columns, [(0.0, 1.0)] * n, x0=u0,
+                               popsize=popsize, maxiter=maxiter, seed=seed, polish=False, tol=0.0, init="sobol",
+                               updating="deferred", vectorized=True)
     return best[1], best[2]

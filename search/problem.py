@@ -11,6 +11,8 @@ the priors' penalty (a MAP point).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import pickle
 
 import numpy as np
 
@@ -73,6 +75,7 @@ class Problem:
             names.append("centre_m.first")
             lo.append(world.first.plane_extent_m[0])
             hi.append(world.first.plane_extent_m[1])
+        self._fit_restitution, self._brake_cars = fit_restitution, tuple(brake_cars)
         fit_e = opts.fit_restitution if fit_restitution is None else fit_restitution
         self.e_fixed = {}
         specs = {"first": scn.impact, "second": scn.second_impact}
@@ -232,13 +235,45 @@ class Problem:
         pen = self.prior_penalty(x)
         if pen > 0.0 and fit.collision:
             fit = dataclasses.replace(fit, objective=fit.objective + pen, prior_penalty=pen)
+        self._keep_best(x, fit)
+        return fit, tr
+
+    def record(self, x: np.ndarray, fit: Fit) -> None:
+        """Count a point scored elsewhere (e.g. on a worker, by :class:`RemoteFit`)."""
+        self.evaluations += 1
+        self._keep_best(x, fit)
+
+    def _keep_best(self, x: np.ndarray, fit: Fit) -> None:
         if self.best is None or fit.objective < self.best[0]:
             self.best = (fit.objective, np.array(x, float), fit)
-        return fit, tr
+
+    def remote(self) -> "RemoteFit":
+        """This problem as a picklable ``x -> Fit`` for a pool's workers."""
+        return RemoteFit(self.scenario, self.wheels, self.opts, self._fit_restitution, self._brake_cars)
 
     def clip(self, x: np.ndarray) -> np.ndarray:
         """Project onto the bounds."""
         return np.array([min(max(xi, lo), hi) for xi, (lo, hi) in zip(x, self.bounds)])
+
+
+_REMOTE: dict[bytes, Problem] = {}
+
+
+class RemoteFit:
+    """A search problem as a picklable ``x -> Fit``: a worker builds the problem once (its world
+    included) and scores every point sent to it, exactly as the problem itself would."""
+
+    def __init__(self, scenario, wheels, opts: SearchOptions, fit_restitution, brake_cars):
+        self.args = (scenario, wheels, opts, fit_restitution, brake_cars)
+        self.key = hashlib.sha256(pickle.dumps(self.args)).digest()
+
+    def __call__(self, x) -> Fit:
+        if self.key not in _REMOTE:
+            if len(_REMOTE) > 16:
+                _REMOTE.clear()
+            scn, wheels, opts, fit_e, brake_cars = self.args
+            _REMOTE[self.key] = Problem(World(scn, opts.config), wheels, opts, fit_e, brake_cars)
+        return _REMOTE[self.key].fit(np.asarray(x, float))[0]
 
 
 def moved_notes(p: Problem, x: np.ndarray) -> list[str]:

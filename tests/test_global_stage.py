@@ -68,3 +68,27 @@ def test_a_reconstruction_with_the_global_stage_recovers_a_simulated_case(rear_e
     for vid, s in speeds.items():
         assert r.speeds_kmh[vid] == pytest.approx(s, abs=0.5)
     assert r.assumptions["global_stage"] == {"method": "cma", "evaluations": 150, "seed": 1}
+
+
+@pytest.mark.parametrize("method", ["cma", "de"])
+def test_the_global_stage_on_dask_workers_gives_the_same_answer(rear_end, method):
+    from crashrecon.engine import Engine
+
+    scn, _ = made_by_simulator(rear_end, {"A": 55.0, "B": 20.0}, {"A": LOCKED, "B": LOCKED}, (0.1, 0.0))
+    opts = SearchOptions(global_method=method, global_evaluations=60, max_evaluations=60)
+    here = reconstruct_forward(scn, opts)
+    with Engine(workers=2) as eng:
+        there = reconstruct_forward(scn, opts, pool=eng.pool())
+    assert here.speeds_kmh == there.speeds_kmh and here.fit.objective == there.fit.objective
+    assert here.evaluations == there.evaluations
+
+
+def test_workers_without_a_global_stage_are_refused(capsys):
+    import os
+
+    from crashrecon.cli import main
+    from conftest import SCENARIOS
+
+    rc = main(["reconstruct", os.path.join(SCENARIOS, "jari_t3.toml"), "--workers", "2", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--workers: only with --global" in err and len(err.strip().splitlines()) == 1

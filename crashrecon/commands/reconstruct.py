@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 
 from sim.world import CRUSH_MODES, SimConfig, World
 
 from .. import report
 from ..outputs import Outputs
-from .common import (CRUSH_HELP, ENGINE_HELP, PYMUNK_DT_S, SIDESLIP_DEG, UsageError, check_frames, number,
-                     parse_wheels, per_car, progress, scenario_for_search, warn)
+from .common import (CRUSH_HELP, ENGINE_HELP, PYMUNK_DT_S, SIDESLIP_DEG, UsageError, check_frames, dask_engine,
+                     number, parse_wheels, per_car, progress, scenario_for_search, warn)
 from .media import add_media_flags, evidence, measured, write_media, write_report
 
 
@@ -46,6 +47,10 @@ def add_parser(sub) -> argparse.ArgumentParser:
                         "evolution) over every unknown inside its bounds (default none)")
     p.add_argument("--global-evaluations", type=int, metavar="N", default=600,
                    help="simulations of the global stage per lock-state combination (default 600)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, metavar="K",
+                   help="score the global stage's generations on a local Dask cluster of K workers")
+    g.add_argument("--scheduler", metavar="ADDRESS", help="... on an existing Dask cluster (tcp://host:8786)")
     p.add_argument("--fixed-restitution", action="store_true",
                    help="use the midpoints of restitution ranges instead of fitting them")
     p.add_argument("--crush", choices=CRUSH_MODES, default="split", help=CRUSH_HELP)
@@ -66,8 +71,13 @@ def run(args) -> int:
     wheels = per_car(args.wheels, "--wheels", scn, parse_wheels)
     opts = _options(args, scn)
     warn(scn, World(scn, opts.config).first)  # the impact poses must touch before anything starts
-    with progress(args, f"{scn.name} {args.method}") as bar:
-        r = reconstruct(scn, args.method, opts, wheels, progress=bar)
+    engine = dask_engine(args) if (args.workers is not None or args.scheduler is not None) else None
+    with engine or contextlib.nullcontext():
+        if engine is not None:
+            print(f"{scn.name}: global stage on Dask, {engine.info.describe()}", flush=True)
+        with progress(args, f"{scn.name} {args.method}") as bar:
+            r = reconstruct(scn, args.method, opts, wheels, progress=bar,
+                            pool=None if engine is None else engine.pool())
     check_frames(args, r.trajectory.duration_s)
     for line in report.format_reconstruction(r):
         print(line)
@@ -94,6 +104,9 @@ def _options(args, scn):
     sideslip = per_car(args.sideslip, "--sideslip", scn, number(*SIDESLIP_DEG, "deg"))
     if args.global_method != "none" and args.method != "forward":
         raise UsageError("--global: only the forward search has a global stage")
+    if (args.workers is not None or args.scheduler is not None) and args.global_method == "none":
+        raise UsageError(f"{'--workers' if args.workers is not None else '--scheduler'}: only with --global "
+                         "(the global stage is what runs on the workers)")
     if not 10 <= args.global_evaluations <= 100000:
         raise UsageError(f"--global-evaluations {args.global_evaluations}: must lie between 10 and 100000")
     if args.fit_brakes and args.method != "forward":
