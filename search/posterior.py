@@ -42,8 +42,10 @@ from .problem import Problem
 
 MISFIT_SCALE = "misfit_scale"
 INPUT_PREFIX = "input."
-MISFIT_SCALE_BOUNDS = (1.0, 30.0)
-"""The scaled likelihood's prior range of ``s`` (errors from 1 to 30 tolerances)."""
+MISFIT_SCALE_BOUNDS = (0.1, 30.0)
+"""The scaled likelihood's prior range of ``s``: log-uniform (scale-free), from errors a tenth of
+the tolerances to 30 times them. Not bounded below by 1: with s >= 1 a model that is right
+over-covers (44 of 44 true speeds inside the 90 % intervals in 22 synthetic cases)."""
 MIN_LIVE_PER_UNKNOWN = 2
 """Nested sampling uses at least this many live points per unknown, plus one."""
 LOCKED_BRAKE = 0.9

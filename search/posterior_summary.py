@@ -19,7 +19,7 @@ LIKELIHOOD_TEXT = ("normal in each rest coordinate with sd its tolerance; each m
                    "the outline when there is none); zero for a motion without a collision or with an impulse "
                    "that creates energy")
 
-SCALED_TEXT = ("; s, the errors' common scale in tolerances, is an unknown (log-uniform 1-30): a model that cannot "
+SCALED_TEXT = ("; s, the errors' common scale in tolerances, is an unknown (log-uniform 0.1-30): a model that cannot "
                "reach the evidence widens its intervals")
 
 
