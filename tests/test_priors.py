@@ -98,7 +98,8 @@ def test_the_command_line_fits_poses_and_says_the_priors(tmp_path, capsys):
     assert main(["reconstruct", T3, "--wheels", "A=locked", "--wheels", "B=locked", "--fit-poses",
                  "--max-evaluations", "40", "--quiet", "--json", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "priors (default): direction of travel off the heading sd 3 deg; impact poses sd 0.1 m, 2 deg;" in text
+    assert ("priors (default): speeds uniform 0.5-200 km/h; direction of travel off the heading sd 3 deg; "
+            "impact poses sd 0.1 m, 2 deg;") in text
     assert "impact pose moved by" in text
     doc = json.loads(out.read_text())
     assert main(["simulate", T3, "--from", str(out), "--json", str(tmp_path / "s.json")]) == 0
