@@ -79,10 +79,12 @@ class SamplerOptions:
     with_inputs: bool = False
     """Make the assumed inputs that vary (friction, masses, ...: their distributions, format
     v1.1) unknowns too; the measured rest poses' spread is the likelihood's already."""
-    likelihood: str = "normal"
-    """"normal": each error normal with sd its tolerance; "scaled": sd ``s`` times the
-    tolerance with the scale ``s`` an unknown (log-uniform on ``MISFIT_SCALE_BOUNDS``), so that a
-    model that cannot reach the evidence widens its intervals instead of narrowing them."""
+    likelihood: str = "scaled"
+    """"scaled" (default): each error normal with sd ``s`` times its tolerance, the scale ``s`` an
+    unknown (log-uniform on ``MISFIT_SCALE_BOUNDS``), so that a model that cannot reach the
+    evidence widens its intervals instead of narrowing them; "normal": sd the tolerance itself.
+    Chosen by simulation-based calibration before any test speed was compared: both give
+    coverage_90 0.863 on 40 synthetic cases (benchmarks/calibration.py, seed 1)."""
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,7 @@ from sim.world import Motion, World, initial_velocity
 
 from conftest import SCENARIOS
 
-QUICK = SamplerOptions(live_points=20, max_calls=1500, max_modes=1)
+QUICK = SamplerOptions(live_points=20, max_calls=1500, max_modes=1, likelihood="normal")
 
 
 # ------------------------------------------------------------------ priors

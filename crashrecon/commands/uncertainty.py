@@ -36,8 +36,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--modes", type=int, default=None, metavar="K",
                    help=f"lock-state combinations sampled, best first (default {SamplerOptions.max_modes})")
     p.add_argument("--likelihood", choices=("normal", "scaled"), default=None,
-                   help="--method posterior: each error normal with sd its tolerance (normal), or sd s x the "
-                        f"tolerance with s unknown (scaled; default {SamplerOptions.likelihood})")
+                   help="--method posterior: each error normal with sd s x its tolerance, s an unknown "
+                        "(scaled), or with sd the tolerance (normal); default "
+                        f"{SamplerOptions.likelihood}")
     p.add_argument("--with-inputs", action="store_true",
                    help="--method posterior: the assumed inputs that vary (friction, masses, ...; their distributions "
                         "as priors) are unknowns too")

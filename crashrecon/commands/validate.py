@@ -77,7 +77,7 @@ def run(args) -> int:
     if args.posterior:
         post_summary = validate.posterior_summary(post_rows)
         md += "\n" + validate.posterior_markdown(post_rows, post_summary)
-        doc["posterior"] = {"seed": args.seed, "likelihood": (args.likelihood or "default"), "rows": post_rows,
+        doc["posterior"] = {"seed": args.seed, "likelihood": _likelihood(args), "rows": post_rows,
                             "summary": post_summary}
     print()
     print(md)
@@ -153,6 +153,13 @@ def _coverage(args, engine, usable, results: dict, opts) -> list[dict]:
     return coverage
 
 
+def _likelihood(args) -> str:
+    """The posterior's likelihood: the flag's, or the sampler's default."""
+    from search.posterior import SamplerOptions  # noqa: PLC0415
+
+    return args.likelihood or SamplerOptions.likelihood
+
+
 def _posterior_coverage(args, engine, usable, results: dict, opts) -> list[dict]:
     """The posterior of each scenario around its forward reconstruction, and whether each
     5-95 % interval holds the test speed (a row per car)."""
@@ -160,7 +167,7 @@ def _posterior_coverage(args, engine, usable, results: dict, opts) -> list[dict]
 
     from .. import posterior_study, validate  # noqa: PLC0415
 
-    sampler = SamplerOptions() if args.likelihood is None else SamplerOptions(likelihood=args.likelihood)
+    sampler = SamplerOptions(likelihood=_likelihood(args))
     rows = []
     for scn in usable:
         with progress(args, f"{scn.name} posterior", "call") as bar:
