@@ -122,14 +122,18 @@ def markdown(rows: list[dict], summaries: dict[str, dict]) -> str:
     return "\n".join(out)
 
 
+def _measured_cars(doc: dict):
+    """``(id, car, measured km/h, speed percentiles)`` of each car of a study that has a
+    measured speed (scoring only)."""
+    for vid, v in doc["vehicles"].items():
+        if v.get("measured_speed_kmh") is not None:
+            yield vid, v, v["measured_speed_kmh"], v["speed_kmh"]
+
+
 def coverage_rows(doc: dict) -> list[dict]:
     """Per car with a measured speed, whether an uncertainty study's 5-95 % range holds it."""
     rows = []
-    for vid, v in doc["vehicles"].items():
-        meas = v.get("measured_speed_kmh")
-        if meas is None:
-            continue
-        sp = v["speed_kmh"]
+    for vid, v, meas, sp in _measured_cars(doc):
         have = sp["p05"] is not None
         # full precision: the table rounds once, as the study's own report does
         rows.append({
@@ -171,11 +175,7 @@ def posterior_rows(doc: dict) -> list[dict]:
     """Per car with a measured speed, whether the posterior's 5-95 % interval holds it, and
     the unknown its speed moves with most."""
     rows = []
-    for vid, v in doc["vehicles"].items():
-        meas = v.get("measured_speed_kmh")
-        if meas is None:
-            continue
-        sp = v["speed_kmh"]
+    for vid, v, meas, sp in _measured_cars(doc):
         top = (v.get("correlations") or [None])[0]
         rows.append({
             "scenario": doc["scenario"], "vehicle": vid, "measured_speed_kmh": meas,
