@@ -375,6 +375,7 @@ LABELS = {
     "wheels_locked": "wheels locked (LF RF LR RR)", "pre_impact_velocity": "pre-impact velocity",
     "unknowns": "unknowns", "bounds": "bounds of the unknowns", "fixed_restitution": "restitution held fixed",
     "wheel_candidates": "lock states tried", "start": "search start", "fit_impact_centre": "impact centre fitted",
+    "fit_impact_plane": "impact plane fitted",
     "lock_states": "lock states", "sideslip_deg": "sideslip (deg)", "mark_tolerance_m": "mark tolerance (along the body)",
 }
 """What each assumption is called on the page; a key not listed is shown with its underscores as spaces."""

@@ -76,6 +76,7 @@ def posterior_dict(study: PosteriorStudy) -> dict:
                     "evaluations": nom.evaluations},
         "search": {"dt_s": opts.config.dt_s, "crush": opts.config.crush, "mark_tolerance_m": scn.tolerance.mark_m,
                    "fit_sideslip": opts.fit_sideslip, "fit_poses": opts.fit_poses, "fit_brakes": opts.fit_brakes,
+                   "fit_impact_centre": opts.fit_impact_centre, "fit_impact_plane": opts.fit_impact_plane,
                    "tolerance": {"x_m": scn.tolerance.x, "y_m": scn.tolerance.y,
                                  "heading_deg": scn.tolerance.heading_deg}},
         "notes": posterior_notes(s, len(study.plan.modes), any(nom.wheels_inferred)),

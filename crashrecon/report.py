@@ -231,7 +231,9 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
         # unrounded, so that ``simulate --from`` runs exactly this answer again
         "fitted": {"speed_kmh": dict(r.speeds_kmh), "values": dict(r.fitted_values),
                    "first_impact_centre_m": None if traj.impact(1) is None or traj.impact(1).source != "fitted"
-                   else [float(c) for c in traj.impact(1).center]},
+                   else [float(c) for c in traj.impact(1).center],
+                   "first_impact_normal": None if traj.impact(1) is None or "plane_deg.first" not in r.unknowns
+                   else [float(c) for c in traj.impact(1).normal]},
         "wheel_trials": [{"wheels": {scn.ids[c]: list(t.wheels[c]) for c in range(2)}, "objective": t.objective,
                           "inside_tolerance": t.inside, "stage": t.stage,
                           "speeds_kmh": {scn.ids[c]: round(t.speeds_kmh[c], 3) for c in range(2)}}

@@ -43,7 +43,11 @@ class SearchOptions:
     fit_poses: bool = False
     """Make each car's impact pose (x, y, heading) an unknown, with the scenario's priors."""
     fit_impact_centre: bool = False
-    """Make the first impact's centre an unknown along the impact plane, inside the overlap."""
+    """Make the first impact's centre an unknown in 2D (along the impact plane and across it),
+    uniform inside the overlap of the bodies at the impact poses."""
+    fit_impact_plane: bool = False
+    """Make the first impulse's direction an unknown: the plane's normal turned by an angle with
+    a normal prior (``[priors] plane_sd_deg``, default 10 deg)."""
     start: str = "estimate"
     """Where the forward search starts: "estimate" (momentum through the impact with run-out
     distances, then a grid and a screening of lock states) or "momentum" (the momentum method's

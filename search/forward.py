@@ -303,13 +303,19 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     centre = p.centre(x, p.world_at(x))
     notes += moved_notes(p, x)
     if centre is not None:
-        moved = math.dist(centre, p.world_at(x).first.center)
+        vals = dict(zip(p.names, x))
         at_centroid = x.copy()
-        at_centroid[p.names.index("centre_m.first")] = 0.0
+        for n in ("centre_m.first", "centre_across_m.first"):
+            at_centroid[p.names.index(n)] = 0.0
         before = p.fit(at_centroid)[0].objective
-        notes.append(f"fitted impact centre ({centre[0]:.2f}, {centre[1]:.2f}) m, {moved:.2f} m along the impact "
-                     f"plane from the overlap centroid; objective {fit.objective:.2f} there against {before:.2f} "
-                     "with the same motion at the centroid")
+        notes.append(f"fitted impact centre ({centre[0]:.2f}, {centre[1]:.2f}) m, {vals['centre_m.first']:+.2f} m "
+                     f"along the impact plane and {vals['centre_across_m.first']:+.2f} m across it from the overlap "
+                     f"centroid; objective {fit.objective:.2f} there against {before:.2f} with the same motion at "
+                     "the centroid")
+    if "plane_deg.first" in p.names:
+        turn = float(x[p.names.index("plane_deg.first")])
+        notes.append(f"fitted impact plane: the first impulse's direction turned {turn:+.1f} deg from the plane's "
+                     f"normal ({turn / scn.priors.plane_sd_deg:+.1f} prior sd)")
     if scn.second_impact is not None and not fit.second_impact:
         notes.append("the scenario reports a second impact but the best simulation has none")
     notes += verdict_notes(scn, verdict, search.trials, fit)
@@ -335,7 +341,9 @@ def _start_from_momentum(scn: Scenario, opts: SearchOptions, wheels, search: _Lo
     m = mom.stages["momentum"]
     k0, n = search.world.first.center, search.world.first.normal
     offset = (m["centre"][0] - k0[0]) * n[1] - (m["centre"][1] - k0[1]) * n[0]
-    given = {"centre_m.first": offset, "e_n.first": mom.restitution[0], "e_t.first": mom.restitution[1]}
+    across = (m["centre"][0] - k0[0]) * n[0] + (m["centre"][1] - k0[1]) * n[1]
+    given = {"centre_m.first": offset, "centre_across_m.first": across, "e_n.first": mom.restitution[0],
+             "e_t.first": mom.restitution[1]}
     for t in sorted(mom.wheel_trials, key=lambda t: t.objective)[:opts.screen_keep]:
         search.full(t.wheels, np.array(t.speeds_kmh), given)
     notes.append(f"started from the momentum method ({mom.evaluations} simulations): its {min(len(mom.wheel_trials), opts.screen_keep)} "
@@ -377,7 +385,8 @@ def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
         "max_evaluations_per_combination": opts.max_evaluations,
         "screen_evaluations_per_combination": opts.screen_evaluations, "screen_keep": opts.screen_keep,
         "mark_tolerance_m": p.scenario.tolerance.mark_m, "dt_s": opts.config.dt_s, "crush": opts.config.crush,
-        "start": opts.start, "fit_impact_centre": opts.fit_impact_centre, "fit_poses": opts.fit_poses,
+        "start": opts.start, "fit_impact_centre": opts.fit_impact_centre, "fit_impact_plane": opts.fit_impact_plane,
+        "fit_poses": opts.fit_poses,
         "fit_brakes": opts.fit_brakes,
         "global_stage": {"method": opts.global_method, "evaluations": opts.global_evaluations, "seed": opts.seed},
         "priors": p.scenario.priors.as_json(),

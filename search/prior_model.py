@@ -19,7 +19,7 @@ from scipy.special import ndtr, ndtri
 
 from sim.priors import brake_prior_density
 
-NORMAL_KINDS = ("sideslip_deg", "pose_dx_m", "pose_dy_m", "pose_dheading_deg")
+NORMAL_KINDS = ("sideslip_deg", "pose_dx_m", "pose_dy_m", "pose_dheading_deg", "plane_deg")
 BRAKE_GRID = 4001
 """Points of the brake prior's tabulated distribution function on [0, 1]."""
 

@@ -72,9 +72,16 @@ class Problem:
                     lo.append(0.0)
                     hi.append(1.0)
         if opts.fit_impact_centre:
-            names.append("centre_m.first")
-            lo.append(world.first.plane_extent_m[0])
-            hi.append(world.first.plane_extent_m[1])
+            # a box round the overlap; points of the box outside the overlap are no collision
+            for name, (a, b) in (("centre_m.first", world.first.plane_extent_m),
+                                 ("centre_across_m.first", world.first.normal_extent_m)):
+                names.append(name)
+                lo.append(a)
+                hi.append(b)
+        if opts.fit_impact_plane:
+            names.append("plane_deg.first")
+            lo.append(-POSE_BOUND_SD * pri.plane_sd_deg)
+            hi.append(POSE_BOUND_SD * pri.plane_sd_deg)
         self._fit_restitution, self._brake_cars = fit_restitution, tuple(brake_cars)
         fit_e = opts.fit_restitution if fit_restitution is None else fit_restitution
         self.e_fixed = {}
@@ -92,7 +99,7 @@ class Problem:
         self.names = tuple(names)
         self.bounds = list(zip(lo, hi))
         sds = {"sideslip_deg": pri.travel_sd_deg, "pose_dx_m": pri.pose_sd_m, "pose_dy_m": pri.pose_sd_m,
-               "pose_dheading_deg": pri.pose_heading_sd_deg}
+               "pose_dheading_deg": pri.pose_heading_sd_deg, "plane_deg": pri.plane_sd_deg}
         self.prior_sd = np.array([sds.get(n.split(".", 1)[0], np.inf) for n in self.names])
         """Each unknown's prior sd (infinite: no prior; speeds and restitution are uniform in
         their bounds)."""
@@ -125,7 +132,8 @@ class Problem:
             elif kind == "brake":
                 vid, w = key.split(".")
                 out.append(float(self.wheels[self.scenario.ids.index(vid)][WHEEL_NAMES.index(w)]))
-            elif kind in ("sideslip_deg", "yaw_rate_rad_s", "centre_m") or kind.startswith("pose_"):
+            elif kind in ("sideslip_deg", "yaw_rate_rad_s", "centre_m", "centre_across_m", "plane_deg") or \
+                    kind.startswith("pose_"):
                 out.append(0.0)
             else:
                 out.append(mid[n])
@@ -137,7 +145,8 @@ class Problem:
         for n, xi, (lo, hi) in zip(self.names, x, self.bounds):
             kind = n.split(".", 1)[0]
             out.append({"speed_kmh": max(3.0, 0.15 * abs(xi)), "sideslip_deg": 5.0,
-                        "yaw_rate_rad_s": 0.3, "centre_m": 0.1}.get(kind, 0.25 * (hi - lo)))
+                        "yaw_rate_rad_s": 0.3, "centre_m": 0.1, "centre_across_m": 0.05,
+                        "plane_deg": 5.0}.get(kind, 0.25 * (hi - lo)))
             if kind.startswith("pose_"):
                 out[-1] = 0.125 * (hi - lo)  # one prior sd
             elif kind == "brake":
@@ -192,7 +201,14 @@ class Problem:
         """The first impact's centre at point ``x`` when it is an unknown, else ``None``."""
         if "centre_m.first" not in self.names:
             return None
-        return (world or self.world).first.centre_at(float(x[self.names.index("centre_m.first")]))
+        return (world or self.world).first.centre_at(float(x[self.names.index("centre_m.first")]),
+                                                     float(x[self.names.index("centre_across_m.first")]))
+
+    def normal(self, x: np.ndarray, world: World | None = None) -> tuple[float, float] | None:
+        """The first impulse's direction at point ``x`` when it is an unknown, else ``None``."""
+        if "plane_deg.first" not in self.names:
+            return None
+        return (world or self.world).first.normal_turned(float(x[self.names.index("plane_deg.first")]))
 
     def wheels_at(self, x: np.ndarray):
         """Both cars' wheel states at point ``x``: the problem's, with fitted brake factors."""
@@ -215,14 +231,18 @@ class Problem:
         return pen + sum(brake_prior_penalty(min(max(float(x[i]), 0.0), 1.0)) for i in self._brake_idx)
 
     def simulate(self, x: np.ndarray, world: World | None = None) -> Trajectory | None:
-        """One forward simulation at point ``x`` (``None`` where its impact poses cannot collide);
+        """One forward simulation at point ``x`` (``None`` where its impact poses cannot collide
+        or its impulse centre lies outside their overlap);
         ``world`` is :meth:`world_at` of ``x`` when the caller has it already."""
         world = world or self.world_at(x)
         if world is None:
             return None
+        centre = self.centre(x, world)
+        if centre is not None and not world.first.in_overlap(centre):
+            return None  # the impulse acts where the bodies meet, or nowhere
         motions, e1, e2 = self.decode(x)
         vel = tuple(initial_velocity(v, motions[v.id]) for v in world.scenario.vehicles)
-        return world.run(vel, self.wheels_at(x), e1, e2, first_centre=self.centre(x, world))
+        return world.run(vel, self.wheels_at(x), e1, e2, first_centre=centre, first_normal=self.normal(x, world))
 
     def fit(self, x: np.ndarray) -> tuple[Fit, Trajectory | None]:
         """Simulate and score, the priors' penalty included (counts one evaluation)."""

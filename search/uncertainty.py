@@ -33,7 +33,8 @@ from .result import Reconstruction, fitting_trials
 FORMAT = "crashrecon-uncertainty"
 VERSION = 2
 """Version 2: a document says its ``method`` ("posterior" or "inputs")."""
-JACOBIAN_STEPS = {"speed_kmh": 0.5, "sideslip_deg": 0.5, "yaw_rate_rad_s": 0.02, "centre_m": 0.02}
+JACOBIAN_STEPS = {"speed_kmh": 0.5, "sideslip_deg": 0.5, "yaw_rate_rad_s": 0.02, "centre_m": 0.02,
+                  "centre_across_m": 0.02, "plane_deg": 0.5}
 """Central-difference steps of the nominal Jacobian by kind of unknown (restitution: 0.02)."""
 
 

@@ -45,16 +45,36 @@ class FirstImpact:
     plane_extent_m: tuple[float, float] = (0.0, 0.0)
     """How far the overlap reaches along the impact plane on either side of the centre, m
     (negative, positive): where else along the plane the impulse could act."""
+    normal_extent_m: tuple[float, float] = (0.0, 0.0)
+    """How far the overlap reaches across the plane (along the normal) on either side of the
+    centre, m (negative, positive)."""
 
     warnings: tuple[str, ...] = ()
     """One line per unusual feature of the impact poses (a deep overlap)."""
     overlap: tuple[tuple[float, float], ...] = ()
     """The overlap polygon of the two bodies at the impact poses (ground frame)."""
 
-    def centre_at(self, offset_m: float) -> tuple[float, float]:
-        """The point ``offset_m`` along the impact plane from the centre."""
-        tx, ty = self.normal[1], -self.normal[0]
-        return (self.center[0] + offset_m * tx, self.center[1] + offset_m * ty)
+    def centre_at(self, offset_m: float, across_m: float = 0.0) -> tuple[float, float]:
+        """The point ``offset_m`` along the impact plane and ``across_m`` along its normal from
+        the centre."""
+        nx, ny = self.normal
+        return (self.center[0] + offset_m * ny + across_m * nx, self.center[1] - offset_m * nx + across_m * ny)
+
+    def normal_turned(self, turn_deg: float) -> tuple[float, float]:
+        """The impact plane's normal turned by ``turn_deg`` counter-clockwise."""
+        c, s = math.cos(math.radians(turn_deg)), math.sin(math.radians(turn_deg))
+        nx, ny = self.normal
+        return (c * nx - s * ny, s * nx + c * ny)
+
+    def in_overlap(self, point: tuple[float, float]) -> bool:
+        """Whether ``point`` lies inside the two bodies' overlap at the impact poses (within
+        ``POINT_ON_BODIES_M``; always true for poses that only touch)."""
+        if len(self.overlap) < 3:
+            return True
+        poly = np.asarray(self.overlap)
+        if geo.area(poly) < 0.0:
+            poly = poly[::-1]
+        return geo.distance_to_polygon(np.asarray(point, float), poly) <= POINT_ON_BODIES_M
 
 
 _GEOMETRY_CACHE: dict = {}
@@ -132,6 +152,7 @@ def _first_impact_geometry(scn: Scenario, crush: str) -> tuple[FirstImpact, list
               for v, parts in ((va, parts_a), (vb, parts_b))]
     tangent = np.array([n[1], -n[0]])
     along = (ov - center) @ tangent if len(ov) >= 3 else np.zeros(1)
+    across = (ov - center) @ n if len(ov) >= 3 else np.zeros(1)
     if touching:
         warnings.append(f"{scn.source}: the impact poses touch without overlapping (first contact): "
                         "no crush is taken out of the bodies")
@@ -140,6 +161,7 @@ def _first_impact_geometry(scn: Scenario, crush: str) -> tuple[FirstImpact, list
                         f"{USUAL_OVERLAP_M2:g} m^2 of crush")
     fi = FirstImpact((float(center[0]), float(center[1])), (float(n[0]), float(n[1])), plane,
                      ov_area, struck, c_src, p_src, lost, (float(min(along.min(), 0.0)), float(max(along.max(), 0.0))),
+                     (float(min(across.min(), 0.0)), float(max(across.max(), 0.0))),
                      tuple(warnings), tuple((float(x), float(y)) for x, y in ov))
     return fi, pieces
 

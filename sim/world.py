@@ -306,7 +306,8 @@ class World:
             wheels: tuple[tuple[bool, ...], tuple[bool, ...]],
             restitution: tuple[float, float] | None = None,
             second_restitution: tuple[float, float] | None = None,
-            record: bool = True, detect: bool = True, first_centre: tuple[float, float] | None = None) -> Trajectory:
+            record: bool = True, detect: bool = True, first_centre: tuple[float, float] | None = None,
+            first_normal: tuple[float, float] | None = None) -> Trajectory:
         """Simulate from the first impact to rest.
 
         ``velocities`` are each car's ground-frame ``(vx, vy, yaw_rate)`` before the first impact;
@@ -314,7 +315,9 @@ class World:
         impacts (default: the scenario's values, midpoints of ranges). ``detect=False`` lets the
         bodies pass through each other after the first impact (for the second-impact estimate).
         ``first_centre`` moves the point where the first impulse acts (default: the centre of
-        :attr:`first`); the crush does not move with it (it is split by area).
+        :attr:`first`) and ``first_normal`` turns the direction it acts along (default: the
+        impact plane's normal, from car A towards car B); the crush moves with neither (it is
+        split by area along the scenario's plane).
         """
         cfg, scn = self.config, self.scenario
         e1 = restitution or scn.restitution("first")
@@ -325,9 +328,11 @@ class World:
             state[c, :3] = (v.impact.x, v.impact.y, v.impact.heading_rad)
             state[c, 3:] = velocities[c]
         centre = self.first.center if first_centre is None else first_centre
-        closing = -self._approach(state, centre, self.first.normal)
+        normal = self.first.normal if first_normal is None else first_normal
+        closing = -self._approach(state, centre, normal)
         source = "scenario" if self.first.center_source == "scenario" else "overlap"
-        first = (1, 0.0, state.tolist(), centre, self.first.normal, e1, source if first_centre is None else "fitted")
+        fitted = first_centre is not None or first_normal is not None
+        first = (1, 0.0, state.tolist(), centre, normal, e1, "fitted" if fitted else source)
         return self._integrate(state, wheels, first, e2, notes, record, detect, 0.0, cfg.max_time_s, cfg.dt_s,
                                closing)
 

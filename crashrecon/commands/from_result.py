@@ -30,6 +30,8 @@ class ResultInputs:
     second_restitution: tuple[float, float]
     first_centre: tuple[float, float] | None
     """The first impact's centre where the result fitted it, else ``None`` (the scenario's)."""
+    first_normal: tuple[float, float] | None
+    """The first impulse's direction where the result fitted it, else ``None`` (the plane's normal)."""
     pose_offsets: dict[str, tuple[float, float, float]]
     """Each car's fitted impact-pose offset (dx m, dy m, dheading deg); empty when not fitted."""
     dt_s: float | None
@@ -112,6 +114,15 @@ def read_result_inputs(path: str, scn: Scenario) -> ResultInputs:
         if not (isinstance(c, list) and len(c) == 2):
             raise _fail(path, field, "expected [x, y]")
         centre = (_num(path, field, c[0], -1e4, 1e4), _num(path, field, c[1], -1e4, 1e4))
+    normal = None
+    n = fitted.get("first_impact_normal")
+    if n is not None:
+        if not (isinstance(n, list) and len(n) == 2):
+            raise _fail(path, "fitted.first_impact_normal", "expected [nx, ny]")
+        normal = (_num(path, "fitted.first_impact_normal", n[0], -1.0, 1.0),
+                  _num(path, "fitted.first_impact_normal", n[1], -1.0, 1.0))
+        if abs(math.hypot(*normal) - 1.0) > 1e-6:
+            raise _fail(path, "fitted.first_impact_normal", "expected a unit vector")
     values = fitted.get("values") if isinstance(fitted.get("values"), dict) else {}
     offsets = {}
     for v in scn.vehicles:
@@ -122,6 +133,6 @@ def read_result_inputs(path: str, scn: Scenario) -> ResultInputs:
     a = doc.get("assumptions") or {}
     dt = a.get("dt_s")
     crush = a.get("crush")
-    return ResultInputs(speeds, wheels, headings, yaws, rest[0], rest[1], centre, offsets,
+    return ResultInputs(speeds, wheels, headings, yaws, rest[0], rest[1], centre, normal, offsets,
                         None if dt is None else _num(path, "assumptions.dt_s", dt, 1e-4, 0.05),
                         crush if crush in ("split", "full") else None, str(doc["method"])[:20])

@@ -38,7 +38,11 @@ def add_parser(sub) -> argparse.ArgumentParser:
                         "(e.g. from pre-impact tyre marks; default 0)")
     p.add_argument("--engine", choices=("kernel", "pymunk"), default="kernel", help=ENGINE_HELP)
     p.add_argument("--fit-impact-centre", action="store_true",
-                   help="also fit where along the impact plane (inside the overlap) the first impulse acts")
+                   help="also fit where the first impulse acts: along the impact plane and across it, uniform "
+                        "inside the overlap of the bodies")
+    p.add_argument("--fit-impact-plane", action="store_true",
+                   help="also fit the direction of the first impulse: the plane's normal turned by an angle with a "
+                        "normal prior ([priors] plane_sd_deg, default 10 deg)")
     p.add_argument("--start", choices=("estimate", "momentum"), default="estimate",
                    help="forward search start: estimate (momentum with run-out distances, grid, lock-state "
                         "screening; default) or momentum (the momentum method's speeds, lock states and centre)")
@@ -113,12 +117,14 @@ def _options(args, scn):
         raise UsageError("--fit-brakes: only the forward search fits brake factors")
     if args.fit_poses and args.method != "forward":
         raise UsageError("--fit-poses: only the forward search fits the impact poses")
+    if args.fit_impact_plane and args.method != "forward":
+        raise UsageError("--fit-impact-plane: only the forward search fits the impact plane")
     if sideslip and args.method != "momentum":
         raise UsageError("--sideslip gives the momentum method its pre-impact directions of travel; use it with "
                          "--method momentum (the forward search fits them with --fit-sideslip)")
     return SearchOptions(fit_sideslip=args.fit_sideslip, fit_yaw_rate=args.fit_yaw_rate,
                          sideslip_deg=tuple(sideslip.items()),
                          fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush, **engine_cfg),
-                         fit_impact_centre=args.fit_impact_centre, start=args.start, fit_poses=args.fit_poses, fit_brakes=args.fit_brakes,
+                         fit_impact_centre=args.fit_impact_centre, fit_impact_plane=args.fit_impact_plane, start=args.start, fit_poses=args.fit_poses, fit_brakes=args.fit_brakes,
                          global_method=args.global_method, global_evaluations=args.global_evaluations,
                          **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))

@@ -74,7 +74,7 @@ def run(args) -> int:
     vel = tuple(initial_velocity(v, Motion(speeds[v.id], headings.get(v.id), yaw.get(v.id, 0.0)))
                 for v in scn.vehicles)
     centre = None if base is None else base.first_centre
-    traj = world.run(vel, locks, e1, e2, first_centre=centre)
+    traj = world.run(vel, locks, e1, e2, first_centre=centre, first_normal=None if base is None else base.first_normal)
     check_frames(args, traj.duration_s)
     assumptions = simulation_assumptions(scn, world, locks, wheels, e1, e2, headings, yaw)
     if base is not None:
@@ -133,7 +133,8 @@ def from_result_sources(path: str, base, given: Given, scn: Scenario) -> dict:
     return {"file": path, "method": base.method, "overridden": over,
             "speeds_kmh": {v.id: round(base.speeds_kmh[v.id], 3) for v in scn.vehicles},
             "impact_pose_offsets": {k: list(v) for k, v in base.pose_offsets.items()},
-            "first_centre": None if base.first_centre is None else list(base.first_centre)}
+            "first_centre": None if base.first_centre is None else list(base.first_centre),
+            "first_normal": None if base.first_normal is None else list(base.first_normal)}
 
 
 def _print_run(scn: Scenario, traj, assumptions: dict) -> None:
@@ -210,6 +211,8 @@ def assumption_lines(a: dict) -> list[str]:
                      + (f" except {', '.join(fr['overridden'])} (command line)" if fr["overridden"] else "")
                      + ("" if fr["first_centre"] is None else
                         f"; first impact centre {report.point_text(fr['first_centre'])} m (fitted)")
+                     + ("" if fr.get("first_normal") is None else
+                        f"; first impulse along ({fr['first_normal'][0]:+.4f}, {fr['first_normal'][1]:+.4f}) (fitted)")
                      + "".join(f"; {k}'s impact pose moved by ({d[0]:+.3f} m, {d[1]:+.3f} m, {d[2]:+.2f} deg) (fitted)"
                                for k, d in fr.get("impact_pose_offsets", {}).items()))
     return lines
