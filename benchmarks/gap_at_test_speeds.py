@@ -15,8 +15,10 @@ second-impact centre's distance from the measured centre. "inside the tolerance"
 rest poses inside and every mark struck.
 With ``--freedoms poses`` the three best lock-state combinations are then tuned again with the
 collision's own unknowns too (each car's impact pose and direction of travel, with the scenario's
-priors, whose penalty is part of the objective), and their values are printed.
-Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses] [SCENARIO ...]``
+priors, whose penalty is part of the objective), and their values are printed; ``--freedoms
+impact`` tunes the first impulse's centre (in 2D, inside the overlap) and its direction off the
+plane's normal instead, ``--freedoms all`` all of them together.
+Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses|impact|all] [SCENARIO ...]``
 (default: restitution only, every shipped JARI scenario); about a minute per scenario, three
 with ``--freedoms poses``.
 """
@@ -45,6 +47,15 @@ STATES = list(itertools.product((True, False), repeat=4))
 BUDGET = 60
 POSE_BUDGET = 700
 POSE_FINALISTS = 3
+FREEDOMS = {
+    "restitution": SearchOptions(),
+    "poses": SearchOptions(fit_poses=True, fit_sideslip=True),
+    "impact": SearchOptions(fit_impact_centre=True, fit_impact_plane=True),
+    "all": SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True),
+}
+WHAT = {"restitution": "", "poses": " and the poses and directions of travel",
+        "impact": " and the first impulse's centre and direction", "all": " and the poses, directions of travel and "
+        "the first impulse's centre and direction"}
 
 
 def best_at_test_speeds(scn, freedoms: str = "restitution"):
@@ -73,17 +84,17 @@ def best_at_test_speeds(scn, freedoms: str = "restitution"):
         ranked.append((fit.objective, combo))
         if best is None or fit.objective < best[0].objective:
             best = (fit, traj, combo, p.decode(x), p, x)
-    if freedoms == "poses":
+    if freedoms != "restitution":
         for _, combo in sorted(ranked, key=lambda r: r[0])[:POSE_FINALISTS]:
-            fit, traj, x, p = tune_all(world, combo, speeds)
+            fit, traj, x, p = tune_all(world, combo, speeds, FREEDOMS[freedoms])
             if fit.objective < best[0].objective:
                 best = (fit, traj, combo, p.decode(x), p, x)
     return best
 
 
-def tune_all(world, combo, speeds):
-    """Restitution, impact poses and directions of travel at the test speeds (Nelder-Mead)."""
-    p = Problem(world, combo, SearchOptions(fit_poses=True, fit_sideslip=True))
+def tune_all(world, combo, speeds, options: SearchOptions):
+    """Restitution and the ``options``' unknowns at the test speeds (Nelder-Mead)."""
+    p = Problem(world, combo, options)
     x0 = p.x0(dict(zip(world.scenario.ids, speeds)))
     free = list(range(2, len(x0)))
 
@@ -107,8 +118,8 @@ def main() -> None:
     freedoms = "restitution"
     if args[:1] == ["--freedoms"]:
         freedoms, args = args[1], args[2:]
-        if freedoms not in ("restitution", "poses"):
-            sys.exit(f"--freedoms {freedoms}: use restitution or poses")
+        if freedoms not in FREEDOMS:
+            sys.exit(f"--freedoms {freedoms}: use {', '.join(FREEDOMS)}")
     paths = args or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
     for path in paths:
         scn = load_scenario(path)
@@ -117,7 +128,7 @@ def main() -> None:
         res = np.array(fit.residuals) * np.array([tol.x, tol.y, tol.heading_deg] * 2)
         speeds = ", ".join(f"{v.id} {v.measured_speed_kmh:.1f}" for v in scn.vehicles)
         print(f"{scn.name}: at the test speeds ({speeds} km/h), best of {len(STATES) ** 2} lock-state combinations "
-              f"with restitution{' and the poses and directions of travel' if freedoms == 'poses' else ''} fitted: "
+              f"with restitution{WHAT[freedoms]} fitted: "
               f"objective {fit.objective:.2f}{f' (priors {fit.prior_penalty:.2f})' if fit.prior_penalty else ''}, "
               f"{'inside' if fit.inside else 'OUTSIDE'} the tolerance")
         print(f"  lock states A {lock_bits(combo[0])} B {lock_bits(combo[1])}; restitution first {e1[0]:.2f}/{e1[1]:.2f}"
@@ -127,6 +138,13 @@ def main() -> None:
             print(f"  {v.id} rest error {dx:+.2f} m, {dy:+.2f} m, {dh:+.1f} deg")
         for line in moved_notes(p, x):
             print(f"  {line}")
+        vals = dict(zip(p.names, x))
+        if "centre_m.first" in vals:
+            print(f"  first impulse centre {vals['centre_m.first']:+.2f} m along the plane, "
+                  f"{vals['centre_across_m.first']:+.2f} m across it (overlap {p.world.first.plane_extent_m[0]:+.2f} to "
+                  f"{p.world.first.plane_extent_m[1]:+.2f} m along, {p.world.first.normal_extent_m[0]:+.2f} to "
+                  f"{p.world.first.normal_extent_m[1]:+.2f} m across); direction turned "
+                  f"{vals['plane_deg.first']:+.1f} deg ({vals['plane_deg.first'] / scn.priors.plane_sd_deg:+.1f} sd)")
         k = traj.impact(2)
         if k is None:
             print("  no second impact")
