@@ -444,9 +444,11 @@ def test_a_signal_to_the_process_group_during_a_dask_run_is_one_line(tmp_path, c
     out = tmp_path / "r.json"
     extra = (["--method", "inputs", "--samples", "100000", "--json", str(out)] if command == "uncertainty" else
              ["--uncertainty", "100000", "--method", "forward", "--json", str(out), "--markdown", str(tmp_path / "r.md")])
+    # Ctrl-C as a terminal delivers it: a suite started in the background (``cmd &`` without job
+    # control) runs with SIGINT ignored, and an ignored signal stays ignored in the child
     proc = subprocess.Popen([sys.executable, "-m", "crashrecon.cli", command, str(scn), "--workers", "2", "--quiet",
                              *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         for line in proc.stdout:
             if b"engine: Dask" in line:
