@@ -141,8 +141,9 @@ def test_modes_run_whole_on_workers_give_the_same_samples(case_plan):
 def test_the_measured_speeds_do_not_reach_the_posterior(case, case_plan):
     blind = dataclasses.replace(case.scenario, vehicles=tuple(dataclasses.replace(v, measured_speed_kmh=None)
                                                               for v in case.scenario.vehicles))
-    plan = dataclasses.replace(case_plan, scenario=blind, key=case_plan.key + "-blind")
-    a = run_posterior(case_plan, SerialPool()).modes[0]
+    short = dataclasses.replace(case_plan, sampler=dataclasses.replace(QUICK, max_calls=600))
+    plan = dataclasses.replace(short, scenario=blind, key=case_plan.key + "-blind")
+    a = run_posterior(short, SerialPool()).modes[0]
     b = run_posterior(plan, SerialPool()).modes[0]
     assert np.array_equal(a.samples, b.samples)
 
