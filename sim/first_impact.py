@@ -52,7 +52,7 @@ class FirstImpact:
     warnings: tuple[str, ...] = ()
     """One line per unusual feature of the impact poses (a deep overlap)."""
     overlap: tuple[tuple[float, float], ...] = ()
-    """The overlap polygon of the two bodies at the impact poses (ground frame)."""
+    """The overlap polygon of the two bodies at the impact poses (ground frame, counter-clockwise)."""
 
     def centre_at(self, offset_m: float, across_m: float = 0.0) -> tuple[float, float]:
         """The point ``offset_m`` along the impact plane and ``across_m`` along its normal from
@@ -71,10 +71,7 @@ class FirstImpact:
         ``POINT_ON_BODIES_M``; always true for poses that only touch)."""
         if len(self.overlap) < 3:
             return True
-        poly = np.asarray(self.overlap)
-        if geo.area(poly) < 0.0:
-            poly = poly[::-1]
-        return geo.distance_to_polygon(np.asarray(point, float), poly) <= POINT_ON_BODIES_M
+        return geo.distance_to_polygon(np.asarray(point, float), np.asarray(self.overlap)) <= POINT_ON_BODIES_M
 
 
 _GEOMETRY_CACHE: dict = {}
@@ -110,6 +107,8 @@ def _first_impact_geometry(scn: Scenario, crush: str) -> tuple[FirstImpact, list
     wa = geo.to_world(va.outline(), va.impact.x, va.impact.y, va.impact.heading_rad)
     wb = geo.to_world(vb.outline(), vb.impact.x, vb.impact.y, vb.impact.heading_rad)
     ov = geo.intersect_convex(wa, wb)
+    if geo.area(ov) < 0.0:  # oriented once here, so that point tests need not check it
+        ov = ov[::-1]
     ov_area = geo.area(ov) if len(ov) >= 3 else 0.0
     spec = scn.impact
     touching = ov_area < 1e-4
