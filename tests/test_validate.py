@@ -69,3 +69,41 @@ def test_coverage_says_whether_the_range_holds_the_test_speed_and_rounds_once():
     assert (s["cars"], s["covered"], s["with_range"]) == (3, 1, 2)
     md = coverage_markdown(rows, s)
     assert "15.1 - 17.5" in md and "1 of 3 cars inside" in md
+
+
+@pytest.mark.parametrize("flags,live,samples", [
+    (["--uncertainty", "40"], 40, 0),
+    (["--posterior"], None, 0),
+    (["--uncertainty", "40", "--uncertainty-method", "inputs"], 0, 40),
+    ([], 0, 0),
+])
+def test_uncertainty_n_samples_the_posterior_unless_the_input_study_is_asked_for(flags, live, samples, capsys):
+    import argparse
+
+    from crashrecon.commands import validate as cmd
+    from search.posterior import SamplerOptions
+
+    parser = argparse.ArgumentParser()
+    cmd.add_parser(parser.add_subparsers())
+    args = parser.parse_args(["validate", "x.toml", *flags])
+    cmd._uncertainty_plan(args)
+    assert args.live_points == (SamplerOptions.live_points if live is None else live)
+    assert args.inputs_samples == samples
+    out = capsys.readouterr().out
+    assert ("the posterior" in out) == bool(args.live_points) and ("assumed inputs" in out) == bool(samples)
+
+
+@pytest.mark.parametrize("flags,message", [
+    (["--uncertainty", "40", "--posterior"], "--posterior: not with --uncertainty"),
+    (["--uncertainty", "40", "--uncertainty-method", "inputs", "--likelihood", "normal"],
+     "--likelihood: only with the posterior"),
+    (["--uncertainty", "40", "--method", "momentum"], "--uncertainty: needs the forward method"),
+])
+def test_a_study_that_cannot_run_is_refused_before_any_work(tmp_path, capsys, flags, message):
+    scn = tmp_path / "rear.toml"
+    scn.write_text(to_toml(scenario_dict()))
+    rc = main(["validate", str(scn), *flags, "--quiet", "--json", str(tmp_path / "v.json"),
+               "--markdown", str(tmp_path / "v.md")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and message in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rear.toml"]

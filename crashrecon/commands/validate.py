@@ -8,6 +8,8 @@ import contextlib
 from sim.scenario import load_scenario
 from sim.world import CRUSH_MODES, SimConfig, World
 
+from search.posterior import SamplerOptions
+
 from .. import report
 from ..outputs import Outputs
 from .common import CRUSH_HELP, UsageError, check_outputs, check_sampling, dask_engine, progress, warn
@@ -23,13 +25,15 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="OUT", default="validation.json", help="JSON table (default validation.json)")
     p.add_argument("--markdown", metavar="OUT", default="validation.md", help="markdown table (default validation.md)")
     p.add_argument("--uncertainty", type=int, default=0, metavar="N",
-                   help="also run an uncertainty study of N samples per scenario (forward method) and say whether "
-                        "its 5-95 %% range holds each test speed (default 0: off)")
+                   help="also sample each scenario's posterior with N live points per lock-state combination "
+                        "(forward method) and say whether its 5-95 %% interval holds each test speed (default 0: "
+                        "off); with --uncertainty-method inputs, an input study of N samples instead")
+    p.add_argument("--uncertainty-method", choices=("posterior", "inputs"), default="posterior",
+                   help="--uncertainty: the posterior of the unknowns (default) or the study of the assumed inputs")
     p.add_argument("--posterior", action="store_true",
-                   help="also sample each scenario's posterior (nested sampling, default settings) and say whether "
-                        "its 5-95 %% interval holds each test speed")
+                   help=f"the same as --uncertainty {SamplerOptions.live_points} (the posterior at its default settings)")
     p.add_argument("--likelihood", choices=("normal", "scaled"), default=None,
-                   help="--posterior: the likelihood (see uncertainty --likelihood)")
+                   help="the posterior's likelihood (see uncertainty --likelihood)")
     p.add_argument("--seed", type=int, default=1, help="seed of the uncertainty studies and posteriors (default 1)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, metavar="K",
@@ -42,43 +46,46 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 def run(args) -> int:
     """Reconstruct every scenario with measured speeds and tabulate the errors; with
-    ``--uncertainty N``, also whether each study's 5-95 % range holds the test speed."""
+    ``--uncertainty N`` (or ``--posterior``), also whether each posterior's (or input study's)
+    5-95 % interval holds the test speed."""
     from search import METHODS, SearchOptions  # noqa: PLC0415
 
     from .. import validate  # noqa: PLC0415
 
     check_sampling(args.uncertainty, args.seed, "--uncertainty", lo=0)
+    _uncertainty_plan(args)
     scenarios = _scenarios(args)
     usable = [s for s in scenarios if validate.has_measurements(s)]
     skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]
     opts = SearchOptions(config=SimConfig(crush=args.crush))
-    if args.likelihood is not None and not args.posterior:
-        raise UsageError("--likelihood: only with --posterior")
-    if args.posterior and "forward" not in methods:
-        raise UsageError(f"--posterior: needs the forward method (--method {args.method} leaves it out)")
+    if (args.uncertainty or args.posterior) and "forward" not in methods:
+        flag = "--posterior" if args.posterior else "--uncertainty"
+        raise UsageError(f"{flag}: needs the forward method (--method {args.method} leaves it out)")
     engine = dask_engine(args) if (args.workers or args.scheduler or args.uncertainty or args.posterior) else None
     coverage, post_rows = [], []
     with engine or contextlib.nullcontext():
         results = _reconstruct_all(args, engine, usable, methods, opts)
-        if args.uncertainty:
+        if args.inputs_samples:
             coverage = _coverage(args, engine, usable, results, opts)
-        if args.posterior:
+        if args.live_points:
             post_rows = _posterior_coverage(args, engine, usable, results, opts)
     rows = [row for method in methods for scn in usable for row in validate.rows_for(results[(scn.source, method)])]
     summaries = {m: validate.summary([r for r in rows if r["method"] == m]) for m in methods}
     md = validate.markdown(rows, summaries)
     doc = {"rows": rows, "summary": summaries[methods[0]], "summary_by_method": summaries,
            "skipped": skipped}
-    if args.uncertainty:
+    if args.inputs_samples:
         cov_summary = validate.coverage_summary(coverage)
         md += "\n" + validate.coverage_markdown(coverage, cov_summary)
-        doc["uncertainty"] = {"samples": args.uncertainty, "seed": args.seed, "rows": coverage, "summary": cov_summary}
-    if args.posterior:
+        doc["uncertainty"] = {"method": "inputs", "samples": args.inputs_samples, "seed": args.seed,
+                              "rows": coverage, "summary": cov_summary}
+    if args.live_points:
         post_summary = validate.posterior_summary(post_rows)
         md += "\n" + validate.posterior_markdown(post_rows, post_summary)
-        doc["posterior"] = {"seed": args.seed, "likelihood": _likelihood(args), "rows": post_rows,
-                            "summary": post_summary}
+        doc["uncertainty"] = doc["posterior"] = {
+            "method": "posterior", "seed": args.seed, "likelihood": _likelihood(args),
+            "live_points": args.live_points, "rows": post_rows, "summary": post_summary}
     print()
     print(md)
     for s in skipped:
@@ -88,6 +95,24 @@ def run(args) -> int:
         report.write_text(out.stage(args.markdown), md + "\n")
     print(f"wrote {args.json} and {args.markdown}")
     return 0
+
+
+def _uncertainty_plan(args) -> None:
+    """Which study ``--uncertainty`` / ``--posterior`` asked for, checked and printed:
+    sets ``args.live_points`` (posterior) and ``args.inputs_samples`` (input study), 0 for off."""
+    if args.posterior and args.uncertainty:
+        raise UsageError("--posterior: not with --uncertainty (it is --uncertainty "
+                         f"{SamplerOptions.live_points} at the default settings)")
+    posterior = args.posterior or (args.uncertainty and args.uncertainty_method == "posterior")
+    if args.likelihood is not None and not posterior:
+        raise UsageError("--likelihood: only with the posterior (--uncertainty N or --posterior)")
+    args.live_points = (args.uncertainty or SamplerOptions.live_points) if posterior else 0
+    args.inputs_samples = args.uncertainty if args.uncertainty and not posterior else 0
+    if args.live_points:
+        print(f"uncertainty: the posterior, {args.live_points} live points per lock-state combination, "
+              f"{_likelihood(args)} likelihood, seed {args.seed}")
+    elif args.inputs_samples:
+        print(f"uncertainty: the study of the assumed inputs, {args.inputs_samples} samples, seed {args.seed}")
 
 
 def _scenarios(args) -> list:
@@ -155,19 +180,15 @@ def _coverage(args, engine, usable, results: dict, opts) -> list[dict]:
 
 def _likelihood(args) -> str:
     """The posterior's likelihood: the flag's, or the sampler's default."""
-    from search.posterior import SamplerOptions  # noqa: PLC0415
-
     return args.likelihood or SamplerOptions.likelihood
 
 
 def _posterior_coverage(args, engine, usable, results: dict, opts) -> list[dict]:
     """The posterior of each scenario around its forward reconstruction, and whether each
     5-95 % interval holds the test speed (a row per car)."""
-    from search.posterior import SamplerOptions  # noqa: PLC0415
-
     from .. import posterior_study, validate  # noqa: PLC0415
 
-    sampler = SamplerOptions(likelihood=_likelihood(args))
+    sampler = SamplerOptions(likelihood=_likelihood(args), live_points=args.live_points)
     rows = []
     for scn in usable:
         with progress(args, f"{scn.name} posterior", "call") as bar:
