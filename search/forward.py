@@ -10,8 +10,10 @@ speeds in a scenario are never read here.
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import math
+import pickle
 import time
 
 import numpy as np
@@ -181,15 +183,14 @@ class _LockSearch:
     def screen(self, combos) -> list[tuple[float, tuple, np.ndarray]]:
         """Every unknown, a small budget; sorted best first. (Restitution is fitted here too: held
         at the middle of its range, the screening can drop the combination that balances
-        momentum only with a sticking or a sliding contact.)"""
+        momentum only with a sticking or a sliding contact.) With a pool, the combinations are
+        screened on its workers, with the same answers."""
+        jobs = [("screen", combo, None) for combo in combos]
         out = []
-        for combo in combos:
-            p = Problem(self.world, combo, self.opts)
-            start = grid_start(p, p.x0(momentum_start(p.scenario, combo, self.world.first.normal)), self.tick)[0]
-            x, fit = nelder_mead(p, start, self.opts.screen_evaluations, self.tick)
-            self.evaluations += p.evaluations
-            self.optimizer_runs += [optimizer_record("screen", r, combo) for r in p.runs]
-            self._trial(p, combo, x, fit, "screen")
+        for (_, combo, _), (x, fit, n, records) in zip(jobs, self._run(jobs)):
+            self.evaluations += n
+            self.optimizer_runs += records
+            self._trial(Problem(self.world, combo, self.opts), combo, x, fit, "screen")
             out.append((fit.objective, combo, x))
         out.sort(key=lambda s: s[0])
         return out
@@ -197,34 +198,33 @@ class _LockSearch:
     def full(self, combo, x_screen, given: dict[str, float] | None = None) -> tuple[Problem, np.ndarray, Fit]:
         """Every unknown, the full budget, from the screening's point (or the ``given`` start
         values by name) when it fits better than the grid's best."""
-        p = Problem(self.world, combo, self.opts)
-        x0 = p.x0(momentum_start(p.scenario, combo, self.world.first.normal))
-        start = grid_start(p, x0, self.tick)[0]
-        if x_screen is not None or given:
-            x1 = x0.copy()
-            if x_screen is not None:
-                n = min(len(x_screen), len(x1))
-                x1[:n] = x_screen[:n]
-            for name, val in (given or {}).items():
-                if name in p.names:
-                    x1[p.names.index(name)] = val
-            x1 = p.clip(x1)
-            if p.fit(x1)[0].objective <= p.fit(start)[0].objective:
-                start = x1
-        if self.opts.global_method != "none":
-            xg, fg = global_search(p, start, self.opts.global_evaluations, self.opts.global_method,
-                                   self.opts.seed, self.tick, self.pool)
-            if fg is not None and fg.objective < p.fit(start)[0].objective:
-                start = xg
-        x, fit = nelder_mead(p, start, self.opts.max_evaluations, self.tick)
-        if p.best is not None and p.best[0] < fit.objective:
-            # never worse than a point the search evaluated (grid, screening or global stage)
-            x, fit = p.best[1].copy(), p.best[2]
-        self.evaluations += p.evaluations
-        self.optimizer_runs += [optimizer_record("full", r, combo) for r in p.runs]
-        self._trial(p, combo, x, fit, "full")
-        self.results[combo] = (p, x, fit)
-        return p, x, fit
+        return self.fulls([(combo, x_screen)], given)[0]
+
+    def fulls(self, starts, given: dict[str, float] | None = None) -> list[tuple[Problem, np.ndarray, Fit]]:
+        """:meth:`full` of each ``(combo, x_screen)``; with a pool (and no global stage, which
+        has the pool to itself), on its workers."""
+        jobs = [("full", combo, (x_screen, given)) for combo, x_screen in starts]
+        out = []
+        for (_, combo, _), (x, fit, n, records) in zip(jobs, self._run(jobs)):
+            p = Problem(self.world, combo, self.opts)
+            self.evaluations += n
+            self.optimizer_runs += records
+            self._trial(p, combo, x, fit, "full")
+            self.results[combo] = (p, x, fit)
+            out.append((p, x, fit))
+        return out
+
+    def _run(self, jobs) -> list:
+        """Each stage job's ``(x, fit, evaluations, optimizer records)``, here or on the pool."""
+        remote = self.pool is not None and len(jobs) > 1 and (
+            jobs[0][0] == "screen" or self.opts.global_method == "none")
+        if not remote:
+            return [run_stage(self.world, self.opts, job, self.tick, self.pool) for job in jobs]
+        done = self.pool.map(StageTask(self.world.scenario, self.opts), jobs)
+        if self.tick is not None:
+            for d in done:
+                self.tick(d[2])
+        return done
 
     def brakes(self, combo, x_from, names_from, inferred) -> tuple[Problem, np.ndarray, Fit]:
         """The inferred cars' brake factors as unknowns too (with their prior), from the best
@@ -244,10 +244,69 @@ class _LockSearch:
         return p, x, fit
 
 
+def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> tuple:
+    """One stage of the lock-state search for one combination: ``job`` is ``("screen", combo,
+    None)`` (every unknown, the screening budget, from the grid's best) or ``("full", combo,
+    (x_screen, given))`` (the full budget, from the screening's point or the ``given`` start
+    values when either fits better than the grid's best; after the global stage if one is
+    asked for). Returns ``(x, fit, evaluations, optimizer records)``: plain data, the same
+    wherever it runs."""
+    stage, combo, arg = job
+    p = Problem(world, combo, opts)
+    x0 = p.x0(momentum_start(p.scenario, combo, world.first.normal))
+    if stage == "screen":
+        start = grid_start(p, x0, tick)[0]
+        x, fit = nelder_mead(p, start, opts.screen_evaluations, tick)
+        return x, fit, p.evaluations, [optimizer_record("screen", r, combo) for r in p.runs]
+    x_screen, given = arg
+    start = grid_start(p, x0, tick)[0]
+    if x_screen is not None or given:
+        x1 = x0.copy()
+        if x_screen is not None:
+            n = min(len(x_screen), len(x1))
+            x1[:n] = x_screen[:n]
+        for name, val in (given or {}).items():
+            if name in p.names:
+                x1[p.names.index(name)] = val
+        x1 = p.clip(x1)
+        if p.fit(x1)[0].objective <= p.fit(start)[0].objective:
+            start = x1
+    if opts.global_method != "none":
+        xg, fg = global_search(p, start, opts.global_evaluations, opts.global_method, opts.seed, tick, pool)
+        if fg is not None and fg.objective < p.fit(start)[0].objective:
+            start = xg
+    x, fit = nelder_mead(p, start, opts.max_evaluations, tick)
+    if p.best is not None and p.best[0] < fit.objective:
+        # never worse than a point the search evaluated (grid, screening or global stage)
+        x, fit = p.best[1].copy(), p.best[2]
+    return x, fit, p.evaluations, [optimizer_record("full", r, combo) for r in p.runs]
+
+
+_STAGE_WORLDS: dict[bytes, World] = {}
+
+
+class StageTask:
+    """:func:`run_stage` as a picklable call for a pool's workers: a worker builds the world
+    once per scenario and options."""
+
+    def __init__(self, scenario: Scenario, opts: SearchOptions):
+        self.args = (scenario, opts)
+        self.key = hashlib.sha256(pickle.dumps(self.args)).digest()
+
+    def __call__(self, job) -> tuple:
+        if self.key not in _STAGE_WORLDS:
+            if len(_STAGE_WORLDS) > 8:
+                _STAGE_WORLDS.clear()
+            scn, opts = self.args
+            _STAGE_WORLDS[self.key] = World(scn, opts.config)
+        return run_stage(_STAGE_WORLDS[self.key], self.args[1], job)
+
+
 def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
                         wheels: dict[str, tuple[bool, ...]] | None = None, progress=None, pool=None) -> Reconstruction:
-    """Forward Nelder-Mead reconstruction (the main method); ``pool`` (a ``map(fn, items)``,
-    e.g. the Dask engine's) scores the global stage's generations on its workers."""
+    """Forward Nelder-Mead reconstruction (the main method); with ``pool`` (a ``map(fn, items)``,
+    e.g. the Dask engine's), the lock-state combinations are screened and searched on its
+    workers (or, with a global stage, its generations are scored there), with the same answer."""
     check_can_start(scn)
     t0 = time.perf_counter()
     world = World(scn, opts.config)
@@ -266,8 +325,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
             finalists = [(c, x) for _, c, x in search.screen(combos)[:opts.screen_keep]]
         else:
             finalists = [(combos[0], None)]
-        for combo, x_screen in finalists:
-            search.full(combo, x_screen)
+        search.fulls(finalists)
     if any(inferred) and not fitting_trials(search.trials):
         # no axle-level combination fits: try the per-wheel mixtures around the best one
         best_combo = min(search.results.items(), key=lambda kv: kv[1][2].objective)[0]
@@ -275,8 +333,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         if progress is not None:
             progress.total += len(mixtures) * screen_cost + 2 * (opts.max_evaluations + grid + 2)
             progress.refresh()
-        for _, combo, x in search.screen(mixtures)[:2]:
-            search.full(combo, x)
+        search.fulls([(combo, x) for _, combo, x in search.screen(mixtures)[:2]])
         notes.append(f"no axle-level lock states fit; {len(mixtures)} per-wheel mixtures were screened "
                      "(one car at a time, the other at its best state)")
     if opts.fit_brakes and any(inferred) and not fitting_trials(search.trials):

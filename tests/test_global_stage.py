@@ -83,12 +83,13 @@ def test_the_global_stage_on_dask_workers_gives_the_same_answer(rear_end, method
     assert here.evaluations == there.evaluations
 
 
-def test_workers_without_a_global_stage_are_refused(capsys):
+def test_workers_for_a_method_that_runs_in_process_are_refused(capsys):
     import os
 
     from crashrecon.cli import main
     from conftest import SCENARIOS
 
-    rc = main(["reconstruct", os.path.join(SCENARIOS, "jari_t3.toml"), "--workers", "2", "--quiet"])
+    rc = main(["reconstruct", os.path.join(SCENARIOS, "jari_t3.toml"), "--method", "momentum", "--workers", "2",
+               "--quiet"])
     err = capsys.readouterr().err
-    assert rc == 2 and "--workers: only with --global" in err and len(err.strip().splitlines()) == 1
+    assert rc == 2 and "--workers: only with the forward method" in err and len(err.strip().splitlines()) == 1

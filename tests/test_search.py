@@ -220,3 +220,21 @@ def test_reconstruct_json_extends_the_simulation_contract(tmp_path, capsys):
     # the printed table and the file agree
     text = capsys.readouterr().out
     assert f"{d['vehicles']['A']['pre_impact_speed_kmh']:.1f}" in text
+
+
+def test_the_lock_state_search_on_dask_workers_gives_the_same_answer(rear_end):
+    # wheel states unknown: the screening and the finalists' searches run on the workers
+    from crashrecon.engine import Engine
+
+    scn, _ = made_by_simulator(rear_end, {"A": 55.0, "B": 20.0}, {"A": LOCKED, "B": LOCKED}, (0.1, 0.0))
+    scn = dataclasses.replace(scn, vehicles=tuple(dataclasses.replace(v, wheels_locked=None) for v in scn.vehicles))
+    opts = SearchOptions(max_evaluations=80, screen_evaluations=20)
+    here = reconstruct_forward(scn, opts)
+    with Engine(workers=2) as eng:
+        there = reconstruct_forward(scn, opts, pool=eng.pool())
+    assert len(here.wheel_trials) >= 16 + opts.screen_keep
+    assert here.speeds_kmh == there.speeds_kmh and here.fit.objective == there.fit.objective
+    assert here.wheels == there.wheels and here.evaluations == there.evaluations
+    assert [(t.wheels, t.objective, t.stage) for t in here.wheel_trials] == \
+        [(t.wheels, t.objective, t.stage) for t in there.wheel_trials]
+    assert here.optimizer_runs == there.optimizer_runs

@@ -53,7 +53,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="simulations of the global stage per lock-state combination (default 600)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, metavar="K",
-                   help="score the global stage's generations on a local Dask cluster of K workers")
+                   help="search the lock-state combinations side by side (or, with --global, score the global "
+                        "stage's generations) on a local Dask cluster of K workers; the same answer")
     g.add_argument("--scheduler", metavar="ADDRESS", help="... on an existing Dask cluster (tcp://host:8786)")
     p.add_argument("--fixed-restitution", action="store_true",
                    help="use the midpoints of restitution ranges instead of fitting them")
@@ -78,7 +79,8 @@ def run(args) -> int:
     engine = dask_engine(args) if (args.workers is not None or args.scheduler is not None) else None
     with engine or contextlib.nullcontext():
         if engine is not None:
-            print(f"{scn.name}: global stage on Dask, {engine.info.describe()}", flush=True)
+            what = "global stage" if args.global_method != "none" else "lock-state searches"
+            print(f"{scn.name}: {what} on Dask, {engine.info.describe()}", flush=True)
         with progress(args, f"{scn.name} {args.method}") as bar:
             r = reconstruct(scn, args.method, opts, wheels, progress=bar,
                             pool=None if engine is None else engine.pool())
@@ -108,9 +110,9 @@ def _options(args, scn):
     sideslip = per_car(args.sideslip, "--sideslip", scn, number(*SIDESLIP_DEG, "deg"))
     if args.global_method != "none" and args.method != "forward":
         raise UsageError("--global: only the forward search has a global stage")
-    if (args.workers is not None or args.scheduler is not None) and args.global_method == "none":
-        raise UsageError(f"{'--workers' if args.workers is not None else '--scheduler'}: only with --global "
-                         "(the global stage is what runs on the workers)")
+    if (args.workers is not None or args.scheduler is not None) and args.method != "forward":
+        raise UsageError(f"{'--workers' if args.workers is not None else '--scheduler'}: only with the forward "
+                         f"method (--method {args.method} runs in this process)")
     if not 10 <= args.global_evaluations <= 100000:
         raise UsageError(f"--global-evaluations {args.global_evaluations}: must lie between 10 and 100000")
     if args.fit_brakes and args.method != "forward":
