@@ -1,13 +1,19 @@
 """Wall time of a reconstruction per JARI scenario.
 
-For each scenario: one forward run that infers the unknown lock states, then several forward
-runs with those lock states given (the target case), and the momentum method with the same lock
-states given; medians are printed. Last lines: ``median_momentum_s=<number>`` and
-``median_reconstruct_s=<number>`` (medians over the five scenarios, lock states given).
+For each scenario: forward runs that infer the unknown lock states (in this process, and with
+``--workers K`` also on a local Dask cluster of K workers, the cluster started once beforehand),
+then forward runs with those lock states given (the target case), and the momentum method with
+the same lock states given; medians are printed. Last lines: ``median_momentum_s=<number>``,
+``median_inferred_s=<number>`` (and ``median_inferred_workers_s=`` with ``--workers``) and
+``median_reconstruct_s=<number>`` (medians over the five scenarios; the last with lock states
+given).
+Usage: ``python benchmarks/bench_reconstruct.py [--repeats N] [--inferred-repeats N] [--workers K]``
 """
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import os
 import statistics
 import sys
@@ -22,39 +28,57 @@ from sim.scenario import load_scenario  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 NAMES = ["jari_t1", "jari_t2", "jari_t3", "jari_t4", "jari_t5"]
-REPEATS = 3
+
+
+def timed(fn, repeats: int):
+    """``(median seconds, min, max, last result)`` of ``repeats`` calls of ``fn``."""
+    times, r = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), min(times), max(times), r
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3, help="runs per figure with lock states given (default 3)")
+    ap.add_argument("--inferred-repeats", type=int, default=1, help="runs with lock states inferred (default 1)")
+    ap.add_argument("--workers", type=int, default=0, help="also time the inferred runs on K Dask workers")
+    args = ap.parse_args()
     opts = SearchOptions()
-    medians, mom_medians = [], []
+    medians, mom_medians, inf_medians, par_medians = [], [], [], []
     load_scenario(os.path.join(HERE, "..", "scenarios", "jari_t3.toml"))
-    for name in NAMES:
-        scn = load_scenario(os.path.join(HERE, "..", "scenarios", f"{name}.toml"))
-        t0 = time.perf_counter()
-        inferred = reconstruct_forward(scn, opts)
-        t_inf = time.perf_counter() - t0
-        wheels = {v.id: inferred.wheels[c] for c, v in enumerate(scn.vehicles)}
-        times = []
-        for _ in range(REPEATS):
-            t0 = time.perf_counter()
-            r = reconstruct_forward(scn, opts, wheels)
-            times.append(time.perf_counter() - t0)
-        med = statistics.median(times)
-        medians.append(med)
-        mom_times = []
-        for _ in range(REPEATS):
-            t0 = time.perf_counter()
-            m = reconstruct_momentum(scn, opts, wheels)
-            mom_times.append(time.perf_counter() - t0)
-        mom_medians.append(statistics.median(mom_times))
-        bits = wheel_bits(inferred.wheels)
-        print(f"{name}: lock states given ({bits}) median {med:.2f} s over {REPEATS} "
-              f"(min {min(times):.2f}, max {max(times):.2f}), {r.evaluations} simulations; "
-              f"with inference {t_inf:.2f} s, {inferred.evaluations} simulations, {inferred.verdict}; "
-              f"momentum method (lock states given) median {mom_medians[-1]:.2f} s, {m.evaluations} simulations, "
-              f"{m.verdict}", flush=True)
+    engine = contextlib.nullcontext()
+    if args.workers:
+        from crashrecon.engine import Engine  # noqa: PLC0415
+        engine = Engine(workers=args.workers)
+    with engine as eng:
+        for name in NAMES:
+            scn = load_scenario(os.path.join(HERE, "..", "scenarios", f"{name}.toml"))
+            t_inf, lo_inf, hi_inf, inferred = timed(lambda: reconstruct_forward(scn, opts), args.inferred_repeats)
+            inf_medians.append(t_inf)
+            par = ""
+            if eng is not None:
+                t_par, lo_par, hi_par, there = timed(lambda: reconstruct_forward(scn, opts, pool=eng.pool()),
+                                                     args.inferred_repeats)
+                par_medians.append(t_par)
+                same = "the same answer" if there.speeds_kmh == inferred.speeds_kmh else "A DIFFERENT ANSWER"
+                par = f" (on {args.workers} workers {t_par:.2f} s, min {lo_par:.2f}, max {hi_par:.2f}, {same})"
+            wheels = {v.id: inferred.wheels[c] for c, v in enumerate(scn.vehicles)}
+            med, lo, hi, r = timed(lambda: reconstruct_forward(scn, opts, wheels), args.repeats)
+            medians.append(med)
+            mom, _, _, m = timed(lambda: reconstruct_momentum(scn, opts, wheels), args.repeats)
+            mom_medians.append(mom)
+            print(f"{name}: lock states given ({wheel_bits(inferred.wheels)}) median {med:.2f} s over {args.repeats} "
+                  f"(min {lo:.2f}, max {hi:.2f}), {r.evaluations} simulations; with inference median {t_inf:.2f} s "
+                  f"over {args.inferred_repeats} (min {lo_inf:.2f}, max {hi_inf:.2f}){par}, {inferred.evaluations} "
+                  f"simulations, {inferred.verdict}; momentum method (lock states given) median {mom:.2f} s, "
+                  f"{m.evaluations} simulations, {m.verdict}", flush=True)
     print(f"median_momentum_s={statistics.median(mom_medians):.2f}")
+    print(f"median_inferred_s={statistics.median(inf_medians):.2f}")
+    if par_medians:
+        print(f"median_inferred_workers_s={statistics.median(par_medians):.2f}")
     print(f"median_reconstruct_s={statistics.median(medians):.2f}")
 
 
