@@ -7,7 +7,7 @@ never read) and asks whether any motion reaches the rest poses with its second i
 marks. A reading under which none does is inconsistent with the evidence; the measured speeds
 take no part in that decision (they are printed beside, for scoring only).
 
-Usage: ``python benchmarks/mark_readings.py [--freedoms none|poses] [--workers K] [SCENARIO ...]``
+Usage: ``python benchmarks/mark_readings.py [--freedoms none|poses|all] [--workers K] [SCENARIO ...]``
 (default: no extra freedoms, 2 workers, every shipped JARI scenario). Last line:
 ``consistent_readings=<scenario: reading; ...>`` (``none`` where no reading fits).
 """
@@ -32,6 +32,13 @@ from sim.vehicle import Mark  # noqa: E402
 HERE = os.path.dirname(os.path.abspath(__file__))
 FLIP = {"left": "right", "right": "left"}
 READINGS = ("as printed", "A mirrored", "B mirrored", "both mirrored")
+FREEDOMS = {
+    "none": SearchOptions(),
+    "poses": SearchOptions(fit_poses=True, fit_sideslip=True),
+    "all": SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True),
+}
+"""The collision's unknowns the search fits besides speeds, lock states and restitution: none;
+the impact poses and directions of travel; those and the first impulse's centre and direction."""
 
 
 def mirrored(mark: Mark) -> Mark:
@@ -52,12 +59,12 @@ def reading(scn, which: str):
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--freedoms", choices=("none", "poses"), default="none")
+    ap.add_argument("--freedoms", choices=tuple(FREEDOMS), default="none")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
     paths = a.scenarios or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
-    opts = SearchOptions(fit_poses=a.freedoms == "poses", fit_sideslip=a.freedoms == "poses")
+    opts = FREEDOMS[a.freedoms]
     jobs = []
     for path in paths:
         scn = load_scenario(path)
