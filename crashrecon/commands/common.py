@@ -3,6 +3,7 @@ checks made before any work, warnings and progress bars."""
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 from pathlib import Path
@@ -190,3 +191,30 @@ def dask_engine(args):
     if scheduler is not None and "://" not in scheduler:
         raise UsageError(f"--scheduler {scheduler}: expected an address such as tcp://host:8786")
     return Engine(workers=getattr(args, "workers", None), scheduler=scheduler)
+
+
+def add_unknown_flags(p: argparse.ArgumentParser) -> None:
+    """The flags that make the collision's own unknowns part of the forward search."""
+    p.add_argument("--fit-sideslip", action="store_true",
+                   help="also fit each car's direction of travel (prior: normal about the heading, sd from the "
+                        "scenario's [priors], default 3 deg)")
+    p.add_argument("--fit-brakes", action="store_true",
+                   help="where no locked/rolling wheel states fit, also fit the inferred cars' brake factors in "
+                        "[0, 1] (a damaged wheel that drags), with a prior favouring locked and rolling wheels")
+    p.add_argument("--fit-poses", action="store_true",
+                   help="also fit each car's impact pose (x, y, heading; priors: normal about the scenario's pose, "
+                        "default sd 0.1 m and 2 deg)")
+    p.add_argument("--fit-impact-centre", action="store_true",
+                   help="also fit where the first impulse acts: along the impact plane and across it, uniform "
+                        "inside the overlap of the bodies")
+    p.add_argument("--fit-impact-plane", action="store_true",
+                   help="also fit the direction of the first impulse: the plane's normal turned by an angle with a "
+                        "normal prior ([priors] plane_sd_deg, default 10 deg)")
+
+
+UNKNOWN_FLAGS = ("fit_sideslip", "fit_brakes", "fit_poses", "fit_impact_centre", "fit_impact_plane")
+
+
+def unknown_options(args) -> dict:
+    """The :class:`search.SearchOptions` fields the flags of :func:`add_unknown_flags` set."""
+    return {k: bool(getattr(args, k)) for k in UNKNOWN_FLAGS}

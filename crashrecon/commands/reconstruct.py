@@ -9,7 +9,7 @@ from sim.world import CRUSH_MODES, SimConfig, World
 
 from .. import report
 from ..outputs import Outputs
-from .common import (CRUSH_HELP, ENGINE_HELP, PYMUNK_DT_S, SIDESLIP_DEG, UsageError, check_frames, dask_engine,
+from .common import (CRUSH_HELP, add_unknown_flags, unknown_options, ENGINE_HELP, PYMUNK_DT_S, SIDESLIP_DEG, UsageError, check_frames, dask_engine,
                      number, parse_wheels, per_car, progress, scenario_for_search, warn)
 from .media import add_media_flags, evidence, measured, write_media, write_report
 
@@ -23,26 +23,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
                         "(run-out inversion and conservation of momentum)")
     p.add_argument("--wheels", action="append", metavar="ID=STATE",
                    help="lock state of a car (overrides the scenario; unknown ones are inferred)")
-    p.add_argument("--fit-sideslip", action="store_true",
-                   help="also fit each car's direction of travel (prior: normal about the heading, sd from the "
-                        "scenario's [priors], default 3 deg)")
-    p.add_argument("--fit-brakes", action="store_true",
-                   help="where no locked/rolling wheel states fit, also fit the inferred cars' brake factors in "
-                        "[0, 1] (a damaged wheel that drags), with a prior favouring locked and rolling wheels")
-    p.add_argument("--fit-poses", action="store_true",
-                   help="also fit each car's impact pose (x, y, heading; priors: normal about the scenario's pose, "
-                        "default sd 0.1 m and 2 deg)")
+    add_unknown_flags(p)
     p.add_argument("--fit-yaw-rate", action="store_true", help="also fit each car's pre-impact yaw rate")
     p.add_argument("--sideslip", action="append", metavar="ID=DEG",
                    help="momentum method: a car's pre-impact direction of travel off its heading, deg CCW "
                         "(e.g. from pre-impact tyre marks; default 0)")
     p.add_argument("--engine", choices=("kernel", "pymunk"), default="kernel", help=ENGINE_HELP)
-    p.add_argument("--fit-impact-centre", action="store_true",
-                   help="also fit where the first impulse acts: along the impact plane and across it, uniform "
-                        "inside the overlap of the bodies")
-    p.add_argument("--fit-impact-plane", action="store_true",
-                   help="also fit the direction of the first impulse: the plane's normal turned by an angle with a "
-                        "normal prior ([priors] plane_sd_deg, default 10 deg)")
     p.add_argument("--start", choices=("estimate", "momentum"), default="estimate",
                    help="forward search start: estimate (momentum with run-out distances, grid, lock-state "
                         "screening; default) or momentum (the momentum method's speeds, lock states and centre)")
@@ -124,9 +110,9 @@ def _options(args, scn):
     if sideslip and args.method != "momentum":
         raise UsageError("--sideslip gives the momentum method its pre-impact directions of travel; use it with "
                          "--method momentum (the forward search fits them with --fit-sideslip)")
-    return SearchOptions(fit_sideslip=args.fit_sideslip, fit_yaw_rate=args.fit_yaw_rate,
+    return SearchOptions(fit_yaw_rate=args.fit_yaw_rate,
                          sideslip_deg=tuple(sideslip.items()),
                          fit_restitution=not args.fixed_restitution, config=SimConfig(crush=args.crush, **engine_cfg),
-                         fit_impact_centre=args.fit_impact_centre, fit_impact_plane=args.fit_impact_plane, start=args.start, fit_poses=args.fit_poses, fit_brakes=args.fit_brakes,
+                         start=args.start, **unknown_options(args),
                          global_method=args.global_method, global_evaluations=args.global_evaluations,
                          **({"max_evaluations": args.max_evaluations} if args.max_evaluations else {}))

@@ -12,7 +12,7 @@ from search.posterior import SamplerOptions
 
 from .. import report
 from ..outputs import Outputs
-from .common import CRUSH_HELP, UsageError, check_outputs, check_sampling, dask_engine, progress, warn
+from .common import CRUSH_HELP, UsageError, add_unknown_flags, unknown_options, check_outputs, check_sampling, dask_engine, progress, warn
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -34,6 +34,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help=f"the same as --uncertainty {SamplerOptions.live_points} (the posterior at its default settings)")
     p.add_argument("--likelihood", choices=("normal", "scaled"), default=None,
                    help="the posterior's likelihood (see uncertainty --likelihood)")
+    add_unknown_flags(p)
     p.add_argument("--seed", type=int, default=1, help="seed of the uncertainty studies and posteriors (default 1)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, metavar="K",
@@ -58,7 +59,10 @@ def run(args) -> int:
     usable = [s for s in scenarios if validate.has_measurements(s)]
     skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]
-    opts = SearchOptions(config=SimConfig(crush=args.crush))
+    opts = SearchOptions(config=SimConfig(crush=args.crush), **unknown_options(args))
+    if any(unknown_options(args).values()):
+        print("forward search also fits: " + ", ".join(
+            k.removeprefix("fit_").replace("_", " ") for k, v in unknown_options(args).items() if v))
     if (args.uncertainty or args.posterior) and "forward" not in methods:
         flag = "--posterior" if args.posterior else "--uncertainty"
         raise UsageError(f"{flag}: needs the forward method (--method {args.method} leaves it out)")
