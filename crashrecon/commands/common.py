@@ -193,26 +193,26 @@ def dask_engine(args):
     return Engine(workers=getattr(args, "workers", None), scheduler=scheduler)
 
 
+UNKNOWN_FLAGS = {
+    "fit_sideslip": "also fit each car's direction of travel (prior: normal about the heading, sd from the "
+                    "scenario's [priors], default 3 deg)",
+    "fit_brakes": "where no locked/rolling wheel states fit, also fit the inferred cars' brake factors in [0, 1] "
+                  "(a damaged wheel that drags), with a prior favouring locked and rolling wheels",
+    "fit_poses": "also fit each car's impact pose (x, y, heading; priors: normal about the scenario's pose, "
+                 "default sd 0.1 m and 2 deg)",
+    "fit_impact_centre": "also fit where the first impulse acts: along the impact plane and across it, uniform "
+                         "inside the overlap of the bodies",
+    "fit_impact_plane": "also fit the direction of the first impulse: the plane's normal turned by an angle with a "
+                        "normal prior ([priors] plane_sd_deg, default 10 deg)",
+}
+"""The :class:`search.SearchOptions` fields that make the collision's own unknowns part of the
+forward search, each with its flag's help (the flag: ``--fit-...``)."""
+
+
 def add_unknown_flags(p: argparse.ArgumentParser) -> None:
-    """The flags that make the collision's own unknowns part of the forward search."""
-    p.add_argument("--fit-sideslip", action="store_true",
-                   help="also fit each car's direction of travel (prior: normal about the heading, sd from the "
-                        "scenario's [priors], default 3 deg)")
-    p.add_argument("--fit-brakes", action="store_true",
-                   help="where no locked/rolling wheel states fit, also fit the inferred cars' brake factors in "
-                        "[0, 1] (a damaged wheel that drags), with a prior favouring locked and rolling wheels")
-    p.add_argument("--fit-poses", action="store_true",
-                   help="also fit each car's impact pose (x, y, heading; priors: normal about the scenario's pose, "
-                        "default sd 0.1 m and 2 deg)")
-    p.add_argument("--fit-impact-centre", action="store_true",
-                   help="also fit where the first impulse acts: along the impact plane and across it, uniform "
-                        "inside the overlap of the bodies")
-    p.add_argument("--fit-impact-plane", action="store_true",
-                   help="also fit the direction of the first impulse: the plane's normal turned by an angle with a "
-                        "normal prior ([priors] plane_sd_deg, default 10 deg)")
-
-
-UNKNOWN_FLAGS = ("fit_sideslip", "fit_brakes", "fit_poses", "fit_impact_centre", "fit_impact_plane")
+    """A ``--fit-...`` flag for each of :data:`UNKNOWN_FLAGS`."""
+    for field, text in UNKNOWN_FLAGS.items():
+        p.add_argument("--" + field.replace("_", "-"), action="store_true", help=text)
 
 
 def unknown_options(args) -> dict:
