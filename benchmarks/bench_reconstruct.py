@@ -7,7 +7,9 @@ the same lock states given; medians are printed. Last lines: ``median_momentum_s
 ``median_inferred_s=<number>`` (and ``median_inferred_workers_s=`` with ``--workers``) and
 ``median_reconstruct_s=<number>`` (medians over the five scenarios; the last with lock states
 given).
-Usage: ``python benchmarks/bench_reconstruct.py [--repeats N] [--inferred-repeats N] [--workers K]``
+Usage: ``python benchmarks/bench_reconstruct.py [--repeats N] [--inferred-repeats N] [--workers K]
+[--fit-brakes]`` (``--fit-brakes``: the inferred runs fit brake factors where no locked/rolling
+state fits; the runs with lock states given take the inferred run's wheel states, factors included)
 """
 
 from __future__ import annotations
@@ -45,8 +47,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="runs per figure with lock states given (default 3)")
     ap.add_argument("--inferred-repeats", type=int, default=1, help="runs with lock states inferred (default 1)")
     ap.add_argument("--workers", type=int, default=0, help="also time the inferred runs on K Dask workers")
+    ap.add_argument("--fit-brakes", action="store_true",
+                    help="the inferred runs fit brake factors where no locked/rolling state fits")
     args = ap.parse_args()
     opts = SearchOptions()
+    inf_opts = SearchOptions(fit_brakes=args.fit_brakes)
     medians, mom_medians, inf_medians, par_medians = [], [], [], []
     load_scenario(os.path.join(HERE, "..", "scenarios", "jari_t3.toml"))
     engine = contextlib.nullcontext()
@@ -56,11 +61,11 @@ def main() -> None:
     with engine as eng:
         for name in NAMES:
             scn = load_scenario(os.path.join(HERE, "..", "scenarios", f"{name}.toml"))
-            t_inf, lo_inf, hi_inf, inferred = timed(lambda: reconstruct_forward(scn, opts), args.inferred_repeats)
+            t_inf, lo_inf, hi_inf, inferred = timed(lambda: reconstruct_forward(scn, inf_opts), args.inferred_repeats)
             inf_medians.append(t_inf)
             par = ""
             if eng is not None:
-                t_par, lo_par, hi_par, there = timed(lambda: reconstruct_forward(scn, opts, pool=eng.pool()),
+                t_par, lo_par, hi_par, there = timed(lambda: reconstruct_forward(scn, inf_opts, pool=eng.pool()),
                                                      args.inferred_repeats)
                 par_medians.append(t_par)
                 same = "the same answer" if there.speeds_kmh == inferred.speeds_kmh else "A DIFFERENT ANSWER"
