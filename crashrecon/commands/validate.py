@@ -87,7 +87,7 @@ def run(args) -> int:
     if args.live_points:
         post_summary = validate.posterior_summary(post_rows)
         md += "\n" + validate.posterior_markdown(post_rows, post_summary)
-        doc["uncertainty"] = doc["posterior"] = {
+        doc["uncertainty"] = {
             "method": "posterior", "seed": args.seed, "likelihood": _likelihood(args),
             "live_points": args.live_points, "rows": post_rows, "summary": post_summary}
     print()
