@@ -7,7 +7,8 @@ never read) and asks whether any motion reaches the rest poses with its second i
 marks. A reading under which none does is inconsistent with the evidence; the measured speeds
 take no part in that decision (they are printed beside, for scoring only).
 
-Usage: ``python benchmarks/mark_readings.py [--freedoms none|poses|all] [--workers K] [SCENARIO ...]``
+Usage: ``python benchmarks/mark_readings.py [--freedoms none|poses|all] [--workers K] [--readings R1,R2]
+[--mark-tolerance M] [SCENARIO ...]`` (``--mark-tolerance``: a what-if, how far the strikes miss)
 (default: no extra freedoms, 2 workers, every shipped JARI scenario). Last line:
 ``consistent_readings=<scenario: reading; ...>`` (``none`` where no reading fits).
 """
@@ -61,6 +62,11 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--freedoms", choices=tuple(FREEDOMS), default="none")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--readings", default=",".join(READINGS),
+                    help="comma-separated readings to run (default all four)")
+    ap.add_argument("--mark-tolerance", type=float, default=None, metavar="M",
+                    help="a what-if: the marks' tolerance along the body set to M metres instead of the file's "
+                         "(a diagnostic of how far the strikes miss, not a reading of the evidence)")
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
     paths = a.scenarios or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
@@ -70,7 +76,9 @@ def main() -> None:
         scn = load_scenario(path)
         if not any(v.second_impact_mark for v in scn.vehicles):
             continue
-        jobs += [(reading(scn, r), "forward") for r in READINGS]
+        if a.mark_tolerance is not None:
+            scn = dataclasses.replace(scn, tolerance=dataclasses.replace(scn.tolerance, mark_m=a.mark_tolerance))
+        jobs += [(reading(scn, r), "forward") for r in a.readings.split(",")]
     t0 = time.perf_counter()
     with Engine(workers=a.workers) as engine:
         results = engine.map(reconstruct_task, opts, jobs)
@@ -91,7 +99,8 @@ def main() -> None:
         if r.verdict in ("converged", "ambiguous"):  # some plausible motion fits under this reading
             consistent[base].append(which)
     print(f"{len(jobs)} reconstructions in {time.perf_counter() - t0:.0f} s on {a.workers} workers, "
-          f"freedoms {a.freedoms}")
+          f"freedoms {a.freedoms}" + (f", mark tolerance {a.mark_tolerance} m (what-if)"
+                                      if a.mark_tolerance is not None else ""))
     print("consistent_readings=" + "; ".join(f"{k}: {', '.join(v) or 'none'}" for k, v in consistent.items()))
 
 
