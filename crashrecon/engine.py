@@ -132,7 +132,10 @@ class Engine:
 
         futures = []
         try:
-            [plan] = self._client.scatter([shared], broadcast=True)
+            # not broadcast: a broadcast replica can fight Dask's active memory manager, which
+            # drops extra replicas, and the scatter then never returns (seen with repeated
+            # scatters); each worker fetches the one copy once, when its first task needs it
+            [plan] = self._client.scatter([shared])
             run = uuid.uuid4().hex[:8]  # keys unique to this call: a later study must not reuse a result
             futures = [self._client.submit(fn, plan, item, key=f"task-{run}-{i}", pure=False)
                        for i, item in enumerate(items)]
@@ -213,14 +216,22 @@ class EnginePool:
 
     def map(self, fn, items) -> list:
         """``[fn(item) for item in items]``, on the cluster."""
+        return self._map(fn, list(items), self.chunks)
+
+    def map_each(self, fn, items) -> list:
+        """:meth:`map` with one task per item: for a few long items of unequal length, which the
+        scheduler then hands to whichever worker is free."""
         items = list(items)
+        return self._map(fn, items, len(items))
+
+    def _map(self, fn, items: list, chunks: int) -> list:
         if not items:
             return []
         client = self.engine._client
         if fn is not self._fn:
-            [self._future] = client.scatter([fn], broadcast=True)
+            [self._future] = client.scatter([fn])  # not broadcast: see Engine.map
             self._fn = fn
-        n = min(self.chunks, len(items))
+        n = min(chunks, len(items))
         bounds = [round(k * len(items) / n) for k in range(n + 1)]
         chunks = [items[bounds[k]:bounds[k + 1]] for k in range(n)]
         try:

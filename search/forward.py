@@ -220,7 +220,8 @@ class _LockSearch:
             jobs[0][0] == "screen" or self.opts.global_method == "none")
         if not remote:
             return [run_stage(self.world, self.opts, job, self.tick, self.pool) for job in jobs]
-        done = self.pool.map(StageTask(self.world.scenario, self.opts), jobs)
+        # one task per job where the pool can (the jobs are few, long and unequal)
+        done = getattr(self.pool, "map_each", self.pool.map)(StageTask(self.world.scenario, self.opts), jobs)
         if self.tick is not None:
             for d in done:
                 self.tick(d[2])
