@@ -81,6 +81,14 @@ def _lost_cluster_errors() -> tuple[type[BaseException], ...]:
     return (CancelledError, CommClosedError, OSError, TimeoutError)
 
 
+_scatter_note = """Scatters take a fresh key (``hash=False``) and are not broadcast. By default
+a scatter's key is a hash of the content, so equal content scattered again (the same scenario
+for the next reconstruction) reuses a key whose release may still be on its way to the
+scheduler, which then forgets the new copy and cancels the tasks that need it (seen: "lost the
+local Dask cluster" on the second reconstruction of a benchmark, and with ``broadcast=True`` a
+scatter that never returned). Without broadcast each worker fetches the one copy once."""
+
+
 class Engine:
     """A Dask client and, by default, the local cluster behind it (a context manager)."""
 
@@ -132,10 +140,7 @@ class Engine:
 
         futures = []
         try:
-            # not broadcast: a broadcast replica can fight Dask's active memory manager, which
-            # drops extra replicas, and the scatter then never returns (seen with repeated
-            # scatters); each worker fetches the one copy once, when its first task needs it
-            [plan] = self._client.scatter([shared])
+            [plan] = self._client.scatter([shared], hash=False)  # see _scatter_note
             run = uuid.uuid4().hex[:8]  # keys unique to this call: a later study must not reuse a result
             futures = [self._client.submit(fn, plan, item, key=f"task-{run}-{i}", pure=False)
                        for i, item in enumerate(items)]
@@ -229,7 +234,7 @@ class EnginePool:
             return []
         client = self.engine._client
         if fn is not self._fn:
-            [self._future] = client.scatter([fn])  # not broadcast: see Engine.map
+            [self._future] = client.scatter([fn], hash=False)  # see _scatter_note
             self._fn = fn
         n = min(chunks, len(items))
         bounds = [round(k * len(items) / n) for k in range(n + 1)]

@@ -232,6 +232,9 @@ def test_the_lock_state_search_on_dask_workers_gives_the_same_answer(rear_end):
     here = reconstruct_forward(scn, opts)
     with Engine(workers=2) as eng:
         there = reconstruct_forward(scn, opts, pool=eng.pool())
+        # the same scenario again on the same cluster: its scatter must not reuse a released key
+        again = reconstruct_forward(scn, opts, pool=eng.pool())
+    assert again.speeds_kmh == there.speeds_kmh and again.evaluations == there.evaluations
     assert len(here.wheel_trials) >= 16 + opts.screen_keep
     assert here.speeds_kmh == there.speeds_kmh and here.fit.objective == there.fit.objective
     assert here.wheels == there.wheels and here.evaluations == there.evaluations
