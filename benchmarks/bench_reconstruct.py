@@ -53,12 +53,18 @@ def main() -> None:
     opts = SearchOptions()
     inf_opts = SearchOptions(fit_brakes=args.fit_brakes)
     medians, mom_medians, inf_medians, par_medians = [], [], [], []
-    load_scenario(os.path.join(HERE, "..", "scenarios", "jari_t3.toml"))
     engine = contextlib.nullcontext()
     if args.workers:
         from crashrecon.engine import Engine  # noqa: PLC0415
         engine = Engine(workers=args.workers)
     with engine as eng:
+        # the kernel's first call in a process loads (or, in a fresh checkout, compiles) it:
+        # not part of any figure
+        warm = load_scenario(os.path.join(HERE, "..", "scenarios", "jari_t3.toml"))
+        few = SearchOptions(max_evaluations=10, screen_evaluations=10)
+        reconstruct_forward(warm, few, {v.id: (True,) * 4 for v in warm.vehicles})
+        if eng is not None:
+            reconstruct_forward(warm, few, pool=eng.pool())
         for name in NAMES:
             scn = load_scenario(os.path.join(HERE, "..", "scenarios", f"{name}.toml"))
             t_inf, lo_inf, hi_inf, inferred = timed(lambda: reconstruct_forward(scn, inf_opts), args.inferred_repeats)
