@@ -31,8 +31,9 @@ class EngineInfo:
     """The scheduler's address, or ``"local"``."""
 
     def describe(self) -> str:
-        """One phrase, e.g. ``2 workers (local: local)``."""
-        return f"{self.workers} workers ({self.kind}: {self.scheduler})"
+        """One phrase, e.g. ``2 workers of a local cluster`` or ``4 workers at tcp://host:8786``."""
+        where = "of a local cluster" if self.kind == "local" else f"at {self.scheduler}"
+        return f"{self.workers} worker{'s' if self.workers != 1 else ''} {where}"
 
     def as_json(self) -> dict:
         """The engine as written to a result file."""
