@@ -82,12 +82,12 @@ def _lost_cluster_errors() -> tuple[type[BaseException], ...]:
     return (CancelledError, CommClosedError, OSError, TimeoutError)
 
 
-_scatter_note = """Scatters take a fresh key (``hash=False``) and are not broadcast. By default
-a scatter's key is a hash of the content, so equal content scattered again (the same scenario
-for the next reconstruction) reuses a key whose release may still be on its way to the
-scheduler, which then forgets the new copy and cancels the tasks that need it (seen: "lost the
-local Dask cluster" on the second reconstruction of a benchmark, and with ``broadcast=True`` a
-scatter that never returned). Without broadcast each worker fetches the one copy once."""
+# Scatters take a fresh key (hash=False) and are not broadcast. By default a scatter's key is a
+# hash of the content, so equal content scattered again (the same scenario for the next
+# reconstruction) reuses a key whose release may still be on its way to the scheduler, which
+# then forgets the new copy and cancels the tasks that need it (seen: "lost the local Dask
+# cluster" on a benchmark's second reconstruction; with broadcast=True, a scatter that never
+# returned). Without broadcast each worker fetches the one copy once.
 
 
 class Engine:
@@ -141,7 +141,7 @@ class Engine:
 
         futures = []
         try:
-            [plan] = self._client.scatter([shared], hash=False)  # see _scatter_note
+            [plan] = self._client.scatter([shared], hash=False)  # fresh key, no broadcast: see above Engine
             run = uuid.uuid4().hex[:8]  # keys unique to this call: a later study must not reuse a result
             futures = [self._client.submit(fn, plan, item, key=f"task-{run}-{i}", pure=False)
                        for i, item in enumerate(items)]
@@ -235,7 +235,7 @@ class EnginePool:
             return []
         client = self.engine._client
         if fn is not self._fn:
-            [self._future] = client.scatter([fn], hash=False)  # see _scatter_note
+            [self._future] = client.scatter([fn], hash=False)  # fresh key, no broadcast: see above Engine
             self._fn = fn
         n = min(chunks, len(items))
         bounds = [round(k * len(items) / n) for k in range(n + 1)]

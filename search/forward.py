@@ -10,10 +10,8 @@ speeds in a scenario are never read here.
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import math
-import pickle
 import time
 
 import numpy as np
@@ -28,7 +26,7 @@ from .estimate import momentum_start
 from .evidence import NO_COLLISION, Fit, motion_warnings
 from .global_stage import global_search
 from .locks import WHEEL_CANDIDATES, per_wheel_mixtures, wheel_options
-from .problem import Problem, moved_notes  # noqa: F401 (Problem re-exported)
+from .problem import Problem, WorkerBuilt, moved_notes  # noqa: F401 (Problem re-exported)
 from .result import Reconstruction, WheelTrial, fitting_trials, verdict_of
 
 
@@ -255,12 +253,11 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
     stage, combo, arg = job
     p = Problem(world, combo, opts)
     x0 = p.x0(momentum_start(p.scenario, combo, world.first.normal))
+    start = grid_start(p, x0, tick)[0]
     if stage == "screen":
-        start = grid_start(p, x0, tick)[0]
         x, fit = nelder_mead(p, start, opts.screen_evaluations, tick)
         return x, fit, p.evaluations, [optimizer_record("screen", r, combo) for r in p.runs]
     x_screen, given = arg
-    start = grid_start(p, x0, tick)[0]
     if x_screen is not None or given:
         x1 = x0.copy()
         if x_screen is not None:
@@ -283,24 +280,19 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
     return x, fit, p.evaluations, [optimizer_record("full", r, combo) for r in p.runs]
 
 
-_STAGE_WORLDS: dict[bytes, World] = {}
-
-
-class StageTask:
+class StageTask(WorkerBuilt):
     """:func:`run_stage` as a picklable call for a pool's workers: a worker builds the world
     once per scenario and options."""
 
     def __init__(self, scenario: Scenario, opts: SearchOptions):
-        self.args = (scenario, opts)
-        self.key = hashlib.sha256(pickle.dumps(self.args)).digest()
+        super().__init__(scenario, opts)
+
+    def build(self) -> World:
+        scn, opts = self.args
+        return World(scn, opts.config)
 
     def __call__(self, job) -> tuple:
-        if self.key not in _STAGE_WORLDS:
-            if len(_STAGE_WORLDS) > 8:
-                _STAGE_WORLDS.clear()
-            scn, opts = self.args
-            _STAGE_WORLDS[self.key] = World(scn, opts.config)
-        return run_stage(_STAGE_WORLDS[self.key], self.args[1], job)
+        return run_stage(self.built(), self.args[1], job)
 
 
 def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),

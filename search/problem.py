@@ -276,24 +276,43 @@ class Problem:
         return np.array([min(max(xi, lo), hi) for xi, (lo, hi) in zip(x, self.bounds)])
 
 
-_REMOTE: dict[bytes, Problem] = {}
+_BUILT: dict[bytes, object] = {}
 
 
-class RemoteFit:
+class WorkerBuilt:
+    """A picklable call whose expensive part (a world, a problem) a worker process builds once
+    from ``args`` and keeps, keyed by their content, for every later call with equal ``args``."""
+
+    def __init__(self, *args):
+        self.args = args
+        self.key = type(self).__name__.encode() + hashlib.sha256(pickle.dumps(args)).digest()
+
+    def build(self):
+        """The expensive part, from ``self.args``."""
+        raise NotImplementedError
+
+    def built(self):
+        """:meth:`build`'s result, built in this process at most once per key."""
+        if self.key not in _BUILT:
+            if len(_BUILT) > 16:
+                _BUILT.clear()
+            _BUILT[self.key] = self.build()
+        return _BUILT[self.key]
+
+
+class RemoteFit(WorkerBuilt):
     """A search problem as a picklable ``x -> Fit``: a worker builds the problem once (its world
     included) and scores every point sent to it, exactly as the problem itself would."""
 
     def __init__(self, scenario, wheels, opts: SearchOptions, fit_restitution, brake_cars):
-        self.args = (scenario, wheels, opts, fit_restitution, brake_cars)
-        self.key = hashlib.sha256(pickle.dumps(self.args)).digest()
+        super().__init__(scenario, wheels, opts, fit_restitution, brake_cars)
+
+    def build(self) -> Problem:
+        scn, wheels, opts, fit_e, brake_cars = self.args
+        return Problem(World(scn, opts.config), wheels, opts, fit_e, brake_cars)
 
     def __call__(self, x) -> Fit:
-        if self.key not in _REMOTE:
-            if len(_REMOTE) > 16:
-                _REMOTE.clear()
-            scn, wheels, opts, fit_e, brake_cars = self.args
-            _REMOTE[self.key] = Problem(World(scn, opts.config), wheels, opts, fit_e, brake_cars)
-        return _REMOTE[self.key].fit(np.asarray(x, float))[0]
+        return self.built().fit(np.asarray(x, float))[0]
 
 
 def moved_notes(p: Problem, x: np.ndarray) -> list[str]:

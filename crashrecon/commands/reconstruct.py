@@ -9,8 +9,8 @@ from sim.world import CRUSH_MODES, SimConfig, World
 
 from .. import report
 from ..outputs import Outputs
-from .common import (CRUSH_HELP, add_unknown_flags, unknown_options, ENGINE_HELP, PYMUNK_DT_S, SIDESLIP_DEG, UsageError, check_frames, dask_engine,
-                     number, parse_wheels, per_car, progress, scenario_for_search, warn)
+from .common import (CRUSH_HELP, ENGINE_HELP, PYMUNK_DT_S, SIDESLIP_DEG, UsageError, add_unknown_flags, check_frames,
+                     dask_engine, number, parse_wheels, per_car, progress, scenario_for_search, unknown_options, warn)
 from .media import add_media_flags, evidence, measured, write_media, write_report
 
 

@@ -12,7 +12,8 @@ from search.posterior import SamplerOptions
 
 from .. import report
 from ..outputs import Outputs
-from .common import CRUSH_HELP, UsageError, add_unknown_flags, unknown_options, check_outputs, check_sampling, dask_engine, progress, warn
+from .common import (CRUSH_HELP, UsageError, add_unknown_flags, check_outputs, check_sampling, dask_engine, progress,
+                     unknown_options, warn)
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -59,10 +60,11 @@ def run(args) -> int:
     usable = [s for s in scenarios if validate.has_measurements(s)]
     skipped = [s.source for s in scenarios if not validate.has_measurements(s)]
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]
-    opts = SearchOptions(config=SimConfig(crush=args.crush), **unknown_options(args))
-    if any(unknown_options(args).values()):
+    unknowns = unknown_options(args)
+    opts = SearchOptions(config=SimConfig(crush=args.crush), **unknowns)
+    if any(unknowns.values()):
         print("forward search also fits: " + ", ".join(
-            k.removeprefix("fit_").replace("_", " ") for k, v in unknown_options(args).items() if v))
+            k.removeprefix("fit_").replace("_", " ") for k, v in unknowns.items() if v))
     if (args.uncertainty or args.posterior) and "forward" not in methods:
         flag = "--posterior" if args.posterior else "--uncertainty"
         raise UsageError(f"{flag}: needs the forward method (--method {args.method} leaves it out)")
