@@ -18,13 +18,18 @@ collision's own unknowns too (each car's impact pose and direction of travel, wi
 priors, whose penalty is part of the objective), and their values are printed; ``--freedoms
 impact`` tunes the first impulse's centre (in 2D, inside the overlap) and its direction off the
 plane's normal instead, ``--freedoms all`` all of them together.
-Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses|impact|all] [SCENARIO ...]``
+With ``--pass-through`` (a what-if, not the model) the bodies pass through each other after each
+impact until they have parted, as impulse-momentum programs treat the crash pulse: what the held
+contacts after the impulses cost the fit.
+Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses|impact|all] [--pass-through]
+[SCENARIO ...]``
 (default: restitution only, every shipped JARI scenario); about a minute per scenario, three
 with ``--freedoms poses``.
 """
 
 from __future__ import annotations
 
+import argparse
 import glob
 import itertools
 import math
@@ -40,7 +45,7 @@ from crashrecon.report import format_mark_matches  # noqa: E402
 from search.forward import Problem, SearchOptions, moved_notes  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.vehicle import lock_bits  # noqa: E402
-from sim.world import World  # noqa: E402
+from sim.world import SimConfig, World  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 STATES = list(itertools.product((True, False), repeat=4))
@@ -58,8 +63,8 @@ WHAT = {"restitution": "", "poses": " and the poses and directions of travel",
         "the first impulse's centre and direction"}
 
 
-def best_at_test_speeds(scn, freedoms: str = "restitution"):
-    world = World(scn)
+def best_at_test_speeds(scn, freedoms: str = "restitution", config: SimConfig = SimConfig()):
+    world = World(scn, config)
     speeds = [v.measured_speed_kmh for v in scn.vehicles]
     best = None
     ranked = []
@@ -114,16 +119,22 @@ def tune_all(world, combo, speeds, options: SearchOptions):
 
 
 def main() -> None:
-    args = sys.argv[1:]
-    freedoms = "restitution"
-    if args[:1] == ["--freedoms"]:
-        freedoms, args = args[1], args[2:]
-        if freedoms not in FREEDOMS:
-            sys.exit(f"--freedoms {freedoms}: use {', '.join(FREEDOMS)}")
-    paths = args or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--freedoms", choices=tuple(FREEDOMS), default="restitution")
+    ap.add_argument("--pass-through", action="store_true",
+                    help="a what-if: after an impact the bodies pass through each other until they have parted "
+                         "(SimConfig.hold_contacts off), so the impulse alone makes each impact's exchange")
+    ap.add_argument("scenarios", nargs="*")
+    a = ap.parse_args()
+    freedoms = a.freedoms
+    config = SimConfig(hold_contacts=not a.pass_through)
+    if a.pass_through:
+        print("what-if: the bodies pass through each other after each impact until they have parted "
+              "(contacts not held)")
+    paths = a.scenarios or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
     for path in paths:
         scn = load_scenario(path)
-        fit, traj, combo, (_, e1, e2), p, x = best_at_test_speeds(scn, freedoms)
+        fit, traj, combo, (_, e1, e2), p, x = best_at_test_speeds(scn, freedoms, config)
         tol = scn.tolerance
         res = np.array(fit.residuals) * np.array([tol.x, tol.y, tol.heading_deg] * 2)
         speeds = ", ".join(f"{v.id} {v.measured_speed_kmh:.1f}" for v in scn.vehicles)

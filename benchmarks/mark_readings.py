@@ -8,7 +8,9 @@ marks. A reading under which none does is inconsistent with the evidence; the me
 take no part in that decision (they are printed beside, for scoring only).
 
 Usage: ``python benchmarks/mark_readings.py [--freedoms none|poses|all] [--workers K] [--readings R1,R2]
-[--mark-tolerance M] [SCENARIO ...]`` (``--mark-tolerance``: a what-if, how far the strikes miss)
+[--mark-tolerance M] [--pass-through] [SCENARIO ...]`` (``--mark-tolerance``: a what-if, how far the
+strikes miss; ``--pass-through``: a what-if, the contacts after each impact not held, see
+``SimConfig.hold_contacts``)
 (default: no extra freedoms, 2 workers, every shipped JARI scenario). Last line:
 ``consistent_readings=<scenario: reading; ...>`` (``none`` where no reading fits).
 """
@@ -29,6 +31,7 @@ from crashrecon.validate import reconstruct_task  # noqa: E402
 from search.common import SearchOptions  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.vehicle import Mark  # noqa: E402
+from sim.world import SimConfig  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 FLIP = {"left": "right", "right": "left"}
@@ -67,10 +70,15 @@ def main() -> None:
     ap.add_argument("--mark-tolerance", type=float, default=None, metavar="M",
                     help="a what-if: the marks' tolerance along the body set to M metres instead of the file's "
                          "(a diagnostic of how far the strikes miss, not a reading of the evidence)")
+    ap.add_argument("--pass-through", action="store_true",
+                    help="a what-if: after an impact the bodies pass through each other until they have parted "
+                         "(SimConfig.hold_contacts off), so the impulse alone makes each impact's exchange")
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
     paths = a.scenarios or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
     opts = FREEDOMS[a.freedoms]
+    if a.pass_through:
+        opts = dataclasses.replace(opts, config=SimConfig(hold_contacts=False))
     jobs = []
     for path in paths:
         scn = load_scenario(path)
@@ -100,7 +108,8 @@ def main() -> None:
             consistent[base].append(which)
     print(f"{len(jobs)} reconstructions in {time.perf_counter() - t0:.0f} s on {a.workers} workers, "
           f"freedoms {a.freedoms}" + (f", mark tolerance {a.mark_tolerance} m (what-if)"
-                                      if a.mark_tolerance is not None else ""))
+                                      if a.mark_tolerance is not None else "")
+          + (", bodies passing through each other until parted (what-if)" if a.pass_through else ""))
     print("consistent_readings=" + "; ".join(f"{k}: {', '.join(v) or 'none'}" for k, v in consistent.items()))
 
 

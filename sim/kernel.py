@@ -396,7 +396,7 @@ def _coast(state, rest, acc, prev, car, shapes, work, detect, t, dt, out_t, out_
     return t + last, idx
 
 
-CT_THRESHOLD, CT_PART_GAP, CT_WIDEST, CT_SKIP_GAP, CT_TOUCHING = range(5)
+CT_THRESHOLD, CT_PART_GAP, CT_WIDEST, CT_SKIP_GAP, CT_TOUCHING, CT_HOLD = range(6)
 """Indices into the detector array ``contact`` (see :func:`advance`)."""
 
 
@@ -414,7 +414,7 @@ def contact_held(d, contact, margin):
     """True when, after a step with penetration ``d``, the next step must include the contact
     forces: the bodies interpenetrate or nearly so (within ``margin``) and have not parted since
     the last impact."""
-    return d > -margin and contact[CT_WIDEST] <= contact[CT_PART_GAP]
+    return contact[CT_HOLD] > 0.5 and d > -margin and contact[CT_WIDEST] <= contact[CT_PART_GAP]
 
 
 SKIP_MAX_STEPS = 50
@@ -544,7 +544,8 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
     event, with car parameters ``p`` (:class:`CarParams`) and ``shapes`` (:class:`Shapes`).
 
     ``dyn`` is updated in place. ``contact`` is ``[threshold, part_gap, widest_gap, skip_gap,
-    touching]`` (the ``CT_*`` indices): ``widest_gap`` tracks the largest gap since the last impact
+    touching, hold]`` (the ``CT_*`` indices; ``hold`` 0 lets the bodies pass through each other
+    until they have parted, a what-if: see ``SimConfig.hold_contacts``): ``widest_gap`` tracks the largest gap since the last impact
     (the caller resets it at each impact). Once it is wider than ``part_gap`` the bodies have
     parted, and a penetration beyond ``threshold`` is a new impact: the event. Before that, while
     the bodies touch or nearly do (``touching``, updated after every step), the contact forces

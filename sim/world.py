@@ -33,7 +33,7 @@ from .first_impact import CRUSH_MODES, FirstImpact, SimulationError, first_impac
 from .impact import Body2D, approach, solve_forward, unit_vector
 from .impact_record import ImpactRecord
 from .pymunk_engine import PymunkEngine, check_engine
-from .kernel import (CT_TOUCHING, CT_WIDEST, EV_CONTACT, EV_STRIKE, CarParams, Dynamics, Recording, Shapes, advance_to_touch,
+from .kernel import (CT_HOLD, CT_TOUCHING, CT_WIDEST, EV_CONTACT, EV_STRIKE, CarParams, Dynamics, Recording, Shapes, advance_to_touch,
                      piece_depths)
 from .scenario import Scenario
 from .trajectory import Trajectory
@@ -90,6 +90,12 @@ class SimConfig:
     """The contact forces are evaluated once the bodies come this close (they act only where
     the bodies interpenetrate)."""
     max_impacts: int = 6
+    hold_contacts: bool = True
+    """Hold the bodies' contacts until they part (the model). False is a what-if, not a model:
+    after an impact the bodies pass through each other until a gap has opened, as
+    impulse-momentum programs treat the crash pulse, so that the impulse alone makes the
+    exchange; bodies then interpenetrate, and ``benchmarks/gap_at_test_speeds.py --pass-through``
+    measures what the held contacts cost the fit."""
     engine: str = "kernel"
     """What integrates the motion: "kernel" (the compiled Heun integrator) or "pymunk" (pymunk's
     own Space.step with the same tyre forces; a check of the kernel, much slower; use dt 1 ms)."""
@@ -179,7 +185,8 @@ class _Run:
         self.prev = new_dynamics()
         # see sim.kernel.advance: threshold, part gap, widest gap since the last impact, skip gap,
         # touching
-        self.contact = np.array([cfg.contact_threshold_m, cfg.part_gap_m, 0.0, cfg.part_gap_m, 0.0])
+        self.contact = np.array([cfg.contact_threshold_m, cfg.part_gap_m, 0.0, cfg.part_gap_m, 0.0,
+                                 float(cfg.hold_contacts)])
         self.held = held
         held.imp[:] = 0.0
         held.agg[:] = 0.0
@@ -195,9 +202,10 @@ class _Run:
         return self.dyn.state
 
     def touching(self) -> None:
-        """From now on the bodies count as touching, not parted: their contacts are held."""
+        """From now on the bodies count as touching, not parted: their contacts are held (unless
+        ``SimConfig.hold_contacts`` is off: then they pass through each other until parted)."""
         self.contact[CT_WIDEST] = 0.0
-        self.contact[CT_TOUCHING] = 1.0
+        self.contact[CT_TOUCHING] = self.contact[CT_HOLD]
 
 
 class World:

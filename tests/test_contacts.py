@@ -207,3 +207,20 @@ def test_a_car_spinning_out_from_a_tiny_yaw_rate_is_stepped_not_finished_straigh
     a, b = coasted.rest_pose(0), stepped.rest_pose(0)
     assert abs(b.heading_deg) > 10.0  # it does spin out
     assert math.hypot(a.x - b.x, a.y - b.y) < 0.01 and abs(a.heading_deg - b.heading_deg) < 0.1
+
+
+def test_the_pass_through_what_if_holds_no_contact_and_lets_the_bodies_overlap():
+    # the case above that pushes for over a second when contacts are held: with them off (a
+    # what-if), the first impulse alone acts, the bodies pass into each other, and a new impact
+    # comes only after they have parted
+    scn = jari("t2")
+    speeds = {v.id: v.measured_speed_kmh for v in scn.vehicles}
+    wheels = {"A": WHEEL_PRESETS["free"], "B": WHEEL_PRESETS["free"]}
+    held = simulate(scn, speeds, wheels, restitution=(0.0, -1.0), second_restitution=(0.0, -1.0))
+    free = simulate(scn, speeds, wheels, restitution=(0.0, -1.0), second_restitution=(0.0, -1.0),
+                    config=SimConfig(hold_contacts=False))
+    assert held.impact(1).contact_phase is not None
+    assert all(e.contact_phase is None for e in free.impacts)
+    assert depths(free)[1:].max() > 0.05  # interpenetration: why it is a what-if and not the model
+    # the first impulse is the same; only what follows it differs
+    assert free.impact(1).velocity_change == held.impact(1).velocity_change
