@@ -116,7 +116,7 @@ def main() -> None:
     found = contact_points(st, shapes, float(cfg[C_MARGIN]), work.wa, work.wb, work.pts)
     print(f"one car's tyre forces: {locked:.0f} ns locked, {rolling:.0f} ns rolling")
     print(f"one derivative of both cars (rolling, no contact): {deriv:.0f} ns")
-    print(f"Heun step: {free:.0f} ns in free flight, {touching:.0f} ns with the held contact "
+    print(f"Heun step (rolling): {free:.0f} ns in free flight, {touching:.0f} ns with the held contact "
           f"(finding its {found} contact points alone {points:.0f} ns, done twice per step)")
     for name in ("jari_t1", "jari_t3"):
         s = load_scenario(os.path.join(HERE, "..", "scenarios", f"{name}.toml"))
