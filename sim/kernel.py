@@ -545,8 +545,8 @@ def advance(dyn, t0, dt, max_steps, p, shapes, detect, coast, contact, prev, rec
 
     ``dyn`` is updated in place. ``contact`` is ``[threshold, part_gap, widest_gap, skip_gap,
     touching, hold]`` (the ``CT_*`` indices; ``hold`` 0 lets the bodies pass through each other
-    until they have parted, a what-if: see ``SimConfig.hold_contacts``): ``widest_gap`` tracks the largest gap since the last impact
-    (the caller resets it at each impact). Once it is wider than ``part_gap`` the bodies have
+    until they have parted, a what-if: see ``SimConfig.hold_contacts``): ``widest_gap`` tracks
+    the largest gap since the last impact (the caller resets it at each impact). Once it is wider than ``part_gap`` the bodies have
     parted, and a penetration beyond ``threshold`` is a new impact: the event. Before that, while
     the bodies touch or nearly do (``touching``, updated after every step), the contact forces
     of :mod:`sim.contact` act in the step (settings and sums in ``held``,

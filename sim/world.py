@@ -184,7 +184,7 @@ class _Run:
         self.dyn = new_dynamics(state)
         self.prev = new_dynamics()
         # see sim.kernel.advance: threshold, part gap, widest gap since the last impact, skip gap,
-        # touching
+        # touching, hold
         self.contact = np.array([cfg.contact_threshold_m, cfg.part_gap_m, 0.0, cfg.part_gap_m, 0.0,
                                  float(cfg.hold_contacts)])
         self.held = held
