@@ -39,6 +39,11 @@ class EngineInfo:
         """The engine as written to a result file."""
         return {"kind": self.kind, "workers": self.workers, "scheduler": self.scheduler}
 
+    @classmethod
+    def from_json(cls, d: dict) -> "EngineInfo":
+        """The engine of a result file (:meth:`as_json`)."""
+        return cls(d["kind"], int(d["workers"]), d["scheduler"])
+
 
 CONNECT_TIMEOUT_S = 10
 LOST_CLOSE_TIMEOUT_S = 2

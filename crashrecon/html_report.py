@@ -15,7 +15,14 @@ import math
 
 from sim.vehicle import lock_bits
 
+from .engine import EngineInfo
 from .report import num_text
+
+
+def _engine_text(eng: dict) -> str:
+    # what ran the samples, as the terminal says it ("-" for a file without it)
+    return EngineInfo.from_json(eng).describe() if eng else "-"
+
 
 STYLE = """
 body { font-family: sans-serif; margin: 2em; color: #222; max-width: 60em; }
@@ -87,7 +94,7 @@ def build_uncertainty(doc: dict, chart_png: bytes | None, nominal_doc: dict, pla
         f"<p>Scenario file: {_e(doc.get('scenario_file', '-'))}</p>",
         f'<p><span data-key="samples">{doc["samples"]}</span> samples, seed <span data-key="seed">{doc["seed"]}</span>, '
         f'<span data-key="converged_samples">{doc["converged_samples"]}</span> fit inside the tolerance; '
-        f"{eng['workers']} workers ({_e(eng['kind'])}: {_e(eng['scheduler'])}), {doc['wall_time_s']:.1f} s.</p>",
+        f"{_e(_engine_text(eng))}, {doc['wall_time_s']:.1f} s.</p>",
         "<h2>Speed ranges</h2><table><tr><th>car</th><th>median km/h</th><th>5 % km/h</th><th>95 % km/h</th>"
         "<th>mean km/h</th><th>sd km/h</th><th>share of samples that fit</th><th>nominal km/h</th>"
         "<th>measured km/h (scoring only)</th></tr>"]
@@ -167,7 +174,7 @@ def build_posterior(doc: dict, chart_png: bytes | None, nominal_doc: dict, plate
     out = _head(f"{doc['scenario']}: posterior") + [
         f"<p>Scenario file: {_e(doc.get('scenario_file', '-'))}</p>",
         f"<p>Sampler {_e(_sampler_text(doc.get('sampler') or {}))}, seed {_span(doc.get('seed'), 0, 'seed')}; "
-        f"{_e(eng.get('workers', '-'))} workers ({_e(eng.get('kind', '-'))}: {_e(eng.get('scheduler', '-'))}), "
+        f"{_e(_engine_text(eng))}, "
         f"{_span(doc.get('wall_time_s'), 1, 'wall_time_s')} s; "
         f"{_span(diag.get('likelihood_calls'), 0, 'diagnostics.likelihood_calls')} likelihood calls, "
         f"effective sample size {_span(diag.get('ess'), 0, 'diagnostics.ess')}; "

@@ -94,8 +94,8 @@ def format_posterior(doc: dict) -> list[str]:
     how = (f"nested sampling (dynesty, {so['live_points']} live points, {so['method']}, stop at dlogz {so['dlogz']:g}, "
            f"at most {so['max_calls']} calls per mode)" if so["name"] == "dynesty"
            else f"ensemble MCMC (emcee, {so['steps']} steps, half burn-in)")
-    lines = [f"{doc['scenario']}: posterior by {how}, seed {doc['seed']}, {eng['workers']} workers "
-             f"({eng['kind']}: {eng['scheduler']}), {doc['wall_time_s']:.1f} s",
+    lines = [f"{doc['scenario']}: posterior by {how}, seed {doc['seed']}, {EngineInfo.from_json(eng).describe()}, "
+             f"{doc['wall_time_s']:.1f} s",
              f"  nominal forward reconstruction: {doc['nominal']['verdict']}, wheels {doc['nominal']['wheels']}, " +
              ", ".join(f"{k} {num_text(v, 1)} km/h" for k, v in doc["nominal"]["speeds_kmh"].items()),
              "  priors: " + "; ".join(p["text"] for p in doc["priors"]),

@@ -125,7 +125,7 @@ def span_text(sp: dict) -> str:
 def format_study(doc: dict) -> list[str]:
     """The terminal report of a study document."""
     lines = [f"{doc['scenario']}: uncertainty over {len(doc['inputs'])} inputs, {doc['samples']} samples, seed "
-             f"{doc['seed']}, {doc['engine']['workers']} workers ({doc['engine']['kind']}: {doc['engine']['scheduler']}), "
+             f"{doc['seed']}, {EngineInfo.from_json(doc['engine']).describe()}, "
              f"{doc['wall_time_s']:.1f} s",
              f"  nominal forward reconstruction: {doc['nominal']['verdict']}, wheels {doc['nominal']['wheels']}, " +
              ", ".join(f"{k} {num_text(v, 1)} km/h" for k, v in doc["nominal"]["speeds_kmh"].items()),

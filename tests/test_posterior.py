@@ -187,6 +187,7 @@ def test_the_command_writes_a_version_2_posterior_document(tmp_path, capsys):
     assert doc["diagnostics"]["likelihood_calls"] == m["likelihood_calls"]
     assert {p["name"] for p in doc["priors"]} >= {"speed_kmh.A", "e_n.first"}
     assert doc["engine"]["workers"] == 1
+    assert "1 worker of a local cluster" in out  # said as every other command says it
 
 
 def test_summary_probabilities_of_locking_follow_the_modes(case_plan):
