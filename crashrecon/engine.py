@@ -87,12 +87,16 @@ def _lost_cluster_errors() -> tuple[type[BaseException], ...]:
     return (CancelledError, CommClosedError, OSError, TimeoutError)
 
 
-# Scatters take a fresh key (hash=False) and are not broadcast. By default a scatter's key is a
-# hash of the content, so equal content scattered again (the same scenario for the next
-# reconstruction) reuses a key whose release may still be on its way to the scheduler, which
-# then forgets the new copy and cancels the tasks that need it (seen: "lost the local Dask
-# cluster" on a benchmark's second reconstruction; with broadcast=True, a scatter that never
-# returned). Without broadcast each worker fetches the one copy once.
+def _scatter(client, obj):
+    """``obj`` on the cluster, as a future, under a fresh key and not broadcast.
+
+    By default a scatter's key is a hash of the content, so equal content scattered again (the
+    same scenario for the next reconstruction) reuses a key whose release may still be on its way
+    to the scheduler, which then forgets the new copy and cancels the tasks that need it (seen:
+    "lost the local Dask cluster" on a benchmark's second reconstruction; with broadcast=True, a
+    scatter that never returned). Without broadcast each worker fetches the one copy once."""
+    [future] = client.scatter([obj], hash=False)
+    return future
 
 
 class Engine:
@@ -146,7 +150,7 @@ class Engine:
 
         futures = []
         try:
-            [plan] = self._client.scatter([shared], hash=False)  # fresh key, no broadcast: see above Engine
+            plan = _scatter(self._client, shared)
             run = uuid.uuid4().hex[:8]  # keys unique to this call: a later study must not reuse a result
             futures = [self._client.submit(fn, plan, item, key=f"task-{run}-{i}", pure=False)
                        for i, item in enumerate(items)]
@@ -240,7 +244,7 @@ class EnginePool:
             return []
         client = self.engine._client
         if fn is not self._fn:
-            [self._future] = client.scatter([fn], hash=False)  # fresh key, no broadcast: see above Engine
+            self._future = _scatter(client, fn)
             self._fn = fn
         n = min(chunks, len(items))
         bounds = [round(k * len(items) / n) for k in range(n + 1)]

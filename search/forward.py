@@ -218,8 +218,8 @@ class _LockSearch:
             jobs[0][0] == "screen" or self.opts.global_method == "none")
         if not remote:
             return [run_stage(self.world, self.opts, job, self.tick, self.pool) for job in jobs]
-        # one task per job where the pool can (the jobs are few, long and unequal)
-        done = getattr(self.pool, "map_each", self.pool.map)(StageTask(self.world.scenario, self.opts), jobs)
+        # one task per job: the jobs are few, long and unequal
+        done = self.pool.map_each(StageTask(self.world.scenario, self.opts), jobs)
         if self.tick is not None:
             for d in done:
                 self.tick(d[2])
@@ -297,9 +297,10 @@ class StageTask(WorkerBuilt):
 
 def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
                         wheels: dict[str, tuple[bool, ...]] | None = None, progress=None, pool=None) -> Reconstruction:
-    """Forward Nelder-Mead reconstruction (the main method); with ``pool`` (a ``map(fn, items)``,
-    e.g. the Dask engine's), the lock-state combinations are screened and searched on its
-    workers (or, with a global stage, its generations are scored there), with the same answer."""
+    """Forward Nelder-Mead reconstruction (the main method); with ``pool`` (``map(fn, items)`` and
+    ``map_each(fn, items)``, one task per item: :class:`crashrecon.engine.EnginePool`), the
+    lock-state combinations are screened and searched on its workers (or, with a global stage,
+    its generations are scored there), with the same answer."""
     check_can_start(scn)
     t0 = time.perf_counter()
     world = World(scn, opts.config)
