@@ -263,8 +263,9 @@ def format_mark_matches(matches, tolerance_m: float) -> list[str]:
         used = m.mark_side if m.mark_side in m.struck_sides else m.struck_sides[0]
         struck = "x" if used in ("left", "right") else "y"
         sides = "/".join(m.struck_sides)
+        what = ("first touch" if m.dent_length_m is None else f"centre of a {m.dent_length_m:.2f} m dent")
         out.append(f"  mark on {m.vehicle_id}: {m.mark_side} side at {coord} {m.mark_offset_m:+.2f} m; struck {sides} "
-                   f"at {struck} {m.struck_along_m:+.2f} m, {m.error_m:.2f} m along the body from the mark: "
+                   f"at {struck} {m.struck_along_m:+.2f} m ({what}), {m.error_m:.2f} m along the body from the mark: "
                    + ("matched" if m.matched else f"NOT matched (tolerance {tolerance_m:g} m)"))
     return out
 

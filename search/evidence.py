@@ -82,7 +82,8 @@ def match_marks(scn: Scenario, traj: Trajectory) -> tuple[MarkMatch, ...]:
     if k is None:
         return ()
     st = traj.state_at(k.time_s)
-    return tuple(match_mark(v, k.center, tuple(st[c, :3]), scn.tolerance.mark_m)
+    dents = k.dents or {}
+    return tuple(match_mark(v, k.center, tuple(st[c, :3]), scn.tolerance.mark_m, dents.get(v.id))
                  for c, v in enumerate(scn.vehicles) if v.second_impact_mark is not None)
 
 

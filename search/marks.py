@@ -1,10 +1,11 @@
 """Second-impact marks matched on the car bodies.
 
 A mark says where on a body the second impact struck: a side (left, right, front, rear) and a
-distance along it. A simulated second impact matches it when the impact's centre, taken into
-that car's body frame at the moment of the impact and projected onto the undeformed outline,
-lands within the mark tolerance of the mark, measured along the outline (a mark at a corner is
-matched by a strike just round it). Distances are measured along the
+distance along it, the position of the mark's centre. A simulated second impact matches it when
+the centre of the dent it leaves on that car (:mod:`sim.dent`; where no dent is rebuilt, the
+point where the bodies first touched, taken into the car's body frame and projected onto the
+undeformed outline) lies within the mark tolerance of the mark, measured along the outline (a
+mark at a corner is matched by a strike just round it). Distances are measured along the
 outline, so a strike on the other side of the car is as far from the mark as the way round the
 body, never the short way through it or across the ground.
 """
@@ -15,6 +16,8 @@ import math
 from dataclasses import dataclass
 from functools import lru_cache
 
+from sim.outline import perimeter_distance, project_on_outline
+from sim.trajectory import Dent
 from sim.vehicle import Vehicle
 
 SIDES = ("left", "rear", "right", "front")
@@ -38,37 +41,27 @@ class MarkMatch:
     matched: bool
     """The struck point lies within the tolerance of the mark, along the outline (so round a
     corner only as far as the tolerance reaches)."""
+    dent_length_m: float | None = None
+    """Length of the dent whose centre is the struck point; ``None``: no dent was rebuilt and the
+    struck point is where the bodies first touched."""
 
     def to_dict(self) -> dict:
         """Plain values for a result file."""
         return {"vehicle": self.vehicle_id, "mark": {"side": self.mark_side, "offset_m": self.mark_offset_m},
                 "struck_sides": list(self.struck_sides), "struck_along_m": round(self.struck_along_m, 4),
-                "error_m": round(self.error_m, 4), "matched": self.matched}
+                "error_m": round(self.error_m, 4), "matched": self.matched,
+                "struck_at": "first touch" if self.dent_length_m is None else "dent centre",
+                "dent_length_m": None if self.dent_length_m is None else round(self.dent_length_m, 4)}
 
 
 def _project(f: float, r: float, h: float, px: float, py: float):
-    # plain floats: this runs for every marked car in every evaluation of a search
-    corners = ((f, h), (r, h), (r, -h), (f, -h))
-    best, s0 = None, 0.0
-    for i in range(4):
-        ax, ay = corners[i]
-        bx, by = corners[(i + 1) % 4]
-        dx, dy = bx - ax, by - ay
-        n = dx * dx + dy * dy
-        u = min(max(((px - ax) * dx + (py - ay) * dy) / n, 0.0), 1.0)
-        qx, qy = ax + u * dx, ay + u * dy
-        dist = math.hypot(px - qx, py - qy)
-        length = math.sqrt(n)
-        if best is None or dist < best[0] - 1e-12:
-            best = (dist, i, u, s0 + u * length, (qx, qy))
-        s0 += length
-    _, i, u, s, q = best
+    s, i, u, qx, qy = project_on_outline(f, r, h, px, py)
     sides = [SIDES[i]]
     if u <= 1e-9:
         sides.append(SIDES[(i - 1) % 4])
     elif u >= 1.0 - 1e-9:
         sides.append(SIDES[(i + 1) % 4])
-    return s, tuple(sides), q
+    return s, tuple(sides), (qx, qy)
 
 
 def outline_position(v: Vehicle, p_body) -> tuple[float, tuple[str, ...], tuple[float, float]]:
@@ -96,17 +89,21 @@ def _along(side: str, q) -> float:
 
 
 def match_mark(v: Vehicle, center_world: tuple[float, float], pose: tuple[float, float, float],
-               tolerance_m: float) -> MarkMatch:
-    """Match a car's mark against an impact centre; ``pose`` is the car's (x, y, heading_rad)
-    at the impact. The car must have a mark."""
+               tolerance_m: float, dent: Dent | None = None) -> MarkMatch:
+    """Match a car's mark against a second impact: the centre of its ``dent`` on this car where
+    there is one (:mod:`sim.dent`), else the point where the bodies first touched,
+    ``center_world``, with ``pose`` the car's (x, y, heading_rad) then. The car must have a mark."""
     m = v.second_impact_mark
-    x, y, th = pose
-    c, sn = math.cos(th), math.sin(th)
-    ex, ey = center_world[0] - x, center_world[1] - y
-    s, sides, q = outline_position(v, (c * ex + sn * ey, -sn * ex + c * ey))
+    if dent is not None:
+        s, sides, q = outline_position(v, dent.centre_body)
+    else:
+        x, y, th = pose
+        c, sn = math.cos(th), math.sin(th)
+        ex, ey = center_world[0] - x, center_world[1] - y
+        s, sides, q = outline_position(v, (c * ex + sn * ey, -sn * ex + c * ey))
     mx, my = v.mark_point()
     s_mark = _mark_coordinate(v.front_x, v.rear_x, v.width / 2.0, float(mx), float(my))
-    gap = abs(s - s_mark)
-    err = min(gap, perimeter_m(v) - gap)
+    err = perimeter_distance(s, s_mark, perimeter_m(v))
     along = _along(m.side if m.side in sides else sides[0], q)
-    return MarkMatch(v.id, m.side, float(m.offset), sides, along, float(err), bool(err <= tolerance_m))
+    return MarkMatch(v.id, m.side, float(m.offset), sides, along, float(err), bool(err <= tolerance_m),
+                     None if dent is None else dent.length_m)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numba
 from numba import njit
 
-HOT_PATH_SOURCES = ("compiled.py", "tyre.py", "contact.py", "kernel.py")
+HOT_PATH_SOURCES = ("compiled.py", "tyre.py", "contact.py", "kernel.py", "outline.py", "dent.py")
 """The modules compiled into the kernel (the tyre model and the held contacts are inlined into it)."""
 
 

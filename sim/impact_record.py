@@ -8,7 +8,7 @@ import math
 
 from . import contact as held_contact
 from .impact import approach, unit_vector
-from .trajectory import ContactImpulse, ContactPhase, ImpactEvent, ees_kmh, pdof_deg
+from .trajectory import ContactImpulse, ContactPhase, Dent, ImpactEvent, ees_kmh, pdof_deg
 
 
 class ImpactRecord:
@@ -22,6 +22,7 @@ class ImpactRecord:
         self.normal = unit_vector(normal)
         self.e = (float(e[0]), float(e[1]))
         self.angles0 = (st[0][2], st[1][2])
+        self.state0 = (tuple(st[0]), tuple(st[1]))
         # the body points at the centre, as lever arms from each CG at the start (ground frame)
         self.levers0 = tuple((self.center[0] - st[c][0], self.center[1] - st[c][1]) for c in range(2))
         self.pre = (tuple(st[0][3:]), tuple(st[1][3:]))
@@ -74,8 +75,10 @@ class ImpactRecord:
         u_t, u_n = self.u_pre
         return (-a_t / u_t if abs(u_t) > 1e-6 else math.nan, -a_n / u_n if abs(u_n) > 1e-9 else math.nan)
 
-    def event(self, ids: tuple[str, str], crush_shares: tuple[float, float], basis: str) -> ImpactEvent:
-        """The finished impact; ``crush_shares`` split its dissipated energy between the cars."""
+    def event(self, ids: tuple[str, str], crush_shares: tuple[float, float], basis: str,
+              dents: dict[str, Dent] | None = None) -> ImpactEvent:
+        """The finished impact; ``crush_shares`` split its dissipated energy between the cars;
+        ``dents`` is where it dented them (:mod:`sim.dent`)."""
         pre = self.pre
         change = tuple(tuple(self.post[c][k] - pre[c][k] for k in range(3)) for c in range(2))
         e_t, e_n = self._restitution(self.post)
@@ -89,4 +92,4 @@ class ImpactRecord:
             energy_dissipated_j=float(self.energy_j), source=self.source,
             impulses=(self.part,), velocity_change={ids[0]: change[0], ids[1]: change[1]},
             pdof_deg=pdof, ees_kmh={ids[0]: ees[0], ids[1]: ees[1]}, ees_basis=basis,
-            achieved_restitution=(e_n, e_t), impulse_rule=self.rule, contact_phase=self.phase)
+            achieved_restitution=(e_n, e_t), impulse_rule=self.rule, contact_phase=self.phase, dents=dents)

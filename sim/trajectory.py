@@ -85,6 +85,36 @@ class ContactPhase:
                    math.nan if crn is None else float(crn), float(d.get("centre_window_s", 0.1)))
 
 
+@dataclass(frozen=True)
+class Dent:
+    """Where a later impact dented one car: a stretch of its undeformed outline (perimeter
+    coordinates, m, from the front-left corner counter-clockwise; see :mod:`sim.outline`),
+    rebuilt from the impulse by :mod:`sim.dent`."""
+
+    start_m: float
+    length_m: float
+    centre_m: float
+    """The stretch's middle: what a mark's position measures."""
+    centre_body: tuple[float, float]
+    """The same point in the car's body frame, m."""
+    crush_m2: float
+    """The overlap the bodies reach at their deepest in rebuilding the crush (both cars')."""
+    pulse_s: float
+    """The pulse length of that rebuilding."""
+
+    def to_dict(self) -> dict:
+        """JSON form."""
+        return {"start_m": round(self.start_m, 4), "length_m": round(self.length_m, 4),
+                "centre_m": round(self.centre_m, 4), "centre_body": [round(c, 4) for c in self.centre_body],
+                "crush_m2": round(self.crush_m2, 5), "pulse_s": round(self.pulse_s, 5)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Dent":
+        """Inverse of :meth:`to_dict`."""
+        return cls(float(d["start_m"]), float(d["length_m"]), float(d["centre_m"]), tuple(d["centre_body"]),
+                   float(d["crush_m2"]), float(d["pulse_s"]))
+
+
 @dataclass(frozen=True, eq=False)
 class ImpactEvent:
     """One impact between the two cars, resolved by the impulse model.
@@ -134,6 +164,9 @@ class ImpactEvent:
     """How the impulse met its restitution (see :attr:`ContactImpulse.rule`)."""
     contact_phase: ContactPhase | None = None
     """Contact held after the impulse, if the bodies kept touching."""
+    dents: dict[str, Dent] | None = None
+    """Where this impact dented each car (impacts after the first, when the first impact's
+    crush gives the energy a crushed area takes; see :mod:`sim.dent`); ``None`` otherwise."""
 
     @property
     def contacts(self) -> int:
@@ -335,6 +368,7 @@ def impact_to_dict(e: ImpactEvent) -> dict:
         "ees_basis": e.ees_basis,
         "impulse_rule": e.impulse_rule,
         "contact_phase": None if e.contact_phase is None else e.contact_phase.to_dict(),
+        "dents": None if e.dents is None else {k: d.to_dict() for k, d in e.dents.items()},
         "source": e.source, "contacts": e.contacts, "end_time_s": e.end_time_s, "duration_s": round(e.duration_s, 6),
         "velocity_change": {k: list(e._change(k)) for k in ids},
         "impulses": [{"time_s": round(c.time_s, 6), "points": [list(p) for p in c.points],
@@ -361,6 +395,7 @@ def impact_from_dict(d: dict) -> ImpactEvent:
         pdof_deg=d.get("pdof_deg"), ees_kmh=d.get("ees_kmh"), ees_basis=d.get("ees_basis", ""),
         impulse_rule=str(d.get("impulse_rule", "restitution")),
         contact_phase=ContactPhase.from_dict(d["contact_phase"]) if d.get("contact_phase") else None,
+        dents={k: Dent.from_dict(v) for k, v in d["dents"].items()} if d.get("dents") else None,
         achieved_restitution=None if not ach else (float(ach["normal"] if ach["normal"] is not None else math.nan),
                                                    float(ach["tangential"] if ach["tangential"] is not None else math.nan)),
     )

@@ -28,6 +28,7 @@ import numpy as np
 import pymunk
 
 from . import contact as held_contact
+from . import dent
 from . import geometry as geo
 from .first_impact import CRUSH_MODES, FirstImpact, SimulationError, first_impact_geometry  # noqa: F401 (re-exported)
 from .impact import Body2D, approach, solve_forward, unit_vector
@@ -36,7 +37,7 @@ from .pymunk_engine import PymunkEngine, check_engine
 from .kernel import (CT_HOLD, CT_TOUCHING, CT_WIDEST, EV_CONTACT, EV_STRIKE, CarParams, Dynamics, Recording, Shapes, advance_to_touch,
                      piece_depths)
 from .scenario import Scenario
-from .trajectory import Trajectory
+from .trajectory import Dent, Trajectory
 from .units import kmh_to_ms
 from .vehicle import CORNERING_STIFFNESS_PER_N, Vehicle, wheel_state
 
@@ -102,6 +103,10 @@ class SimConfig:
     crush: str = "split"
     """How the first impact's overlap becomes crush: "split" between the cars (default) or
     "full" (cut out of both; counts the crush twice, for comparison)."""
+    dents: bool = True
+    """Rebuild where each later impact dented the cars (:mod:`sim.dent`), so that a mark is
+    matched against the dent's centre. False is a what-if: marks are matched against the point
+    where the bodies first touched."""
 
 
 @dataclass(frozen=True)
@@ -504,6 +509,18 @@ class World:
         ka, kb = (v.crush_stiffness for v in self.scenario.vehicles)
         return (kb / (ka + kb), ka / (ka + kb)), "the crush stiffnesses (no crush geometry after the first impact)"
 
+    def _dents(self, rec: ImpactRecord, impacts: list[ImpactRecord]) -> dict[str, Dent] | None:
+        """Where a later impact dented each car: only in a run that holds the first impact, whose
+        crush (the overlap at the impact poses) and impulse give the energy a crushed area takes."""
+        if not self.config.dents or rec.index < 2 or impacts[0].index != 1:
+            return None
+        e1, crushed = impacts[0].energy_j, self.first.overlap_area_m2
+        if crushed <= 0.0 or e1 <= 0.0 or rec.energy_j <= 0.0:
+            return None
+        cars, area, pulse = dent.dents(self._shapes, rec.state0, rec.post, rec.e[0], rec.center,
+                                       crushed * rec.energy_j / e1, self.scenario.vehicles)
+        return {vid: Dent(*car, area, pulse) for vid, car in zip(self.scenario.ids, cars)}
+
     def _bodies_at(self, st) -> tuple[Body2D, Body2D]:
         return tuple(Body2D(b.mass, b.inertia, (st[c][0], st[c][1])) for c, b in enumerate(self.bodies))
 
@@ -529,7 +546,8 @@ class World:
                 notes.append(f"vehicle {scn.ids[c]} still moving at the time limit {t_end:g} s")
         return Trajectory(
             ids=scn.ids, t=out_t[:idx].copy(), states=out_s[:idx].copy(), wheel_forces=out_f[:idx].copy(),
-            sliding=out_sl[:idx].copy(), impacts=tuple(i.event(scn.ids, *self._crush_shares(i.index)) for i in impacts),
+            sliding=out_sl[:idx].copy(),
+            impacts=tuple(i.event(scn.ids, *self._crush_shares(i.index), dents=self._dents(i, impacts)) for i in impacts),
             outlines=tuple(tuple(p) for p in self.pieces),
             original_outlines=tuple(v.outline() for v in scn.vehicles),
             wheel_positions=tuple(v.wheel_positions() for v in scn.vehicles),

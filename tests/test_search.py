@@ -38,9 +38,12 @@ def made_by_simulator(scn, speeds, wheels, e1, e2=None):
     for c, v in enumerate(vehicles):
         p = tr.rest_pose(c)
         mark = None
-        if k is not None:
+        if k is not None and k.dents:  # a mark is where the impact dented the car: its centre
+            bx, by = k.dents[v.id].centre_body
+        elif k is not None:
             s = tr.state_at(k.time_s)[c]
             bx, by = to_body(np.array([k.center]), s[0], s[1], s[2])[0]
+        if k is not None:
             mark = Mark("left" if by > 0 else "right", float(bx)) if abs(abs(by) - v.width / 2) < 0.3 else \
                 Mark("front" if bx > 0 else "rear", float(by))
         out.append(dataclasses.replace(v, rest=Pose(p.x, p.y, p.heading_deg), second_impact_mark=mark))
