@@ -21,8 +21,10 @@ plane's normal instead, ``--freedoms all`` all of them together.
 With ``--pass-through`` (a what-if, not the model) the bodies pass through each other after each
 impact until they have parted, as impulse-momentum programs treat the crash pulse: what the held
 contacts after the impulses cost the fit.
+With ``--mark-at touch`` (a what-if) the marks are matched against the point where the bodies
+first touched at the second impact instead of the centre of the dent it leaves (``sim.dent``).
 Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses|impact|all] [--pass-through]
-[SCENARIO ...]``
+[--mark-at dent|touch] [SCENARIO ...]``
 (default: restitution only, every shipped JARI scenario); about a minute per scenario, three
 with ``--freedoms poses``.
 """
@@ -124,13 +126,18 @@ def main() -> None:
     ap.add_argument("--pass-through", action="store_true",
                     help="a what-if: after an impact the bodies pass through each other until they have parted "
                          "(SimConfig.hold_contacts off), so the impulse alone makes each impact's exchange")
+    ap.add_argument("--mark-at", choices=("dent", "touch"), default="dent",
+                    help="what a mark is matched against: the centre of the dent the second impact leaves "
+                         "(default, the model) or, a what-if, the point where the bodies first touched")
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
     freedoms = a.freedoms
-    config = SimConfig(hold_contacts=not a.pass_through)
+    config = SimConfig(hold_contacts=not a.pass_through, dents=a.mark_at == "dent")
     if a.pass_through:
         print("what-if: the bodies pass through each other after each impact until they have parted "
               "(contacts not held)")
+    if a.mark_at == "touch":
+        print("what-if: marks matched against the point where the bodies first touched, not the dent's centre")
     paths = a.scenarios or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
     for path in paths:
         scn = load_scenario(path)

@@ -8,9 +8,10 @@ marks. A reading under which none does is inconsistent with the evidence; the me
 take no part in that decision (they are printed beside, for scoring only).
 
 Usage: ``python benchmarks/mark_readings.py [--freedoms none|poses|all] [--workers K] [--readings R1,R2]
-[--mark-tolerance M] [--pass-through] [SCENARIO ...]`` (``--mark-tolerance``: a what-if, how far the
+[--mark-tolerance M] [--pass-through] [--mark-at dent|touch] [SCENARIO ...]`` (``--mark-tolerance``: a what-if, how far the
 strikes miss; ``--pass-through``: a what-if, the contacts after each impact not held, see
-``SimConfig.hold_contacts``)
+``SimConfig.hold_contacts``; ``--mark-at touch``: a what-if, the marks matched at the first touch, not
+the dent's centre)
 (default: no extra freedoms, 2 workers, every shipped JARI scenario). Last line:
 ``consistent_readings=<scenario: reading; ...>`` (``none`` where no reading fits).
 """
@@ -73,12 +74,15 @@ def main() -> None:
     ap.add_argument("--pass-through", action="store_true",
                     help="a what-if: after an impact the bodies pass through each other until they have parted "
                          "(SimConfig.hold_contacts off), so the impulse alone makes each impact's exchange")
+    ap.add_argument("--mark-at", choices=("dent", "touch"), default="dent",
+                    help="what a mark is matched against: the centre of the dent the second impact leaves "
+                         "(default, the model) or, a what-if, the point where the bodies first touched")
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
     paths = a.scenarios or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
     opts = FREEDOMS[a.freedoms]
-    if a.pass_through:
-        opts = dataclasses.replace(opts, config=SimConfig(hold_contacts=False))
+    if a.pass_through or a.mark_at == "touch":
+        opts = dataclasses.replace(opts, config=SimConfig(hold_contacts=not a.pass_through, dents=a.mark_at == "dent"))
     jobs = []
     for path in paths:
         scn = load_scenario(path)
@@ -109,7 +113,8 @@ def main() -> None:
     print(f"{len(jobs)} reconstructions in {time.perf_counter() - t0:.0f} s on {a.workers} workers, "
           f"freedoms {a.freedoms}" + (f", mark tolerance {a.mark_tolerance} m (what-if)"
                                       if a.mark_tolerance is not None else "")
-          + (", bodies passing through each other until parted (what-if)" if a.pass_through else ""))
+          + (", bodies passing through each other until parted (what-if)" if a.pass_through else "")
+          + (", marks matched at the first touch (what-if)" if a.mark_at == "touch" else ""))
     print("consistent_readings=" + "; ".join(f"{k}: {', '.join(v) or 'none'}" for k, v in consistent.items()))
 
 

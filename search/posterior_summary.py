@@ -52,6 +52,10 @@ def correlations(names, xs: np.ndarray, ws: np.ndarray, target: int) -> list[dic
     return rows
 
 
+def _unit(x) -> float:
+    return min(max(float(x), 0.0), 1.0)
+
+
 def summarize_posterior(post: Posterior) -> dict:
     """The posterior's numbers (JSON-ready)."""
     plan = post.plan
@@ -64,8 +68,9 @@ def summarize_posterior(post: Posterior) -> dict:
         k = names.index(f"speed_kmh.{v.id}")
         vehicles[v.id] = {
             "speed_kmh": percentiles(xs[:, k], ws),
-            "wheels": {w: {"brake_mean": float(ws @ wheels[:, c, i]),
-                           "p_locked": float(ws @ (wheels[:, c, i] >= LOCKED_BRAKE))} for i, w in enumerate(WHEEL_NAMES)},
+            # weighted means of numbers in [0, 1], clipped: the weights sum to 1 only to rounding
+            "wheels": {w: {"brake_mean": _unit(ws @ wheels[:, c, i]),
+                           "p_locked": _unit(ws @ (wheels[:, c, i] >= LOCKED_BRAKE))} for i, w in enumerate(WHEEL_NAMES)},
             "correlations": correlations(names, xs, ws, k),
         }
     probs = post.mode_probabilities

@@ -13,6 +13,7 @@ from search.forward import SearchOptions, reconstruct_forward
 from search.second_impact import axis_angle, estimate_second_impact
 from search.staged import reconstruct_staged
 from sim.geometry import to_body
+from sim.outline import project_on_outline
 from sim.scenario import Restitution, load_scenario
 from sim.vehicle import Mark, Pose
 from sim.world import WHEEL_PRESETS, simulate
@@ -43,9 +44,9 @@ def made_by_simulator(scn, speeds, wheels, e1, e2=None):
         elif k is not None:
             s = tr.state_at(k.time_s)[c]
             bx, by = to_body(np.array([k.center]), s[0], s[1], s[2])[0]
-        if k is not None:
-            mark = Mark("left" if by > 0 else "right", float(bx)) if abs(abs(by) - v.width / 2) < 0.3 else \
-                Mark("front" if bx > 0 else "rear", float(by))
+        if k is not None:  # on the edge of the outline the point is nearest
+            edge = project_on_outline(v.front_x, v.rear_x, v.width / 2, float(bx), float(by))[1]
+            mark = Mark(("left", "rear", "right", "front")[edge], float(bx if edge in (0, 2) else by))
         out.append(dataclasses.replace(v, rest=Pose(p.x, p.y, p.heading_deg), second_impact_mark=mark))
     return dataclasses.replace(scn, vehicles=tuple(out)), tr
 
