@@ -6,7 +6,8 @@ around each part, so no Python call is counted): one car's tyre forces, one deri
 cars, a Heun step in free flight and one with the held contact acting, and the held contact's
 contact points alone; then whole runs of T1 and T3 with the contacts detected and with the bodies
 passing through each other (``detect=False``), which bounds what any speed-up of the contact code
-alone could give. Medians of several batches. Last line: ``heun_step_ns=<free>,<touching>``.
+alone could give; and what rebuilding a second impact's dents costs (once per impact, not per
+step). Medians of several batches. Last line: ``heun_step_ns=<free>,<touching>``.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from numba import njit
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from sim.contact import C_MARGIN, contact_points  # noqa: E402
+from sim.dent import dents  # noqa: E402
 from sim.kernel import _car_forces, _deriv, _heun_step, new_work  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.world import WHEEL_PRESETS, Motion, SimConfig, World, initial_velocity  # noqa: E402
@@ -127,8 +129,21 @@ def main() -> None:
         print(f"{s.name} at the test speeds, all wheels locked, {n} samples: {on:.3f} ms per run with contacts, "
               f"{off:.3f} ms with the bodies passing through each other ({1000 / on:.0f} and {1000 / off:.0f} "
               f"runs/s)")
+    # a second impact's dents (sim.dent), rebuilt once per impact after the first, from Python
+    free_a = (WHEEL_PRESETS["free"], WHEEL_PRESETS["locked"])
+    tr = world.run(tuple(initial_velocity(v, Motion(40.0)) for v in scn.vehicles), free_a, (0.3, 0.0), (0.3, 0.0))
+    k1, k = tr.impact(1), tr.impact(2)
+    state = tr.state_at(k.time_s).copy()
+    state[:, 3:] = [k.pre[i] for i in scn.ids]
+    args = (shapes, state, [k.post[i] for i in scn.ids], k.restitution_normal, k.center,
+            world.first.overlap_area_m2 * k.energy_dissipated_j / k1.energy_dissipated_j, scn.vehicles)
+    dents(*args)
+    times = []
+    for _ in range(BATCHES):
+        t0 = time.perf_counter()
+        for _ in range(200):
+            dents(*args)
+        times.append((time.perf_counter() - t0) / 200 * 1e6)
+    print(f"one second impact's dents, both cars (JARI T3 poses, 40 and 40 km/h, A rolling): "
+          f"{statistics.median(times):.0f} us")
     print(f"heun_step_ns={free:.0f},{touching:.0f}")
-
-
-if __name__ == "__main__":
-    main()

@@ -283,7 +283,7 @@ def format_reconstruction(r) -> list[str]:
                  f"from the simulated second impact in units of the mark tolerance ({scn.tolerance.mark_m:g} m), "
                  "squared" + (f", plus the priors' {r.fit.prior_penalty:.2f}" if r.fit.prior_penalty else ""))
     lines.append(f"  unknowns: {', '.join(r.unknowns) or '-'}")
-    if any(n.startswith(("pose_", "sideslip_", "brake.")) for n in r.unknowns):
+    if any(n.startswith(("pose_", "sideslip_", "brake.", "body_", "plane_deg")) for n in r.unknowns):
         lines.append(f"  {scn.priors.text()}; "
                      "their squared distances in sds are added to the objective")
     lines.append(f"  restitution: first impact e_n {num_text(r.restitution[0], 3)}, e_t {num_text(r.restitution[1], 3)}; "

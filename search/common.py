@@ -42,6 +42,9 @@ class SearchOptions:
     (prior: :func:`sim.priors.brake_prior_penalty`)."""
     fit_poses: bool = False
     """Make each car's impact pose (x, y, heading) an unknown, with the scenario's priors."""
+    fit_body: bool = False
+    """Make where each car's front and rear bumpers lie an unknown (the axles and CG stay), with
+    the scenario's prior; a side mark stays on its side."""
     fit_impact_centre: bool = False
     """Make the first impact's centre an unknown in 2D (along the impact plane and across it),
     uniform inside the overlap of the bodies at the impact poses."""

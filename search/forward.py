@@ -437,7 +437,7 @@ def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
         "screen_evaluations_per_combination": opts.screen_evaluations, "screen_keep": opts.screen_keep,
         "mark_tolerance_m": p.scenario.tolerance.mark_m, "dt_s": opts.config.dt_s, "crush": opts.config.crush,
         "start": opts.start, "fit_impact_centre": opts.fit_impact_centre, "fit_impact_plane": opts.fit_impact_plane,
-        "fit_poses": opts.fit_poses,
+        "fit_poses": opts.fit_poses, "fit_body": opts.fit_body,
         "fit_brakes": opts.fit_brakes,
         "global_stage": {"method": opts.global_method, "evaluations": opts.global_evaluations, "seed": opts.seed},
         "priors": p.scenario.priors.as_json(),

@@ -2,9 +2,9 @@
 forward simulation and score per point.
 
 Unknowns: each car's pre-impact speed along its heading; optionally each car's direction of
-travel off its heading and pre-impact yaw rate, its impact pose (with the scenario's priors),
-the inferred cars' brake factors, the first impact's centre along its plane, and the restitution
-of either impact where the scenario gives a range. The objective is the evidence's misfit plus
+travel off its heading and pre-impact yaw rate, its impact pose and where its bumpers lie (with
+the scenario's priors), the inferred cars' brake factors, the first impact's centre along its
+plane, and the restitution of either impact where the scenario gives a range. The objective is the evidence's misfit plus
 the priors' penalty (a MAP point).
 """
 
@@ -32,6 +32,24 @@ NO_WORLD_FIT = Fit(2.0 * NO_COLLISION, (1e3,) * 6, None, False, False)
 """The score of a point whose moved impact poses cannot collide (no simulation)."""
 SIDESLIP_BOUNDS_DEG = (-30.0, 30.0)
 YAW_BOUNDS_RAD_S = (-3.0, 3.0)
+
+
+MIN_OVERHANG_M = 0.3
+"""A bumper lies at least this far beyond its axle."""
+
+
+def body_end_bounds(v, sd_m: float) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Bounds of how far car ``v``'s front and rear bumpers may lie beyond the file's: within
+    ``POSE_BOUND_SD`` prior sds, beyond the axles by ``MIN_OVERHANG_M``, and never so far in that
+    a side mark would fall off its side (the mark says the side reaches there)."""
+    lo_f = max(-POSE_BOUND_SD * sd_m, v.cg_to_front_axle + MIN_OVERHANG_M - v.front_x)
+    lo_r = max(-POSE_BOUND_SD * sd_m, v.rear_x + v.cg_to_rear_axle + MIN_OVERHANG_M)
+    m = v.second_impact_mark
+    if m is not None and m.side in ("left", "right"):
+        lo_f = max(lo_f, m.offset - v.front_x)
+        lo_r = max(lo_r, v.rear_x - m.offset)
+    hi = POSE_BOUND_SD * sd_m
+    return (min(lo_f, hi), hi), (min(lo_r, hi), hi)
 
 
 class Problem:
@@ -65,6 +83,12 @@ class Problem:
                     names.append(f"{kind}.{v.id}")
                     lo.append(-POSE_BOUND_SD * sd)
                     hi.append(POSE_BOUND_SD * sd)
+        if opts.fit_body:
+            for v in scn.vehicles:
+                for name, (a, b) in zip(("body_front_m", "body_rear_m"), body_end_bounds(v, pri.body_end_sd_m)):
+                    names.append(f"{name}.{v.id}")
+                    lo.append(a)
+                    hi.append(b)
         for c, v in enumerate(scn.vehicles):
             if brake_cars[c]:
                 for w in WHEEL_NAMES:
@@ -99,11 +123,14 @@ class Problem:
         self.names = tuple(names)
         self.bounds = list(zip(lo, hi))
         sds = {"sideslip_deg": pri.travel_sd_deg, "pose_dx_m": pri.pose_sd_m, "pose_dy_m": pri.pose_sd_m,
-               "pose_dheading_deg": pri.pose_heading_sd_deg, "plane_deg": pri.plane_sd_deg}
+               "pose_dheading_deg": pri.pose_heading_sd_deg, "plane_deg": pri.plane_sd_deg,
+               "body_front_m": pri.body_end_sd_m, "body_rear_m": pri.body_end_sd_m}
         self.prior_sd = np.array([sds.get(n.split(".", 1)[0], np.inf) for n in self.names])
         """Each unknown's prior sd (infinite: no prior; speeds and restitution are uniform in
         their bounds)."""
         self._pose_idx = [i for i, n in enumerate(self.names) if n.startswith("pose_")]
+        self._world_idx = [i for i, n in enumerate(self.names) if n.startswith(("pose_", "body_"))]
+        """The unknowns that change the world itself (its impact poses, its bodies)."""
         self._brake_idx = [i for i, n in enumerate(self.names) if n.startswith("brake.")]
         self.best: tuple[float, np.ndarray, Fit] | None = None
         """The best point any stage evaluated: ``(objective, x, fit)``."""
@@ -133,7 +160,7 @@ class Problem:
                 vid, w = key.split(".")
                 out.append(float(self.wheels[self.scenario.ids.index(vid)][WHEEL_NAMES.index(w)]))
             elif kind in ("sideslip_deg", "yaw_rate_rad_s", "centre_m", "centre_across_m", "plane_deg") or \
-                    kind.startswith("pose_"):
+                    kind.startswith(("pose_", "body_")):
                 out.append(0.0)
             else:
                 out.append(mid[n])
@@ -149,6 +176,8 @@ class Problem:
                         "plane_deg": 5.0}.get(kind, 0.25 * (hi - lo)))
             if kind.startswith("pose_"):
                 out[-1] = 0.125 * (hi - lo)  # one prior sd
+            elif kind.startswith("body_"):
+                out[-1] = self.scenario.priors.body_end_sd_m
             elif kind == "brake":
                 out[-1] = -0.3 if xi > 0.5 else 0.3  # into the box from a locked or a rolling wheel
         return np.array(out)
@@ -182,17 +211,25 @@ class Problem:
         return {v.id: (vals[f"pose_dx_m.{v.id}"], vals[f"pose_dy_m.{v.id}"], vals[f"pose_dheading_deg.{v.id}"])
                 for v in self.scenario.vehicles}
 
+    def body_ends(self, x: np.ndarray) -> dict[str, tuple[float, float]]:
+        """How far each car's front and rear bumpers lie beyond the file's at point ``x`` (m; empty
+        when the body ends are not unknowns)."""
+        vals = dict(zip(self.names, (float(v) for v in x)))
+        return {v.id: (vals[f"body_front_m.{v.id}"], vals[f"body_rear_m.{v.id}"])
+                for v in self.scenario.vehicles if f"body_front_m.{v.id}" in vals}
+
     def world_at(self, x: np.ndarray) -> World | None:
-        """The world of point ``x``: the search's own, or one built at the moved impact poses
-        (``None`` where those poses cannot collide, e.g. they no longer touch)."""
-        if not self._pose_idx:
+        """The world of point ``x``: the search's own, or one built at the moved impact poses and
+        body ends (``None`` where those poses cannot collide, e.g. they no longer touch)."""
+        if not self._world_idx:
             return self.world
-        key = np.round(x[self._pose_idx], 6).tobytes()
+        key = np.round(x[self._world_idx], 6).tobytes()
         if key not in self._worlds:
             if len(self._worlds) >= WORLD_CACHE_SIZE:
                 self._worlds.pop(next(iter(self._worlds)))
+            scn = self.scenario.moved_impact_poses(self.pose_offsets(x)).with_body_ends(self.body_ends(x))
             try:
-                self._worlds[key] = World(self.scenario.moved_impact_poses(self.pose_offsets(x)), self.world.config)
+                self._worlds[key] = World(scn, self.world.config)
             except SimulationError:
                 self._worlds[key] = None
         return self._worlds[key]
@@ -329,6 +366,11 @@ def moved_notes(p: Problem, x: np.ndarray) -> list[str]:
             s = [abs(d[i]) / sd[f"{kind}.{v.id}"] for i, kind in enumerate(("pose_dx_m", "pose_dy_m", "pose_dheading_deg"))]
             out.append(f"vehicle {v.id}: impact pose moved by ({d[0]:+.2f} m, {d[1]:+.2f} m, {d[2]:+.1f} deg), "
                        f"({s[0]:.1f}, {s[1]:.1f}, {s[2]:.1f}) sd")
+        if f"body_front_m.{v.id}" in vals:
+            df, dr = vals[f"body_front_m.{v.id}"], vals[f"body_rear_m.{v.id}"]
+            out.append(f"vehicle {v.id}: front bumper {df:+.2f} m, rear bumper {dr:+.2f} m beyond the file's "
+                       f"({abs(df) / sd[f'body_front_m.{v.id}']:.1f}, {abs(dr) / sd[f'body_rear_m.{v.id}']:.1f} sd): "
+                       f"{v.length + df + dr:.2f} m long, bumper {v.front_x + df:+.2f} m ahead of the CG")
         if f"brake.{v.id}.LF" in vals:
             b = p.wheels_at(x)[p.scenario.ids.index(v.id)]
             out.append(f"vehicle {v.id}: brake factors fitted, LF RF LR RR {lock_bits(b)} "

@@ -24,6 +24,9 @@ class Priors:
     """Impact pose heading, deg."""
     plane_sd_deg: float = 10.0
     """The first impulse's direction off the impact plane's normal, deg."""
+    body_end_sd_m: float = 0.1
+    """Where each end of a body (front and rear bumper) lies, off the file's, m: body dimensions
+    are often assumed (lost with the evidence, or a typical car's)."""
     speed_min_kmh: float = 0.5
     """Pre-impact speeds are uniform a priori between this and ``speed_max_kmh`` (the search's
     bounds as well)."""
@@ -40,13 +43,14 @@ class Priors:
         return (f"priors ({self.source}): speeds uniform {self.speed_min_kmh:g}-{self.speed_max_kmh:g} km/h; "
                 f"direction of travel off the heading sd {self.travel_sd_deg:g} deg; "
                 f"impact poses sd {self.pose_sd_m:g} m, {self.pose_heading_sd_deg:g} deg; impact plane sd "
-                f"{self.plane_sd_deg:g} deg, impulse centre uniform in the overlap; brake factors "
+                f"{self.plane_sd_deg:g} deg, impulse centre uniform in the overlap; body ends sd "
+                f"{self.body_end_sd_m:g} m; brake factors "
                 f"{BRAKE_END_SHARE:g} locked, {BRAKE_END_SHARE:g} rolling (sd {BRAKE_END_SD:g}), "
                 f"{BRAKE_TAIL_SHARE:g} dragging anywhere in [0, 1]")
 
 
 PRIOR_KEYS = {"travel_sd_deg": (0.01, 45.0), "pose_sd_m": (0.001, 2.0), "pose_heading_sd_deg": (0.01, 45.0),
-              "plane_sd_deg": (0.01, 45.0),
+              "plane_sd_deg": (0.01, 45.0), "body_end_sd_m": (0.001, 1.0),
               "speed_min_kmh": (0.5, 200.0), "speed_max_kmh": (0.5, 200.0)}
 """The ``[priors]`` keys and their accepted ranges."""
 

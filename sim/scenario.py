@@ -153,6 +153,17 @@ class Scenario:
             out.append(dataclasses.replace(v, impact=Pose(p.x + dx, p.y + dy, p.heading_deg + dh)))
         return dataclasses.replace(self, vehicles=tuple(out))
 
+    def with_body_ends(self, ends: dict[str, tuple[float, float]]) -> Scenario:
+        """This scenario with each car's front and rear bumpers moved out by ``ends[id] =
+        (front m, rear m)`` (negative: in; the axles and the CG stay; cars not named stay)."""
+        if not ends:
+            return self
+        out = []
+        for v in self.vehicles:
+            df, dr = ends.get(v.id, (0.0, 0.0))
+            out.append(dataclasses.replace(v, front_overhang=v.front_overhang + df, length=v.length + df + dr))
+        return dataclasses.replace(self, vehicles=tuple(out))
+
     def vehicle(self, vid: str) -> Vehicle:
         """The vehicle with id ``vid``."""
         for v in self.vehicles:

@@ -107,3 +107,42 @@ def test_the_command_line_fits_poses_and_says_the_priors(tmp_path, capsys):
     for vid in "AB":
         assert sim["vehicles"][vid]["rest"] == pytest.approx(doc["vehicles"][vid]["rest"], abs=1e-9)
     assert main(["reconstruct", T3, "--method", "momentum", "--fit-poses", "--quiet"]) == 2
+
+
+def test_body_ends_are_unknowns_inside_the_axles_and_the_marks():
+    # T5's marks lie 2.1 m ahead of the CGs, 2 cm behind the assumed bumpers: a bumper may move
+    # out, but in only as far as the mark (the marked side reaches there)
+    scn = load_scenario(os.path.join(SCENARIOS, "jari_t5.toml"))
+    p = Problem(World(scn), (LOCKED, LOCKED), SearchOptions(fit_body=True))
+    b = dict(zip(p.names, p.bounds))
+    for v in scn.vehicles:
+        assert b[f"body_front_m.{v.id}"] == pytest.approx((v.second_impact_mark.offset - v.front_x, 0.4))
+        # the rear: 4 prior sds either way, the rear axle 0.3 m inside the bumper at least
+        lo, hi = b[f"body_rear_m.{v.id}"]
+        assert (lo, hi) == pytest.approx((max(-0.4, v.rear_x + v.cg_to_rear_axle + 0.3), 0.4))
+    x = p.x0({"A": 45.0, "B": 45.0})
+    x[p.names.index("body_front_m.B")], x[p.names.index("body_rear_m.B")] = 0.05, -0.2
+    assert p.prior_penalty(x) == pytest.approx(0.25 + 4.0)
+    fit, tr = p.fit(x)
+    vb = p.world_at(x).scenario.vehicles[1]
+    assert vb.front_x == pytest.approx(scn.vehicles[1].front_x + 0.05)
+    assert vb.rear_x == pytest.approx(scn.vehicles[1].rear_x + 0.2)
+    assert tr.original_outlines[1][:, 0].max() == pytest.approx(vb.front_x)  # the run used that body
+    assert vb.wheel_positions() == pytest.approx(scn.vehicles[1].wheel_positions())
+    assert fit.prior_penalty == pytest.approx(4.25)
+
+
+def test_the_command_line_fits_the_body_ends_and_runs_them_again(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["reconstruct", T3, "--wheels", "A=locked", "--wheels", "B=locked", "--fit-body",
+                 "--max-evaluations", "40", "--quiet", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "body ends sd 0.1 m" in text and "front bumper" in text
+    doc = json.loads(out.read_text())
+    assert "body_front_m.B" in doc["unknowns"] and doc["assumptions"]["fit_body"] is True
+    assert main(["simulate", T3, "--from", str(out), "--json", str(tmp_path / "s.json")]) == 0
+    assert "bumpers moved out by" in capsys.readouterr().out
+    sim = json.loads((tmp_path / "s.json").read_text())
+    for vid in "AB":
+        assert sim["vehicles"][vid]["rest"] == pytest.approx(doc["vehicles"][vid]["rest"], abs=1e-9)
+    assert main(["reconstruct", T3, "--method", "momentum", "--fit-body", "--quiet"]) == 2

@@ -200,6 +200,8 @@ UNKNOWN_FLAGS = {
                   "(a damaged wheel that drags), with a prior favouring locked and rolling wheels",
     "fit_poses": "also fit each car's impact pose (x, y, heading; priors: normal about the scenario's pose, "
                  "default sd 0.1 m and 2 deg)",
+    "fit_body": "also fit where each car's front and rear bumpers lie (the axles and CG stay; prior: normal about "
+                "the file's, [priors] body_end_sd_m, default 0.1 m; a side mark stays on its side)",
     "fit_impact_centre": "also fit where the first impulse acts: along the impact plane and across it, uniform "
                          "inside the overlap of the bodies",
     "fit_impact_plane": "also fit the direction of the first impulse: the plane's normal turned by an angle with a "

@@ -34,6 +34,8 @@ class ResultInputs:
     """The first impulse's direction where the result fitted it, else ``None`` (the plane's normal)."""
     pose_offsets: dict[str, tuple[float, float, float]]
     """Each car's fitted impact-pose offset (dx m, dy m, dheading deg); empty when not fitted."""
+    body_ends: dict[str, tuple[float, float]]
+    """How far each car's fitted front and rear bumpers lie beyond the file's, m; empty when not fitted."""
     dt_s: float | None
     crush: str | None
     method: str
@@ -130,9 +132,14 @@ def read_result_inputs(path: str, scn: Scenario) -> ResultInputs:
         if any(k in values for k in keys):
             offsets[v.id] = tuple(_num(path, f"fitted.values.{k}", values.get(k), -10.0, 10.0 if i < 2 else 180.0)
                                   for i, k in enumerate(keys))
+    ends = {}
+    for v in scn.vehicles:
+        keys = [f"body_front_m.{v.id}", f"body_rear_m.{v.id}"]
+        if any(k in values for k in keys):
+            ends[v.id] = tuple(_num(path, f"fitted.values.{k}", values.get(k), -2.0, 2.0) for k in keys)
     a = doc.get("assumptions") or {}
     dt = a.get("dt_s")
     crush = a.get("crush")
-    return ResultInputs(speeds, wheels, headings, yaws, rest[0], rest[1], centre, normal, offsets,
+    return ResultInputs(speeds, wheels, headings, yaws, rest[0], rest[1], centre, normal, offsets, ends,
                         None if dt is None else _num(path, "assumptions.dt_s", dt, 1e-4, 0.05),
                         crush if crush in ("split", "full") else None, str(doc["method"])[:20])

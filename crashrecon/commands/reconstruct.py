@@ -105,6 +105,8 @@ def _options(args, scn):
         raise UsageError("--fit-brakes: only the forward search fits brake factors")
     if args.fit_poses and args.method != "forward":
         raise UsageError("--fit-poses: only the forward search fits the impact poses")
+    if args.fit_body and args.method != "forward":
+        raise UsageError("--fit-body: only the forward search fits the body ends")
     if args.fit_impact_plane and args.method != "forward":
         raise UsageError("--fit-impact-plane: only the forward search fits the impact plane")
     if sideslip and args.method != "momentum":

@@ -50,7 +50,7 @@ def run(args) -> int:
     check_outputs(args, (args.scenario,) + ((args.from_result,) if args.from_result else ()))
     base = read_result_inputs(args.from_result, scn) if args.from_result else None
     if base is not None:
-        scn = scn.moved_impact_poses(base.pose_offsets)
+        scn = scn.moved_impact_poses(base.pose_offsets).with_body_ends(base.body_ends)
     speeds = per_car(args.speed, "--speed", scn, number(*SPEED_KMH, "km/h"))
     wheels = per_car(args.wheels, "--wheels", scn, parse_wheels)
     headings = per_car(args.heading_of_travel, "--heading-of-travel", scn, number(*HEADING_DEG, "deg"))
@@ -133,6 +133,7 @@ def from_result_sources(path: str, base, given: Given, scn: Scenario) -> dict:
     return {"file": path, "method": base.method, "overridden": over,
             "speeds_kmh": {v.id: round(base.speeds_kmh[v.id], 3) for v in scn.vehicles},
             "impact_pose_offsets": {k: list(v) for k, v in base.pose_offsets.items()},
+            "body_ends_m": {k: list(v) for k, v in base.body_ends.items()},
             "first_centre": None if base.first_centre is None else list(base.first_centre),
             "first_normal": None if base.first_normal is None else list(base.first_normal)}
 
@@ -214,5 +215,7 @@ def assumption_lines(a: dict) -> list[str]:
                      + ("" if fr.get("first_normal") is None else
                         f"; first impulse along ({fr['first_normal'][0]:+.4f}, {fr['first_normal'][1]:+.4f}) (fitted)")
                      + "".join(f"; {k}'s impact pose moved by ({d[0]:+.3f} m, {d[1]:+.3f} m, {d[2]:+.2f} deg) (fitted)"
-                               for k, d in fr.get("impact_pose_offsets", {}).items()))
+                               for k, d in fr.get("impact_pose_offsets", {}).items())
+                     + "".join(f"; {k}'s bumpers moved out by {d[0]:+.3f} m (front) and {d[1]:+.3f} m (rear) (fitted)"
+                               for k, d in fr.get("body_ends_m", {}).items()))
     return lines

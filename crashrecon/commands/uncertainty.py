@@ -70,7 +70,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 POSTERIOR_ONLY = ("sampler", "live_points", "max_calls", "modes", "likelihood", "with_inputs", "fit_sideslip",
-                  "fit_poses", "fit_impact_centre", "fit_impact_plane", "fit_brakes")
+                  "fit_poses", "fit_body", "fit_impact_centre", "fit_impact_plane", "fit_brakes")
 LIMITS = {"live_points": (10, 2000), "max_calls": (100, 10_000_000), "modes": (1, 16)}
 
 
@@ -115,8 +115,8 @@ def run_posterior(args) -> int:
     wheels = per_car(args.wheels, "--wheels", scn, parse_wheels)
     so = sampler_options(args)
     opts = SearchOptions(config=SimConfig(crush=args.crush), fit_sideslip=args.fit_sideslip,
-                         fit_poses=args.fit_poses, fit_brakes=args.fit_brakes, fit_impact_centre=args.fit_impact_centre,
-                         fit_impact_plane=args.fit_impact_plane)
+                         fit_poses=args.fit_poses, fit_body=args.fit_body, fit_brakes=args.fit_brakes,
+                         fit_impact_centre=args.fit_impact_centre, fit_impact_plane=args.fit_impact_plane)
     warn(scn, World(scn, opts.config).first)
     engine = dask_engine(args)
     print(f"{scn.name}: posterior, {scn.source}; sampler {so.sampler}, seed {args.seed}")
