@@ -17,13 +17,14 @@ With ``--freedoms poses`` the three best lock-state combinations are then tuned 
 collision's own unknowns too (each car's impact pose and direction of travel, with the scenario's
 priors, whose penalty is part of the objective), and their values are printed; ``--freedoms
 impact`` tunes the first impulse's centre (in 2D, inside the overlap) and its direction off the
-plane's normal instead, ``--freedoms all`` all of them together.
+plane's normal instead, ``--freedoms all`` all of them together, ``--freedoms all+body`` those
+and where each car's bumpers lie (``--fit-body``).
 With ``--pass-through`` (a what-if, not the model) the bodies pass through each other after each
 impact until they have parted, as impulse-momentum programs treat the crash pulse: what the held
 contacts after the impulses cost the fit.
 With ``--mark-at touch`` (a what-if) the marks are matched against the point where the bodies
 first touched at the second impact instead of the centre of the dent it leaves (``sim.dent``).
-Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses|impact|all] [--pass-through]
+Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses|impact|all|all+body] [--pass-through]
 [--mark-at dent|touch] [SCENARIO ...]``
 (default: restitution only, every shipped JARI scenario); about a minute per scenario, three
 with ``--freedoms poses``.
@@ -59,10 +60,14 @@ FREEDOMS = {
     "poses": SearchOptions(fit_poses=True, fit_sideslip=True),
     "impact": SearchOptions(fit_impact_centre=True, fit_impact_plane=True),
     "all": SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True),
+    "all+body": SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True,
+                              fit_body=True),
 }
 WHAT = {"restitution": "", "poses": " and the poses and directions of travel",
         "impact": " and the first impulse's centre and direction", "all": " and the poses, directions of travel and "
-        "the first impulse's centre and direction"}
+        "the first impulse's centre and direction",
+        "all+body": " and the poses, directions of travel, the first impulse's centre and direction and the "
+        "body ends"}
 
 
 def best_at_test_speeds(scn, freedoms: str = "restitution", config: SimConfig = SimConfig()):

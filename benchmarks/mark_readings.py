@@ -7,7 +7,7 @@ never read) and asks whether any motion reaches the rest poses with its second i
 marks. A reading under which none does is inconsistent with the evidence; the measured speeds
 take no part in that decision (they are printed beside, for scoring only).
 
-Usage: ``python benchmarks/mark_readings.py [--freedoms none|poses|all] [--workers K] [--readings R1,R2]
+Usage: ``python benchmarks/mark_readings.py [--freedoms none|poses|all|all+body] [--workers K] [--readings R1,R2]
 [--mark-tolerance M] [--pass-through] [--mark-at dent|touch] [SCENARIO ...]`` (``--mark-tolerance``: a what-if, how far the
 strikes miss; ``--pass-through``: a what-if, the contacts after each impact not held, see
 ``SimConfig.hold_contacts``; ``--mark-at touch``: a what-if, the marks matched at the first touch, not
@@ -41,9 +41,12 @@ FREEDOMS = {
     "none": SearchOptions(),
     "poses": SearchOptions(fit_poses=True, fit_sideslip=True),
     "all": SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True),
+    "all+body": SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True,
+                              fit_body=True),
 }
 """The collision's unknowns the search fits besides speeds, lock states and restitution: none;
-the impact poses and directions of travel; those and the first impulse's centre and direction."""
+the impact poses and directions of travel; those and the first impulse's centre and direction;
+all those and where each car's bumpers lie."""
 
 
 def mirrored(mark: Mark) -> Mark:
