@@ -91,13 +91,17 @@ def _distance(poly, n, px, py):
 
 
 @compiled
-def _overlap(pieces, npieces, nverts, near, poses, out, nout):
+def _buffers(n_pieces):
+    # work arrays of the overlap: car A's placed pieces, one of car B's, two clip buffers, a count
+    return (np.empty((n_pieces, _MAXV, 2)), np.empty((_MAXV, 2)), np.empty((_MAXV, 2)), np.empty((_MAXV, 2)),
+            np.full(1, -1, dtype=np.int64))
+
+
+@compiled
+def _overlap(pieces, npieces, nverts, near, poses, out, nout, work):
     """Area of the overlap of the near pieces placed at ``poses`` (2, 3); when ``nout[0] >= 0``
     the overlap polygons' vertices are also written to ``out`` (their count to ``nout[0]``)."""
-    wa = np.empty((nverts.shape[1], _MAXV, 2))
-    wb = np.empty((_MAXV, 2))
-    buf1 = np.empty((_MAXV, 2))
-    buf2 = np.empty((_MAXV, 2))
+    wa, wb, buf1, buf2, _ = work
     for p in range(npieces[0]):
         if near[0, p]:
             _place(pieces, 0, p, nverts[0, p], poses[0, 0], poses[0, 1], poses[0, 2], wa[p])
@@ -131,12 +135,12 @@ def _overlap(pieces, npieces, nverts, near, poses, out, nout):
 
 
 @compiled
-def _area_at(pieces, npieces, nverts, near, state, d, t, poses, out):
+def _area_at(pieces, npieces, nverts, near, state, d, t, poses, out, work):
     # the overlap with both cars moved from the touch along their lines of engagement by t
     for c in range(2):
         for k in range(3):
             poses[c, k] = state[c, k] + t * d[c, k]
-    return _overlap(pieces, npieces, nverts, near, poses, out, np.full(1, -1, dtype=np.int64))
+    return _overlap(pieces, npieces, nverts, near, poses, out, work[4], work)
 
 
 SWEEP_SAMPLES = 8
@@ -181,18 +185,19 @@ def engagement(pieces, npieces, nverts, state, post, e_n, cx, cy, target_m2, dim
             d[c, k] = state[c, 3 + k] * f + (post[c, k] - state[c, 3 + k]) * f * f / 2.0
     poses = np.empty((2, 3))
     out = np.empty((MAX_POINTS, 2))
+    work = _buffers(nverts.shape[1])
     lo, hi = 0.0, 1e-3
-    a_hi = _area_at(pieces, npieces, nverts, near, state, d, hi, poses, out)
+    a_hi = _area_at(pieces, npieces, nverts, near, state, d, hi, poses, out, work)
     while a_hi < target_m2 and hi < MAX_PULSE_S:
-        a_next = _area_at(pieces, npieces, nverts, near, state, d, 2.0 * hi, poses, out)
+        a_next = _area_at(pieces, npieces, nverts, near, state, d, 2.0 * hi, poses, out, work)
         if a_hi > 0.0 and a_next < a_hi:
             # turning out of each other before the crush is taken up: the deepest they get
             # (the overlap rises, then falls, along the line) is as far as the dent goes
             a, b = lo, 2.0 * hi
-            for _ in range(60):
+            for _ in range(40):
                 m1, m2 = a + (b - a) / 3.0, b - (b - a) / 3.0
-                if (_area_at(pieces, npieces, nverts, near, state, d, m1, poses, out)
-                        < _area_at(pieces, npieces, nverts, near, state, d, m2, poses, out)):
+                if (_area_at(pieces, npieces, nverts, near, state, d, m1, poses, out, work)
+                        < _area_at(pieces, npieces, nverts, near, state, d, m2, poses, out, work)):
                     a = m1
                 else:
                     b = m2
@@ -200,9 +205,9 @@ def engagement(pieces, npieces, nverts, state, post, e_n, cx, cy, target_m2, dim
             break
         lo, hi, a_hi = hi, 2.0 * hi, a_next
     if a_hi >= target_m2:
-        for _ in range(40):
+        for _ in range(30):  # the pulse to a part in 10^9 of the bracket
             mid = 0.5 * (lo + hi)
-            if _area_at(pieces, npieces, nverts, near, state, d, mid, poses, out) >= target_m2:
+            if _area_at(pieces, npieces, nverts, near, state, d, mid, poses, out, work) >= target_m2:
                 hi = mid
             else:
                 lo = mid
@@ -220,7 +225,7 @@ def engagement(pieces, npieces, nverts, state, post, e_n, cx, cy, target_m2, dim
             for k in range(3):
                 poses[c, k] = state[c, k] + t * d[c, k]
         n[0] = 0
-        area = _overlap(pieces, npieces, nverts, near, poses, out, n)
+        area = _overlap(pieces, npieces, nverts, near, poses, out, n, work)
         _into_bodies(out, n[0], poses, dims, s_out, ns)
     return hi, area, ns[0]
 
