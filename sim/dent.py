@@ -17,8 +17,9 @@ stands for is rebuilt here, with two assumptions, both stated where the dent is 
   velocities and ``T`` the pulse's length, and ``T`` is the one at which the bodies, passing
   through each other, overlap by the crushed area.
 
-The dent on a car is then the stretch of its outline inside the other car at that moment,
-taken as the smallest stretch of the outline that holds the whole overlap projected onto it.
+The dent on a car is the stretch of its outline the other car has entered on the way there:
+the smallest stretch of the outline that holds the first touch and the overlaps at
+``SWEEP_SAMPLES`` moments up to the deepest, projected onto it. Its middle is the dent's centre.
 """
 
 from __future__ import annotations
