@@ -44,6 +44,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
                         "as priors) are unknowns too")
     p.add_argument("--fit-sideslip", action="store_true", help="--method posterior: directions of travel are unknowns")
     p.add_argument("--fit-poses", action="store_true", help="--method posterior: impact poses are unknowns")
+    p.add_argument("--fit-body", action="store_true",
+                   help="--method posterior: where each car's front and rear bumpers lie is an unknown")
     p.add_argument("--fit-impact-centre", action="store_true",
                    help="--method posterior: the first impulse's centre is an unknown, uniform inside the overlap")
     p.add_argument("--fit-impact-plane", action="store_true",
