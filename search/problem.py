@@ -4,8 +4,8 @@ forward simulation and score per point.
 Unknowns: each car's pre-impact speed along its heading; optionally each car's direction of
 travel off its heading and pre-impact yaw rate, its impact pose and where its bumpers lie (with
 the scenario's priors), the inferred cars' brake factors, the first impact's centre along its
-plane, and the restitution of either impact where the scenario gives a range. The objective is the evidence's misfit plus
-the priors' penalty (a MAP point).
+plane, and the restitution of either impact where the scenario gives a range. The objective is
+the evidence's misfit plus the priors' penalty (a MAP point).
 """
 
 from __future__ import annotations
