@@ -147,3 +147,7 @@ def main() -> None:
     print(f"one second impact's dents, both cars (JARI T3 poses, 40 and 40 km/h, A rolling): "
           f"{statistics.median(times):.0f} us")
     print(f"heun_step_ns={free:.0f},{touching:.0f}")
+
+
+if __name__ == "__main__":
+    main()
