@@ -192,8 +192,9 @@ def engagement(pieces, npieces, nverts, state, post, e_n, cx, cy, target_m2, dim
     while a_hi < target_m2 and hi < MAX_PULSE_S:
         a_next = _area_at(pieces, npieces, nverts, near, state, d, 2.0 * hi, poses, out, work)
         if a_hi > 0.0 and a_next < a_hi:
-            # turning out of each other before the crush is taken up: the deepest they get
-            # (the overlap rises, then falls, along the line) is as far as the dent goes
+            # turning out of each other: the overlap rises, then falls, along the line. Where its
+            # peak holds the crush, the crush is taken up on the way there; where it does not,
+            # the peak (the deepest they get) is as far as the dent goes
             a, b = lo, 2.0 * hi
             for _ in range(40):
                 m1, m2 = a + (b - a) / 3.0, b - (b - a) / 3.0
@@ -203,6 +204,7 @@ def engagement(pieces, npieces, nverts, state, post, e_n, cx, cy, target_m2, dim
                 else:
                     b = m2
             hi = 0.5 * (a + b)
+            a_hi = _area_at(pieces, npieces, nverts, near, state, d, hi, poses, out, work)
             break
         lo, hi, a_hi = hi, 2.0 * hi, a_next
     if a_hi >= target_m2:

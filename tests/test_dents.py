@@ -85,6 +85,23 @@ def test_a_sliding_corner_dents_from_the_first_touch_to_where_the_crush_is_taken
     assert point == pytest.approx((F, -H), abs=1e-6)
 
 
+def test_a_corner_sliding_off_the_end_takes_up_any_crush_its_deepest_overlap_holds():
+    # B's corner slides along A's left side and off its front end: the overlap rises, then falls
+    # as the corner passes the end. Any crush up to the deepest overlap is taken up exactly on the
+    # way there; a larger one dents only as far as the deepest overlap
+    th = math.radians(-45.0)
+    cx, cy = F * math.cos(th) + H * math.sin(th), F * math.sin(th) - H * math.cos(th)
+    x0 = F - 0.4
+    state = np.array([[0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                      [x0 - cx, H - cy + 1e-9, th, 10.0, -1.0, 0.0]])
+    post = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0]])
+    (_, b), peak, _ = dents(shapes(), state, post, 0.0, (x0, H), 1e3, (CAR, CAR))
+    assert 0.0 < peak < 1e3
+    for share in (0.05, 0.2, 0.45, 0.7, 0.9, 0.99):
+        _, area, _ = dents(shapes(), state, post, 0.0, (x0, H), share * peak, (CAR, CAR))
+        assert area == pytest.approx(share * peak, rel=1e-6)
+
+
 @pytest.fixture(scope="module")
 def second_impact_case():
     base = load_scenario(os.path.join(SCENARIOS, "jari_t3.toml"))
