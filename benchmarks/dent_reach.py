@@ -19,11 +19,9 @@ import json
 import os
 import sys
 
-import numpy as np
-
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from sim.dent import dents  # noqa: E402
+from sim.dent import crushed_area_m2, impact_dents  # noqa: E402
 from sim.outline import perimeter_distance, project_on_outline  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.trajectory import Trajectory  # noqa: E402
@@ -42,15 +40,13 @@ def main() -> None:
     k1, k = traj.impact(1), traj.impact(2)
     if k1 is None or k is None:
         sys.exit(f"{a.result}: the motion has no second impact")
-    state = traj.state_at(k.time_s).copy()
-    state[:, 3:] = [k.pre[i] for i in traj.ids]
-    post = np.array([k.post[i] for i in traj.ids])
-    crushed = World(scn).first.overlap_area_m2 * k.energy_dissipated_j / k1.energy_dissipated_j
+    overlap = World(scn).first.overlap_area_m2
+    crushed = crushed_area_m2(overlap, k1.energy_dissipated_j, k.energy_dissipated_j)
     shapes = kernel_shapes([list(p) for p in traj.outlines])
     print(f"{scn.name}: first impact {k1.energy_dissipated_j / 1000:.1f} kJ, second {k.energy_dissipated_j:.0f} J "
           f"at t = {k.time_s:.3f} s, crushed area {crushed:.5f} m2")
     for f in (float(x) for x in a.factors.split(",")):
-        cars, area, pulse = dents(shapes, state, post, k.restitution_normal, k.center, f * crushed, scn.vehicles)
+        cars, area, pulse = impact_dents(shapes, overlap, traj, 2, scn.vehicles, f)
         parts = []
         for (start, length, centre, _), v in zip(cars, scn.vehicles):
             if v.second_impact_mark is None:

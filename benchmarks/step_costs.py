@@ -23,7 +23,7 @@ from numba import njit
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from sim.contact import C_MARGIN, contact_points  # noqa: E402
-from sim.dent import dents  # noqa: E402
+from sim.dent import impact_dents  # noqa: E402
 from sim.kernel import _car_forces, _deriv, _heun_step, new_work  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.world import WHEEL_PRESETS, Motion, SimConfig, World, initial_velocity  # noqa: E402
@@ -132,17 +132,13 @@ def main() -> None:
     # a second impact's dents (sim.dent), rebuilt once per impact after the first, from Python
     free_a = (WHEEL_PRESETS["free"], WHEEL_PRESETS["locked"])
     tr = world.run(tuple(initial_velocity(v, Motion(40.0)) for v in scn.vehicles), free_a, (0.3, 0.0), (0.3, 0.0))
-    k1, k = tr.impact(1), tr.impact(2)
-    state = tr.state_at(k.time_s).copy()
-    state[:, 3:] = [k.pre[i] for i in scn.ids]
-    args = (shapes, state, [k.post[i] for i in scn.ids], k.restitution_normal, k.center,
-            world.first.overlap_area_m2 * k.energy_dissipated_j / k1.energy_dissipated_j, scn.vehicles)
-    dents(*args)
+    args = (shapes, world.first.overlap_area_m2, tr, 2, scn.vehicles)
+    impact_dents(*args)
     times = []
     for _ in range(BATCHES):
         t0 = time.perf_counter()
         for _ in range(200):
-            dents(*args)
+            impact_dents(*args)
         times.append((time.perf_counter() - t0) / 200 * 1e6)
     print(f"one second impact's dents, both cars (JARI T3 poses, 40 and 40 km/h, A rolling): "
           f"{statistics.median(times):.0f} us")

@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from .compiled import compiled
+from .contact import place_pieces
 from .outline import point_on_outline, project_on_outline
 
 NEAR_M = 0.02
@@ -68,16 +69,9 @@ def _area(p, n):
 
 
 @compiled(inline="always")
-def _place(pieces, c, p, nv, x, y, th, out):
-    ct, st = math.cos(th), math.sin(th)
-    for k in range(nv):
-        bx, by = pieces[c, p, k, 0], pieces[c, p, k, 1]
-        out[k, 0] = x + ct * bx - st * by
-        out[k, 1] = y + st * bx + ct * by
-
-
-@compiled(inline="always")
-def _distance(poly, n, px, py):
+def _distance(placed, p, n, px, py):
+    # from (px, py) to placed piece p (n vertices), 0 inside
+    poly = placed[p]
     inside = True
     best = 1e300
     for i in range(n):
@@ -93,9 +87,9 @@ def _distance(poly, n, px, py):
 
 @compiled
 def _buffers(n_pieces):
-    # work arrays of the overlap: car A's placed pieces, one of car B's, two clip buffers, a count
-    return (np.empty((n_pieces, _MAXV, 2)), np.empty((_MAXV, 2)), np.empty((_MAXV, 2)), np.empty((_MAXV, 2)),
-            np.full(1, -1, dtype=np.int64))
+    # work arrays of the overlap: both cars' placed pieces, two clip buffers, a count
+    return (np.empty((n_pieces, _MAXV, 2)), np.empty((n_pieces, _MAXV, 2)), np.empty((_MAXV, 2)),
+            np.empty((_MAXV, 2)), np.full(1, -1, dtype=np.int64))
 
 
 @compiled
@@ -103,15 +97,12 @@ def _overlap(pieces, npieces, nverts, near, poses, out, nout, work):
     """Area of the overlap of the near pieces placed at ``poses`` (2, 3); when ``nout[0] >= 0``
     the overlap polygons' vertices are also written to ``out`` (their count to ``nout[0]``)."""
     wa, wb, buf1, buf2, _ = work
-    for p in range(npieces[0]):
-        if near[0, p]:
-            _place(pieces, 0, p, nverts[0, p], poses[0, 0], poses[0, 1], poses[0, 2], wa[p])
+    place_pieces(poses, pieces, npieces, nverts, wa, wb)
     total = 0.0
     for q in range(npieces[1]):
         if not near[1, q]:
             continue
         nb = nverts[1, q]
-        _place(pieces, 1, q, nb, poses[1, 0], poses[1, 1], poses[1, 2], wb)
         for p in range(npieces[0]):
             if not near[0, p]:
                 continue
@@ -119,7 +110,7 @@ def _overlap(pieces, npieces, nverts, near, poses, out, nout, work):
             buf1[:m] = wa[p, :m]
             for i in range(nb):
                 j = (i + 1) % nb
-                m = _clip(buf1, m, wb[i, 0], wb[i, 1], wb[j, 0], wb[j, 1], buf2)
+                m = _clip(buf1, m, wb[q, i, 0], wb[q, i, 1], wb[q, j, 0], wb[q, j, 1], buf2)
                 buf1[:m] = buf2[:m]
                 if m == 0:
                     break
@@ -174,11 +165,12 @@ def engagement(pieces, npieces, nverts, state, post, e_n, cx, cy, target_m2, dim
     rear x, half-width) of the touch and of every overlap met on the way to the deepest moment;
     returns ``(T, overlap m^2 at the deepest, number of coordinates)``."""
     near = np.zeros((2, nverts.shape[1]), dtype=np.bool_)
-    buf = np.empty((_MAXV, 2))
+    work = _buffers(nverts.shape[1])
+    wa, wb = work[0], work[1]
+    place_pieces(state, pieces, npieces, nverts, wa, wb)
     for c in range(2):
         for p in range(npieces[c]):
-            _place(pieces, c, p, nverts[c, p], state[c, 0], state[c, 1], state[c, 2], buf)
-            near[c, p] = _distance(buf, nverts[c, p], cx, cy) <= NEAR_M
+            near[c, p] = _distance(wa if c == 0 else wb, p, nverts[c, p], cx, cy) <= NEAR_M
     f = 1.0 / (1.0 + e_n)
     d = np.empty((2, 3))
     for c in range(2):
@@ -186,7 +178,6 @@ def engagement(pieces, npieces, nverts, state, post, e_n, cx, cy, target_m2, dim
             d[c, k] = state[c, 3 + k] * f + (post[c, k] - state[c, 3 + k]) * f * f / 2.0
     poses = np.empty((2, 3))
     out = np.empty((MAX_POINTS, 2))
-    work = _buffers(nverts.shape[1])
     lo, hi = 0.0, 1e-3
     a_hi = _area_at(pieces, npieces, nverts, near, state, d, hi, poses, out, work)
     while a_hi < target_m2 and hi < MAX_PULSE_S:
@@ -246,6 +237,12 @@ def covering_arc(s, n, per):
     return start, per - gap
 
 
+def crushed_area_m2(first_overlap_m2: float, first_energy_j: float, energy_j: float) -> float:
+    """The area an impact dissipating ``energy_j`` crushes, at the first impact's energy per
+    crushed area (its overlap at the impact poses over its impulse's energy)."""
+    return first_overlap_m2 * energy_j / first_energy_j
+
+
 def dents(shapes, state, post, e_n: float, centre, target_m2: float, vehicles):
     """Each car's dent from a later impact (see the module's description): per car
     ``(start s, length, centre s, centre point (x, y))`` on its undeformed outline, then the
@@ -264,3 +261,15 @@ def dents(shapes, state, post, e_n: float, centre, target_m2: float, vehicles):
         mid = (start + 0.5 * length) % per
         cars.append((float(start), float(length), float(mid), tuple(point_on_outline(f, r, h, mid))))
     return tuple(cars), float(area), float(t)
+
+
+def impact_dents(shapes, first_overlap_m2: float, traj, index: int, vehicles, energy_factor: float = 1.0):
+    """:func:`dents` of impact ``index`` of a finished trajectory (its first impact's overlap at
+    the impact poses is ``first_overlap_m2``), as the world rebuilds them, with the crushed area
+    scaled by ``energy_factor`` (a what-if: that many times the impact's energy)."""
+    k1, k = traj.impact(1), traj.impact(index)
+    state = traj.state_at(k.time_s).copy()
+    state[:, 3:] = [k.pre[i] for i in traj.ids]
+    crushed = crushed_area_m2(first_overlap_m2, k1.energy_dissipated_j, k.energy_dissipated_j)
+    return dents(shapes, state, [k.post[i] for i in traj.ids], k.restitution_normal, k.center,
+                 energy_factor * crushed, vehicles)

@@ -21,11 +21,12 @@ class ImpactRecord:
         self.center = (float(center[0]), float(center[1]))
         self.normal = unit_vector(normal)
         self.e = (float(e[0]), float(e[1]))
-        self.angles0 = (st[0][2], st[1][2])
         self.state0 = (tuple(st[0]), tuple(st[1]))
+        """Both cars' states at the touch, before the impulse."""
+        self.angles0 = (st[0][2], st[1][2])
         # the body points at the centre, as lever arms from each CG at the start (ground frame)
         self.levers0 = tuple((self.center[0] - st[c][0], self.center[1] - st[c][1]) for c in range(2))
-        self.pre = (tuple(st[0][3:]), tuple(st[1][3:]))
+        self.pre = (self.state0[0][3:], self.state0[1][3:])
         self.post = self.pre
         self.part: ContactImpulse | None = None
         self.impulse = (0.0, 0.0)

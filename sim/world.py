@@ -518,7 +518,7 @@ class World:
         if crushed <= 0.0 or e1 <= 0.0 or rec.energy_j <= 0.0:
             return None
         cars, area, pulse = dent.dents(self._shapes, rec.state0, rec.post, rec.e[0], rec.center,
-                                       crushed * rec.energy_j / e1, self.scenario.vehicles)
+                                       dent.crushed_area_m2(crushed, e1, rec.energy_j), self.scenario.vehicles)
         return {vid: Dent(*car, area, pulse) for vid, car in zip(self.scenario.ids, cars)}
 
     def _bodies_at(self, st) -> tuple[Body2D, Body2D]:

@@ -61,6 +61,16 @@ def _get(path: str, d, *keys):
     return cur
 
 
+def _per_car(path: str, values: dict, scn: Scenario, kinds) -> dict[str, tuple[float, ...]]:
+    # the fitted values "<kind>.<id>" of each car that has any, each within +-bound
+    out = {}
+    for v in scn.vehicles:
+        keys = [(f"{kind}.{v.id}", bound) for kind, bound in kinds]
+        if any(k in values for k, _ in keys):
+            out[v.id] = tuple(_num(path, f"fitted.values.{k}", values.get(k), -bound, bound) for k, bound in keys)
+    return out
+
+
 def read_result_inputs(path: str, scn: Scenario) -> ResultInputs:
     """The inputs a reconstruction result of ``scn`` fitted; a one-line :class:`UsageError`
     naming the file and field otherwise."""
@@ -126,17 +136,8 @@ def read_result_inputs(path: str, scn: Scenario) -> ResultInputs:
         if abs(math.hypot(*normal) - 1.0) > 1e-6:
             raise _fail(path, "fitted.first_impact_normal", "expected a unit vector")
     values = fitted.get("values") if isinstance(fitted.get("values"), dict) else {}
-    offsets = {}
-    for v in scn.vehicles:
-        keys = [f"{kind}.{v.id}" for kind in ("pose_dx_m", "pose_dy_m", "pose_dheading_deg")]
-        if any(k in values for k in keys):
-            offsets[v.id] = tuple(_num(path, f"fitted.values.{k}", values.get(k), -10.0, 10.0 if i < 2 else 180.0)
-                                  for i, k in enumerate(keys))
-    ends = {}
-    for v in scn.vehicles:
-        keys = [f"body_front_m.{v.id}", f"body_rear_m.{v.id}"]
-        if any(k in values for k in keys):
-            ends[v.id] = tuple(_num(path, f"fitted.values.{k}", values.get(k), -2.0, 2.0) for k in keys)
+    offsets = _per_car(path, values, scn, (("pose_dx_m", 10.0), ("pose_dy_m", 10.0), ("pose_dheading_deg", 180.0)))
+    ends = _per_car(path, values, scn, (("body_front_m", 2.0), ("body_rear_m", 2.0)))
     a = doc.get("assumptions") or {}
     dt = a.get("dt_s")
     crush = a.get("crush")
