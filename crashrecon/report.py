@@ -221,6 +221,7 @@ def reconstruction_dict(r, trajectory_every: int = 1) -> dict:
     d.update({
         "method": r.method, "verdict": r.verdict, "converged": r.converged, "evaluations": r.evaluations,
         "wall_time_s": round(r.wall_time_s, 3), "objective": r.fit.objective,
+        "objective_priors": r.fit.prior_penalty, "objective_marks_missed": r.fit.miss_penalty,
         "residuals_in_tolerance_units": list(r.fit.residuals),
         "second_impact": None if k is None else {"time_s": round(k.time_s, 6), "center": [round(c, 4) for c in k.center],
                                                  "mark_distance_m": r.fit.mark_distance_m},
@@ -281,7 +282,9 @@ def format_reconstruction(r) -> list[str]:
     lines.append(f"  objective {r.fit.objective:.2f}: the sum of the squared rest misfits in tolerance units (1 per "
                  "coordinate at the tolerance), plus, where there are marks, each mark's distance along its body "
                  f"from the simulated second impact in units of the mark tolerance ({scn.tolerance.mark_m:g} m), "
-                 "squared" + (f", plus the priors' {r.fit.prior_penalty:.2f}" if r.fit.prior_penalty else ""))
+                 "squared" + (f", plus the priors' {r.fit.prior_penalty:.2f}" if r.fit.prior_penalty else "")
+                 + (f", plus {r.fit.miss_penalty:.2f} for marks missed beyond their tolerance (--marks-first)"
+                    if r.fit.miss_penalty else ""))
     lines.append(f"  unknowns: {', '.join(r.unknowns) or '-'}")
     if any(n.startswith(("pose_", "sideslip_", "brake.", "body_", "plane_deg")) for n in r.unknowns):
         lines.append(f"  {scn.priors.text()}; "

@@ -51,6 +51,11 @@ class SearchOptions:
     fit_impact_plane: bool = False
     """Make the first impulse's direction an unknown: the plane's normal turned by an angle with
     a normal prior (``[priors] plane_sd_deg``, default 10 deg)."""
+    marks_first: bool = False
+    """Let the second-impact marks lead the search (:mod:`search.marks_first`): a start that
+    strikes them before each full search, and misses beyond the mark tolerance enforced."""
+    marks_evaluations: int = 600
+    """Simulations of the marks-first start per full search."""
     start: str = "estimate"
     """Where the forward search starts: "estimate" (momentum through the impact with run-out
     distances, then a grid and a screening of lock states) or "momentum" (the momentum method's

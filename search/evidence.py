@@ -44,6 +44,9 @@ class Fit:
     prior_penalty: float = 0.0
     """The share of ``objective`` that the priors of the collision's unknowns add (a search
     that fits them: the squared distance of each from its prior mean, in sds)."""
+    miss_penalty: float = 0.0
+    """The share of ``objective`` that marks missed beyond their tolerance add in a search that
+    enforces them (:mod:`search.marks_first`)."""
 
     @property
     def marks_matched(self) -> bool | None:

@@ -25,6 +25,7 @@ from .common import SearchError, SearchOptions, check_can_start, optimizer_recor
 from .estimate import momentum_start
 from .evidence import NO_COLLISION, Fit, motion_warnings
 from .global_stage import global_search
+from .marks_first import MISS_WEIGHT, has_marks, marks_score
 from .locks import WHEEL_CANDIDATES, per_wheel_mixtures, wheel_options
 from .problem import Problem, WorkerBuilt, moved_notes  # noqa: F401 (Problem re-exported)
 from .result import Reconstruction, WheelTrial, fitting_trials, verdict_of
@@ -269,8 +270,15 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
         x1 = p.clip(x1)
         if p.fit(x1)[0].objective <= p.fit(start)[0].objective:
             start = x1
-    if opts.global_method != "none":
-        xg, fg = global_search(p, start, opts.global_evaluations, opts.global_method, opts.seed, tick, pool)
+    from_x = start
+    if opts.marks_first and has_marks(p.scenario):
+        # a motion that strikes the marks, whatever its rest poses, starts the global stage
+        xm, fm = global_search(p, start, opts.marks_evaluations, "cma", opts.seed, tick, pool, score=marks_score)
+        if fm is not None:
+            from_x = xm
+    if opts.global_method != "none" or from_x is not start:
+        xg, fg = global_search(p, from_x, opts.global_evaluations,
+                               "cma" if opts.global_method == "none" else opts.global_method, opts.seed, tick, pool)
         if fg is not None and fg.objective < p.fit(start)[0].objective:
             start = xg
     x, fit = nelder_mead(p, start, opts.max_evaluations, tick)
@@ -306,7 +314,8 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     world = World(scn, opts.config)
     combos, inferred = wheel_options(scn, wheels)
     tick = progress.update if progress is not None else None
-    grid = len(GRID_FACTORS) ** 2 + (opts.global_evaluations if opts.global_method != "none" else 0)
+    grid = len(GRID_FACTORS) ** 2 + (opts.global_evaluations if opts.global_method != "none" or opts.marks_first
+                                     else 0) + (opts.marks_evaluations if opts.marks_first else 0)
     screen_cost = opts.screen_evaluations + len(GRID_FACTORS) ** 2
     if progress is not None:
         progress.total = (len(combos) * screen_cost if len(combos) > 1 else 0) + \
@@ -440,6 +449,8 @@ def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
         "fit_poses": opts.fit_poses, "fit_body": opts.fit_body,
         "fit_brakes": opts.fit_brakes,
         "global_stage": {"method": opts.global_method, "evaluations": opts.global_evaluations, "seed": opts.seed},
+        "marks_first": {"on": opts.marks_first, "evaluations": opts.marks_evaluations,
+                        "miss_weight": MISS_WEIGHT} if opts.marks_first else {"on": False},
         "priors": p.scenario.priors.as_json(),
         "wheel_candidates": list(WHEEL_CANDIDATES),
     }

@@ -25,12 +25,13 @@ def unit_box(problem):
 
 
 def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", seed: int = 1, tick=None,
-                  pool=None):
+                  pool=None, score=None):
     """The best point the global optimiser finds in ``budget`` simulations, started around
     ``x0``; returns ``(x, Fit)``. Each generation is scored at once: in this process through
     ``problem.fit``, or with ``pool`` (a ``map(fn, items)``, e.g. the Dask engine's) on its
     workers; either way the problem keeps the best point any stage evaluated, and the answer is
-    the same."""
+    the same. ``score`` (``Fit -> float``, default its objective) is what the optimiser
+    minimises, e.g. the marks alone (:func:`search.marks_first.marks_score`)."""
     if method not in GLOBAL_METHODS:
         raise ValueError(f"global method {method!r}: use one of {', '.join(GLOBAL_METHODS)}")
     lo, span = unit_box(problem)
@@ -52,12 +53,14 @@ def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", see
         xs = [lo + np.clip(np.asarray(u, float), 0.0, 1.0) * span for u in us[:take]]
         fits = scored(xs)
         used[0] += take
-        for x, fit in zip(xs, fits):
-            if tick:
+        if tick:
+            for _ in xs:
                 tick()
-            if fit.objective < best[0]:
-                best[:] = [fit.objective, x, fit]
-        return [float(fit.objective) for fit in fits] + [float("inf")] * (len(us) - take)
+        objs = [float(fit.objective if score is None else score(fit)) for fit in fits]
+        for x, fit, obj in zip(xs, fits, objs):
+            if obj < best[0]:
+                best[:] = [obj, x, fit]
+        return objs + [float("inf")] * (len(us) - take)
 
     u0 = np.clip((np.asarray(x0, float) - lo) / span, 0.0, 1.0)
     if method == "cma":

@@ -24,6 +24,7 @@ from sim.world import Motion, World, initial_velocity
 
 from .common import SearchOptions
 from .evidence import NO_COLLISION, Fit, evaluate
+from .marks_first import miss_penalty
 
 POSE_BOUND_SD = 4.0
 """Impact-pose offsets are searched within this many prior sds."""
@@ -292,6 +293,9 @@ class Problem:
         pen = self.prior_penalty(x)
         if pen > 0.0 and fit.collision:
             fit = dataclasses.replace(fit, objective=fit.objective + pen, prior_penalty=pen)
+        miss = miss_penalty(fit) if self.opts.marks_first and fit.collision else 0.0
+        if miss > 0.0:
+            fit = dataclasses.replace(fit, objective=fit.objective + miss, miss_penalty=miss)
         self._keep_best(x, fit)
         return fit, tr
 

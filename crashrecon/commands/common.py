@@ -210,13 +210,22 @@ UNKNOWN_FLAGS = {
 """The :class:`search.SearchOptions` fields that make the collision's own unknowns part of the
 forward search, each with its flag's help (the flag: ``--fit-...``)."""
 
+STRATEGY_FLAGS = {
+    "marks_first": "let the second-impact marks lead the forward search: before each full search a stage that "
+                   "strikes the marks (their errors and the priors alone), and misses beyond the mark tolerance "
+                   "cost 100 times their square (see search/marks_first.py)",
+}
+"""Boolean :class:`search.SearchOptions` fields that change how the forward search goes about the
+same unknowns, each with its flag's help."""
+
 
 def add_unknown_flags(p: argparse.ArgumentParser) -> None:
-    """A ``--fit-...`` flag for each of :data:`UNKNOWN_FLAGS`."""
-    for field, text in UNKNOWN_FLAGS.items():
+    """A ``--fit-...`` flag for each of :data:`UNKNOWN_FLAGS`, and one for each of
+    :data:`STRATEGY_FLAGS`."""
+    for field, text in {**UNKNOWN_FLAGS, **STRATEGY_FLAGS}.items():
         p.add_argument("--" + field.replace("_", "-"), action="store_true", help=text)
 
 
 def unknown_options(args) -> dict:
     """The :class:`search.SearchOptions` fields the flags of :func:`add_unknown_flags` set."""
-    return {k: bool(getattr(args, k)) for k in UNKNOWN_FLAGS}
+    return {k: bool(getattr(args, k)) for k in {**UNKNOWN_FLAGS, **STRATEGY_FLAGS}}

@@ -1,0 +1,75 @@
+"""The marks lead the search (``--marks-first``): the start stage minimises the marks' errors, not
+the objective; misses beyond the tolerance are charged as documented; and a search with it still
+recovers a simulated second impact and strikes its marks."""
+
+import os
+
+import numpy as np
+import pytest
+
+from search.evidence import Fit
+from search.forward import Problem, SearchOptions, reconstruct_forward
+from search.global_stage import global_search
+from search.marks_first import MISS_WEIGHT, marks_score
+from sim.scenario import load_scenario
+from sim.world import WHEEL_PRESETS, World
+
+from test_marks import mirrored
+from test_search import SCENARIOS, made_by_simulator
+
+LOCKED = WHEEL_PRESETS["locked"]
+
+
+class MarksElsewhere:
+    """An objective on [-10, 10]^2 whose only basin is at (5, 5), while the marks are struck only
+    near (-5, -5): what the marks-first start must find, against the objective."""
+
+    names = ("u", "v")
+    bounds = [(-10.0, 10.0), (-10.0, 10.0)]
+
+    def fit(self, x):
+        x = np.asarray(x, float)
+        obj = 0.1 * float(np.sum((x - 5.0) ** 2))
+        miss = float(np.hypot(*(x + 5.0)))  # in mark tolerances
+        return Fit(obj, (0.0,) * 6, None, True, marks=(), mark_residuals=(miss, miss)), None
+
+
+def test_the_marks_first_start_goes_where_the_marks_are_struck_not_where_the_objective_is_least():
+    plain, _ = global_search(MarksElsewhere(), np.zeros(2), 600, "cma", seed=2)
+    led, fit = global_search(MarksElsewhere(), np.zeros(2), 600, "cma", seed=2, score=marks_score)
+    assert np.allclose(plain, 5.0, atol=0.5)
+    assert np.allclose(led, -5.0, atol=0.5) and marks_score(fit) < 0.5
+
+
+@pytest.fixture(scope="module")
+def second_impact_case():
+    # JARI T3's poses, car A rolling freely: the cars part and A catches B again
+    base = load_scenario(os.path.join(SCENARIOS, "jari_t3.toml"))
+    scn, tr = made_by_simulator(base, {"A": 40.0, "B": 40.0}, {"A": WHEEL_PRESETS["free"], "B": LOCKED},
+                                (0.3, 0.0), (0.3, 0.0))
+    assert tr.impact(2) is not None
+    return scn
+
+
+def test_a_miss_beyond_the_tolerance_costs_the_documented_penalty_and_a_strike_costs_nothing(second_impact_case):
+    for scn, struck in ((second_impact_case, True), (mirrored(second_impact_case), False)):
+        world = World(scn)
+        wheels = tuple(v.wheels_locked for v in scn.vehicles)
+        plain, led = Problem(world, wheels, SearchOptions()), Problem(world, wheels, SearchOptions(marks_first=True))
+        x = plain.x0({"A": 40.0, "B": 40.0})
+        f0, f1 = plain.fit(x)[0], led.fit(x)[0]
+        assert f0.marks_matched is struck
+        expected = MISS_WEIGHT * sum(max(0.0, r - 1.0) ** 2 for r in f0.mark_residuals)
+        assert (expected == 0.0) is struck
+        assert f1.miss_penalty == pytest.approx(expected)
+        assert f1.objective == pytest.approx(f0.objective + expected)
+        assert f1.residuals == f0.residuals and f1.mark_residuals == f0.mark_residuals
+
+
+def test_a_search_led_by_the_marks_recovers_a_simulated_second_impact(second_impact_case):
+    scn = second_impact_case
+    r = reconstruct_forward(scn, SearchOptions(marks_first=True, max_evaluations=600, marks_evaluations=300,
+                                               global_evaluations=300))
+    assert r.speeds_kmh["A"] == pytest.approx(40.0, abs=0.5) and r.speeds_kmh["B"] == pytest.approx(40.0, abs=0.5)
+    assert r.converged and r.fit.inside and r.fit.marks_matched
+    assert r.assumptions["marks_first"]["on"] and r.fit.miss_penalty == 0.0
