@@ -2,8 +2,6 @@
 the objective; misses beyond the tolerance are charged as documented; and a search with it still
 recovers a simulated second impact and strikes its marks."""
 
-import os
-
 import numpy as np
 import pytest
 
@@ -11,13 +9,10 @@ from search.evidence import Fit
 from search.forward import Problem, SearchOptions, reconstruct_forward
 from search.global_stage import global_search
 from search.marks_first import MISS_WEIGHT, marks_score
-from sim.scenario import load_scenario
-from sim.world import WHEEL_PRESETS, World
+from sim.world import World
 
-from test_marks import mirrored
-from test_search import SCENARIOS, made_by_simulator
+from test_marks import mirrored, second_impact_case  # noqa: F401 (a fixture)
 
-LOCKED = WHEEL_PRESETS["locked"]
 
 
 class MarksElsewhere:
@@ -41,18 +36,9 @@ def test_the_marks_first_start_goes_where_the_marks_are_struck_not_where_the_obj
     assert np.allclose(led, -5.0, atol=0.5) and marks_score(fit) < 0.5
 
 
-@pytest.fixture(scope="module")
-def second_impact_case():
-    # JARI T3's poses, car A rolling freely: the cars part and A catches B again
-    base = load_scenario(os.path.join(SCENARIOS, "jari_t3.toml"))
-    scn, tr = made_by_simulator(base, {"A": 40.0, "B": 40.0}, {"A": WHEEL_PRESETS["free"], "B": LOCKED},
-                                (0.3, 0.0), (0.3, 0.0))
-    assert tr.impact(2) is not None
-    return scn
-
-
 def test_a_miss_beyond_the_tolerance_costs_the_documented_penalty_and_a_strike_costs_nothing(second_impact_case):
-    for scn, struck in ((second_impact_case, True), (mirrored(second_impact_case), False)):
+    case, _ = second_impact_case
+    for scn, struck in ((case, True), (mirrored(case), False)):
         world = World(scn)
         wheels = tuple(v.wheels_locked for v in scn.vehicles)
         plain, led = Problem(world, wheels, SearchOptions()), Problem(world, wheels, SearchOptions(marks_first=True))
@@ -67,7 +53,7 @@ def test_a_miss_beyond_the_tolerance_costs_the_documented_penalty_and_a_strike_c
 
 
 def test_a_search_led_by_the_marks_recovers_a_simulated_second_impact(second_impact_case):
-    scn = second_impact_case
+    scn, _ = second_impact_case
     r = reconstruct_forward(scn, SearchOptions(marks_first=True, max_evaluations=600, marks_evaluations=300,
                                                global_evaluations=300))
     assert r.speeds_kmh["A"] == pytest.approx(40.0, abs=0.5) and r.speeds_kmh["B"] == pytest.approx(40.0, abs=0.5)
