@@ -14,7 +14,6 @@ from sim.world import World
 from test_marks import mirrored, second_impact_case  # noqa: F401 (a fixture)
 
 
-
 class MarksElsewhere:
     """An objective on [-10, 10]^2 whose only basin is at (5, 5), while the marks are struck only
     near (-5, -5): what the marks-first start must find, against the objective."""
