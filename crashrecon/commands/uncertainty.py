@@ -52,6 +52,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
                    help="--method posterior: the first impulse's direction off the plane's normal is an unknown")
     p.add_argument("--fit-brakes", action="store_true",
                    help="--method posterior: the inferred cars' brake factors are unknowns (one mode)")
+    p.add_argument("--marks-first", action="store_true",
+                   help="--method posterior: the nominal reconstruction that finds the modes lets the second-impact "
+                        "marks lead its search (see reconstruct --marks-first); the likelihood is unchanged")
     p.add_argument("--seed", type=int, default=1, help="seed of the draws; each sample has its own (default 1)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, metavar="K",
@@ -72,7 +75,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 POSTERIOR_ONLY = ("sampler", "live_points", "max_calls", "modes", "likelihood", "with_inputs", "fit_sideslip",
-                  "fit_poses", "fit_body", "fit_impact_centre", "fit_impact_plane", "fit_brakes")
+                  "fit_poses", "fit_body", "fit_impact_centre", "fit_impact_plane", "fit_brakes", "marks_first")
 LIMITS = {"live_points": (10, 2000), "max_calls": (100, 10_000_000), "modes": (1, 16)}
 
 
@@ -118,7 +121,8 @@ def run_posterior(args) -> int:
     so = sampler_options(args)
     opts = SearchOptions(config=SimConfig(crush=args.crush), fit_sideslip=args.fit_sideslip,
                          fit_poses=args.fit_poses, fit_body=args.fit_body, fit_brakes=args.fit_brakes,
-                         fit_impact_centre=args.fit_impact_centre, fit_impact_plane=args.fit_impact_plane)
+                         fit_impact_centre=args.fit_impact_centre, fit_impact_plane=args.fit_impact_plane,
+                         marks_first=args.marks_first)
     warn(scn, World(scn, opts.config).first)
     engine = dask_engine(args)
     print(f"{scn.name}: posterior, {scn.source}; sampler {so.sampler}, seed {args.seed}")
