@@ -1,8 +1,8 @@
 """The marks lead the search (``SearchOptions(marks_first=True)``, ``--marks-first``).
 
 The forward objective adds a mark's squared error (in units of the mark tolerance) to the rest
-poses' squared errors. A strike half a metre off its mark then costs about 3, no more than a
-rest coordinate three tolerances off, so the search settles where a corner glances off a side
+poses' squared errors. A strike half a metre off its mark (0.3 m tolerance) then costs about
+2.8, no more than one rest coordinate 1.7 tolerances off, so the search settles where a corner glances off a side
 near the mark and the rest poses come out a little better: on the JARI tests every answer did,
 and none struck both marks. A motion whose second impact strikes other body points is no
 reconstruction however well it stops, so with this option:
