@@ -10,8 +10,9 @@ all locked or all rolling):
 1. **Can the model strike both marks at all?** The search minimises the marks' errors along the
    bodies plus the priors' penalty, the rest poses ignored (CMA-ES, ``search.global_stage``).
 2. **At what cost in the rest poses?** From each combination's stage-1 motion, CMA-ES on the
-   full objective with the marks enforced (an error beyond the mark tolerance costs 100 times
-   its square), the best then polished by Nelder-Mead.
+   full objective with the marks enforced as ``--marks-first`` enforces them (an error beyond
+   the mark tolerance costs 100 times the excess squared, ``search.marks_first``), the best then
+   polished by Nelder-Mead.
 
 For each it prints the speeds (the measured ones beside, for scoring only; they never reach the
 search), where each car was struck (its error along the body and the dent's length), the angle
@@ -45,6 +46,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from mark_readings import reading  # noqa: E402
 from search.common import SearchOptions  # noqa: E402
 from search.global_stage import global_search  # noqa: E402
+from search.marks_first import marks_score, miss_penalty  # noqa: E402
 from search.problem import Problem, moved_notes  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.vehicle import lock_bits  # noqa: E402
@@ -54,8 +56,6 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 OPTIONS = SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True)
 LOCKED, ROLLING = (True,) * 4, (False,) * 4
 COMBOS = ((LOCKED, LOCKED), (ROLLING, ROLLING), (LOCKED, ROLLING), (ROLLING, LOCKED))
-ENFORCE = 100.0
-"""Weight of a mark error beyond the tolerance in stage 2 (squared, in tolerance units)."""
 
 
 def edge_angle_deg(fit, traj) -> float | None:
@@ -83,13 +83,10 @@ class Staged:
         fit, tr = self.p.fit(x)
         if tr is None or not fit.collision:
             return 1e9, fit, tr
-        mres = np.array(fit.mark_residuals)
-        rest = sum(r * r for r in fit.residuals)
-        if self.stage == 1:
-            obj = float(np.sum(mres ** 2)) + fit.prior_penalty
-        else:
-            obj = fit.objective + ENFORCE * float(np.sum(np.maximum(0.0, mres - 1.0) ** 2))
-        if self.stage == 1 and rest > 1e6:
+        if self.stage == 2:
+            return fit.objective + miss_penalty(fit), fit, tr
+        obj = marks_score(fit)
+        if sum(r * r for r in fit.residuals) > 1e6:
             obj += 1e6  # a car that never stops is no motion to learn from
         return obj, fit, tr
 
@@ -112,8 +109,8 @@ def describe(p: Problem, x, label: str, measured: str) -> tuple[bool, float]:
         print("    no second impact")
         return False, rest
     ang = edge_angle_deg(fit, tr)
-    print(f"    second impact at t = {k.time_s:.2f} s, {k.energy_dissipated_j:.0f} J dissipated, struck edges at "
-          f"{ang:.0f} deg" if ang is not None else "")
+    edges = "" if ang is None else f", struck edges at {ang:.0f} deg"
+    print(f"    second impact at t = {k.time_s:.2f} s, {k.energy_dissipated_j:.0f} J dissipated{edges}")
     for m in fit.marks:
         dent = "first touch" if m.dent_length_m is None else f"centre of a {m.dent_length_m:.2f} m dent"
         print(f"    {m.vehicle_id}: mark {m.mark_side} {m.mark_offset_m:+.2f} m, struck {'/'.join(m.struck_sides)} at "
