@@ -21,8 +21,8 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from search.marks import mark_error_m  # noqa: E402
 from sim.dent import crushed_area_m2, impact_dents  # noqa: E402
-from sim.outline import perimeter_distance, project_on_outline  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.trajectory import Trajectory  # noqa: E402
 from sim.world import World, kernel_shapes  # noqa: E402
@@ -51,9 +51,7 @@ def main() -> None:
         for (start, length, centre, _), v in zip(cars, scn.vehicles):
             if v.second_impact_mark is None:
                 continue
-            mx, my = v.mark_point()
-            s_mark = project_on_outline(v.front_x, v.rear_x, v.width / 2.0, mx, my)[0]
-            err = perimeter_distance(centre, s_mark, 2.0 * (v.length + v.width))
+            err = mark_error_m(v, centre)
             parts.append(f"{v.id} dent {length:.2f} m, centre {err:.2f} m from the mark")
         print(f"x{f:g}: {f * k.energy_dissipated_j / 1000:.2f} kJ, overlap {area:.5f} m2 (asked {f * crushed:.5f}), "
               f"pulse {pulse * 1000:.0f} ms; " + "; ".join(parts))

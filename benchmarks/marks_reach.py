@@ -30,7 +30,6 @@ every shipped JARI scenario; 1-3 minutes per scenario and reading). Last line pe
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import glob
 import math
 import os
@@ -46,14 +45,16 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from mark_readings import reading  # noqa: E402
 from search.common import SearchOptions  # noqa: E402
 from search.global_stage import global_search  # noqa: E402
-from search.marks_first import marks_score, miss_penalty  # noqa: E402
+from search.marks_first import marks_score  # noqa: E402
 from search.problem import Problem, moved_notes  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.vehicle import lock_bits  # noqa: E402
 from sim.world import SimConfig, World  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-OPTIONS = SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True)
+OPTIONS = SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True,
+                        marks_first=True)
+"""Every collision unknown; ``marks_first`` for its enforced misses (the stages' own start is here)."""
 LOCKED, ROLLING = (True,) * 4, (False,) * 4
 COMBOS = ((LOCKED, LOCKED), (ROLLING, ROLLING), (LOCKED, ROLLING), (ROLLING, LOCKED))
 
@@ -71,30 +72,18 @@ def edge_angle_deg(fit, traj) -> float | None:
     return math.degrees(math.pi - a if a > math.pi / 2 else a)
 
 
-class Staged:
-    """A problem whose objective is one of the two stages' (``fit`` returns the stage's score)."""
+def marks_alone(fit) -> float:
+    """Stage 1's score: the marks' errors and the priors (``search.marks_first.marks_score``)."""
+    if not fit.collision:
+        return 1e9
+    runaway = sum(r * r for r in fit.residuals) > 1e6  # a car that never stops is no motion to learn from
+    return marks_score(fit) + (1e6 if runaway else 0.0)
 
-    def __init__(self, problem: Problem, stage: int):
-        self.p, self.stage = problem, stage
-        self.bounds = problem.bounds
-        self.best = None
 
-    def score(self, x) -> tuple[float, object, object]:
-        fit, tr = self.p.fit(x)
-        if tr is None or not fit.collision:
-            return 1e9, fit, tr
-        if self.stage == 2:
-            return fit.objective + miss_penalty(fit), fit, tr
-        obj = marks_score(fit)
-        if sum(r * r for r in fit.residuals) > 1e6:
-            obj += 1e6  # a car that never stops is no motion to learn from
-        return obj, fit, tr
-
-    def fit(self, x):
-        obj, fit, tr = self.score(x)
-        if self.best is None or obj < self.best[0]:
-            self.best = (obj, np.array(x, float))
-        return dataclasses.replace(fit, objective=obj), tr
+def enforced(fit) -> float:
+    """Stage 2's score: the objective with the misses enforced (the problem's, with
+    ``marks_first``)."""
+    return fit.objective if fit.collision else 1e9
 
 
 def describe(p: Problem, x, label: str, measured: str) -> tuple[bool, float]:
@@ -131,27 +120,26 @@ def reach(scn, budget: int, config: SimConfig) -> None:
     first = []
     for combo in COMBOS:
         p = Problem(world, combo, OPTIONS)
-        s1 = Staged(p, 1)
         mid = 0.5 * (scn.priors.speed_min_kmh + scn.priors.speed_max_kmh)
-        global_search(s1, p.x0({v.id: min(mid, 60.0) for v in scn.vehicles}), budget, "cma", seed=1)
-        first.append((s1.best[0], p, s1.best[1]))
+        x, fit = global_search(p, p.x0({v.id: min(mid, 60.0) for v in scn.vehicles}), budget, "cma", seed=1,
+                               score=marks_alone)
+        first.append((marks_alone(fit), p, x))
     obj1, p, x1 = min(first, key=lambda r: r[0])
     print(f"{scn.name}: stage 1, the marks alone (and the priors), best of {len(COMBOS)} lock-state combinations: "
           f"{obj1:.2f}")
     struck1, _ = describe(p, x1, "marks alone", measured)
     second = []
     for _, pc, xc in first:
-        s2 = Staged(pc, 2)
-        global_search(s2, xc, budget, "cma", seed=2)
-        second.append((s2.best[0], pc, s2.best[1]))
+        x, fit = global_search(pc, xc, budget, "cma", seed=2, score=enforced)
+        second.append((enforced(fit), pc, x))
     obj2, p, x2 = min(second, key=lambda r: r[0])
-    s2 = Staged(p, 2)
-    minimize(lambda y: s2.fit(p.clip(y))[0].objective, x2, method="Nelder-Mead",
+    p = Problem(world, p.wheels, OPTIONS)  # the polish keeps its own best point
+    minimize(lambda y: enforced(p.fit(p.clip(y))[0]), x2, method="Nelder-Mead",
              options={"maxfev": budget, "xatol": 1e-4, "fatol": 1e-4, "adaptive": True,
                       "initial_simplex": np.array([x2] + [x2 + np.eye(len(x2))[i] * p.steps(x2)[i] * 0.5
                                                           for i in range(len(x2))])})
-    if s2.best[0] < obj2:
-        obj2, x2 = s2.best[0], p.clip(s2.best[1])
+    if p.best[0] < obj2:
+        obj2, x2 = p.best[0], p.best[1]
     print(f"  stage 2, the rest poses with the marks enforced, best of {len(COMBOS)}: {obj2:.2f}")
     struck2, rest2 = describe(p, x2, "marks enforced", measured)
     print(f"  ({time.time() - t0:.0f} s)")

@@ -244,6 +244,17 @@ class _LockSearch:
         return p, x, fit
 
 
+def _marks_lead(opts: SearchOptions, scn: Scenario) -> bool:
+    """Whether the marks-first start runs in a search of ``scn`` (:mod:`search.marks_first`)."""
+    return opts.marks_first and has_marks(scn)
+
+
+def _global_method(opts: SearchOptions, scn: Scenario) -> str:
+    """The global stage's method before each full search of ``scn``: the options' own, or CMA-ES
+    from the marks-first start where the marks lead and none was asked for."""
+    return "cma" if opts.global_method == "none" and _marks_lead(opts, scn) else opts.global_method
+
+
 def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> tuple:
     """One stage of the lock-state search for one combination: ``job`` is ``("screen", combo,
     None)`` (every unknown, the screening budget, from the grid's best) or ``("full", combo,
@@ -271,14 +282,13 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
         if p.fit(x1)[0].objective <= p.fit(start)[0].objective:
             start = x1
     from_x = start
-    if opts.marks_first and has_marks(p.scenario):
+    if _marks_lead(opts, p.scenario):
         # a motion that strikes the marks, whatever its rest poses, starts the global stage
-        xm, fm = global_search(p, start, opts.marks_evaluations, "cma", opts.seed, tick, pool, score=marks_score)
-        if fm is not None:
-            from_x = xm
-    if opts.global_method != "none" or from_x is not start:
-        xg, fg = global_search(p, from_x, opts.global_evaluations,
-                               "cma" if opts.global_method == "none" else opts.global_method, opts.seed, tick, pool)
+        xm, _ = global_search(p, start, opts.marks_evaluations, "cma", opts.seed, tick, pool, score=marks_score)
+        from_x = start if xm is None else xm
+    method = _global_method(opts, p.scenario)
+    if method != "none":
+        xg, fg = global_search(p, from_x, opts.global_evaluations, method, opts.seed, tick, pool)
         if fg is not None and fg.objective < p.fit(start)[0].objective:
             start = xg
     x, fit = nelder_mead(p, start, opts.max_evaluations, tick)
@@ -314,8 +324,8 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     world = World(scn, opts.config)
     combos, inferred = wheel_options(scn, wheels)
     tick = progress.update if progress is not None else None
-    grid = len(GRID_FACTORS) ** 2 + (opts.global_evaluations if opts.global_method != "none" or opts.marks_first
-                                     else 0) + (opts.marks_evaluations if opts.marks_first else 0)
+    grid = len(GRID_FACTORS) ** 2 + (opts.global_evaluations if _global_method(opts, scn) != "none" else 0) + \
+        (opts.marks_evaluations if _marks_lead(opts, scn) else 0)
     screen_cost = opts.screen_evaluations + len(GRID_FACTORS) ** 2
     if progress is not None:
         progress.total = (len(combos) * screen_cost if len(combos) > 1 else 0) + \

@@ -88,6 +88,14 @@ def _along(side: str, q) -> float:
     return float(q[0] if side in ("left", "right") else q[1])
 
 
+def mark_error_m(v: Vehicle, s: float) -> float:
+    """Distance along the undeformed outline from car ``v``'s mark to perimeter coordinate ``s``
+    (see :func:`outline_position`), m. The car must have a mark."""
+    mx, my = v.mark_point()
+    return float(perimeter_distance(s, _mark_coordinate(v.front_x, v.rear_x, v.width / 2.0, float(mx), float(my)),
+                                    perimeter_m(v)))
+
+
 def match_mark(v: Vehicle, center_world: tuple[float, float], pose: tuple[float, float, float],
                tolerance_m: float, dent: Dent | None = None) -> MarkMatch:
     """Match a car's mark against a second impact: the centre of its ``dent`` on this car where
@@ -101,9 +109,7 @@ def match_mark(v: Vehicle, center_world: tuple[float, float], pose: tuple[float,
         c, sn = math.cos(th), math.sin(th)
         ex, ey = center_world[0] - x, center_world[1] - y
         s, sides, q = outline_position(v, (c * ex + sn * ey, -sn * ex + c * ey))
-    mx, my = v.mark_point()
-    s_mark = _mark_coordinate(v.front_x, v.rear_x, v.width / 2.0, float(mx), float(my))
-    err = perimeter_distance(s, s_mark, perimeter_m(v))
+    err = mark_error_m(v, s)
     along = _along(m.side if m.side in sides else sides[0], q)
     return MarkMatch(v.id, m.side, float(m.offset), sides, along, float(err), bool(err <= tolerance_m),
                      None if dent is None else dent.length_m)

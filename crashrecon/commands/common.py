@@ -218,14 +218,16 @@ STRATEGY_FLAGS = {
 """Boolean :class:`search.SearchOptions` fields that change how the forward search goes about the
 same unknowns, each with its flag's help."""
 
+_SEARCH_FLAGS = {**UNKNOWN_FLAGS, **STRATEGY_FLAGS}
+
 
 def add_unknown_flags(p: argparse.ArgumentParser) -> None:
     """A ``--fit-...`` flag for each of :data:`UNKNOWN_FLAGS`, and one for each of
     :data:`STRATEGY_FLAGS`."""
-    for field, text in {**UNKNOWN_FLAGS, **STRATEGY_FLAGS}.items():
+    for field, text in _SEARCH_FLAGS.items():
         p.add_argument("--" + field.replace("_", "-"), action="store_true", help=text)
 
 
 def unknown_options(args) -> dict:
     """The :class:`search.SearchOptions` fields the flags of :func:`add_unknown_flags` set."""
-    return {k: bool(getattr(args, k)) for k in {**UNKNOWN_FLAGS, **STRATEGY_FLAGS}}
+    return {k: bool(getattr(args, k)) for k in _SEARCH_FLAGS}
