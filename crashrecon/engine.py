@@ -114,10 +114,12 @@ class Engine:
         self.info: EngineInfo | None = None
 
     def __enter__(self) -> "Engine":
-        # the worker processes read their log levels from the environment when they import Dask:
-        # a worker that a Ctrl-C or SIGTERM to the process group ends while its connection closes
-        # would otherwise log the closing at INFO, with a traceback, on the command's stderr
-        os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
+        # the worker processes read their log levels from the environment when they import Dask.
+        # A worker that a Ctrl-C or SIGTERM to the process group ends, or that outlives the
+        # scheduler by a heartbeat while the command closes the cluster, logs the lost connection
+        # (INFO or ERROR, with tracebacks) on the command's stderr; the command itself reports a
+        # lost cluster in one line (see map)
+        os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "critical")
         from distributed import Client, LocalCluster  # noqa: PLC0415 - Dask only when a study runs
 
         try:

@@ -464,18 +464,19 @@ def test_a_signal_to_the_process_group_during_a_dask_run_is_one_line(tmp_path, c
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t3.toml"]
 
 
-def test_the_local_workers_log_dask_only_at_error():
-    # a worker that a signal to the process group ends while its connection closes logs that at
-    # INFO, with a traceback, on the command's stderr, unless its Dask loggers are at ERROR
+def test_the_local_workers_log_dask_only_when_critical():
+    # a worker that a signal to the process group ends, or that outlives the scheduler by a
+    # heartbeat, logs the lost connection (INFO or ERROR, with tracebacks) on the command's stderr
+    # unless its Dask loggers are at CRITICAL
     import logging
 
     from crashrecon.engine import Engine
 
     # a logger pickles by name: on the worker it is the worker's own
     with Engine(workers=1) as eng:
-        enabled = eng.map(logging.Logger.isEnabledFor, logging.getLogger("distributed.batched"),
-                          [logging.INFO, logging.ERROR])
-    assert enabled == [False, True]
+        enabled = eng.map(logging.Logger.isEnabledFor, logging.getLogger("distributed.worker"),
+                          [logging.INFO, logging.ERROR, logging.CRITICAL])
+    assert enabled == [False, False, True]
 
 
 def test_losing_the_dask_scheduler_is_one_line_naming_it(tmp_path):
