@@ -19,13 +19,19 @@ priors, whose penalty is part of the objective), and their values are printed; `
 impact`` tunes the first impulse's centre (in 2D, inside the overlap) and its direction off the
 plane's normal instead, ``--freedoms all`` all of them together, ``--freedoms all+body`` those
 and where each car's bumpers lie (``--fit-body``).
+``--freedoms all+brakes`` frees every wheel's brake factor in [0, 1] as well (with its prior,
+:func:`sim.priors.brake_prior_penalty`), starting from each finalist's lock states.
+With ``--marks-first`` the finalists are tuned as the reconstruction does with that flag
+(:mod:`search.marks_first`): CMA-ES on the marks' errors and the priors alone, then CMA-ES on the
+objective with misses beyond the mark tolerance enforced, then the Nelder-Mead polish, every
+stage at the test speeds.
 With ``--pass-through`` (a what-if, not the model) the bodies pass through each other after each
 impact until they have parted, as impulse-momentum programs treat the crash pulse: what the held
 contacts after the impulses cost the fit.
 With ``--mark-at touch`` (a what-if) the marks are matched against the point where the bodies
 first touched at the second impact instead of the centre of the dent it leaves (``sim.dent``).
-Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses|impact|all|all+body] [--pass-through]
-[--mark-at dent|touch] [SCENARIO ...]``
+Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses|impact|all|all+body|all+brakes]
+[--marks-first] [--pass-through] [--mark-at dent|touch] [SCENARIO ...]``
 (default: restitution only, every shipped JARI scenario); about a minute per scenario, three
 with ``--freedoms poses``.
 """
@@ -45,7 +51,9 @@ from scipy.optimize import minimize
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from crashrecon.report import format_mark_matches  # noqa: E402
-from search.forward import Problem, SearchOptions, moved_notes  # noqa: E402
+from search.forward import Problem, SearchOptions, moved_notes, nelder_mead  # noqa: E402
+from search.global_stage import global_search  # noqa: E402
+from search.marks_first import marks_score  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.vehicle import lock_bits  # noqa: E402
 from sim.world import SimConfig, World  # noqa: E402
@@ -62,15 +70,70 @@ FREEDOMS = {
     "all": SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True),
     "all+body": SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True,
                               fit_body=True),
+    "all+brakes": SearchOptions(fit_poses=True, fit_sideslip=True, fit_impact_centre=True, fit_impact_plane=True),
 }
+MARKS_BUDGET = 600
+"""Simulations of each ``--marks-first`` CMA-ES stage (the reconstruction's defaults)."""
 WHAT = {"restitution": "", "poses": " and the poses and directions of travel",
         "impact": " and the first impulse's centre and direction", "all": " and the poses, directions of travel and "
         "the first impulse's centre and direction",
         "all+body": " and the poses, directions of travel, the first impulse's centre and direction and the "
-        "body ends"}
+        "body ends", "all+brakes": " and the poses, directions of travel, the first impulse's centre and direction "
+        "and every brake factor"}
 
 
-def best_at_test_speeds(scn, freedoms: str = "restitution", config: SimConfig = SimConfig()):
+class AtSpeeds:
+    """A problem's unknowns but the speeds, which stay at the test values: what the search's
+    optimisers need (bounds, steps, clipping, one simulation per point)."""
+
+    def __init__(self, problem: Problem, x0: np.ndarray):
+        self.p, self.x0 = problem, np.asarray(x0, float)
+        self.free = [i for i, n in enumerate(problem.names) if not n.startswith("speed_kmh.")]
+        self.names = tuple(problem.names[i] for i in self.free)
+        self.bounds = [problem.bounds[i] for i in self.free]
+        self.runs: list = []
+
+    @property
+    def evaluations(self) -> int:
+        return self.p.evaluations
+
+    def full(self, y: np.ndarray) -> np.ndarray:
+        x = self.x0.copy()
+        x[self.free] = y
+        return self.p.clip(x)
+
+    def fit(self, y: np.ndarray):
+        return self.p.fit(self.full(y))
+
+    def clip(self, y: np.ndarray) -> np.ndarray:
+        return self.full(y)[self.free]
+
+    def steps(self, y: np.ndarray) -> np.ndarray:
+        return self.p.steps(self.full(y))[self.free]
+
+
+def tune_marks_first(world, combo, speeds, options: SearchOptions, brakes: bool):
+    """The ``--marks-first`` stages at the test speeds (see the module's docstring)."""
+    import dataclasses  # noqa: PLC0415
+
+    p = Problem(world, combo, dataclasses.replace(options, marks_first=True),
+                brake_cars=(brakes, brakes))
+    x0 = p.x0(dict(zip(world.scenario.ids, speeds)))
+    q = AtSpeeds(p, x0)
+    y = x0[q.free]
+    ym, _ = global_search(q, y, MARKS_BUDGET, "cma", 1, score=marks_score)
+    yg, fg = global_search(q, y if ym is None else ym, MARKS_BUDGET, "cma", 1)
+    y, fit = nelder_mead(q, y if yg is None else yg, POSE_BUDGET)
+    if p.best is not None and p.best[0] < fit.objective:
+        x = p.best[1]
+    else:
+        x = q.full(y)
+    fit, traj = p.fit(x)
+    return fit, traj, x, p
+
+
+def best_at_test_speeds(scn, freedoms: str = "restitution", config: SimConfig = SimConfig(),
+                        marks_first: bool = False):
     world = World(scn, config)
     speeds = [v.measured_speed_kmh for v in scn.vehicles]
     best = None
@@ -96,17 +159,23 @@ def best_at_test_speeds(scn, freedoms: str = "restitution", config: SimConfig = 
         ranked.append((fit.objective, combo))
         if best is None or fit.objective < best[0].objective:
             best = (fit, traj, combo, p.decode(x), p, x)
-    if freedoms != "restitution":
+    if freedoms != "restitution" or marks_first:
+        if marks_first:
+            best = None  # its objective counts the misses: rank the finalists among themselves
         for _, combo in sorted(ranked, key=lambda r: r[0])[:POSE_FINALISTS]:
-            fit, traj, x, p = tune_all(world, combo, speeds, FREEDOMS[freedoms])
-            if fit.objective < best[0].objective:
+            if marks_first:
+                fit, traj, x, p = tune_marks_first(world, combo, speeds, FREEDOMS[freedoms], freedoms == "all+brakes")
+            else:
+                fit, traj, x, p = tune_all(world, combo, speeds, FREEDOMS[freedoms],
+                                           brakes=freedoms == "all+brakes")
+            if best is None or fit.objective < best[0].objective:
                 best = (fit, traj, combo, p.decode(x), p, x)
     return best
 
 
-def tune_all(world, combo, speeds, options: SearchOptions):
+def tune_all(world, combo, speeds, options: SearchOptions, brakes: bool = False):
     """Restitution and the ``options``' unknowns at the test speeds (Nelder-Mead)."""
-    p = Problem(world, combo, options)
+    p = Problem(world, combo, options, brake_cars=(brakes, brakes))
     x0 = p.x0(dict(zip(world.scenario.ids, speeds)))
     free = list(range(2, len(x0)))
 
@@ -134,6 +203,9 @@ def main() -> None:
     ap.add_argument("--mark-at", choices=("dent", "touch"), default="dent",
                     help="what a mark is matched against: the centre of the dent the second impact leaves "
                          "(default, the model) or, a what-if, the point where the bodies first touched")
+    ap.add_argument("--marks-first", action="store_true",
+                    help="tune the finalists as --marks-first does: the marks lead, misses beyond the mark "
+                         "tolerance are enforced")
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
     freedoms = a.freedoms
@@ -141,18 +213,22 @@ def main() -> None:
     if a.pass_through:
         print("what-if: the bodies pass through each other after each impact until they have parted "
               "(contacts not held)")
+    if a.marks_first:
+        print(f"the marks lead: CMA-ES on the marks alone ({MARKS_BUDGET}), then on the objective with misses "
+              f"enforced ({MARKS_BUDGET}), then Nelder-Mead ({POSE_BUDGET}), per finalist")
     if a.mark_at == "touch":
         print("what-if: marks matched against the point where the bodies first touched, not the dent's centre")
     paths = a.scenarios or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
     for path in paths:
         scn = load_scenario(path)
-        fit, traj, combo, (_, e1, e2), p, x = best_at_test_speeds(scn, freedoms, config)
+        fit, traj, combo, (_, e1, e2), p, x = best_at_test_speeds(scn, freedoms, config, a.marks_first)
         tol = scn.tolerance
         res = np.array(fit.residuals) * np.array([tol.x, tol.y, tol.heading_deg] * 2)
         speeds = ", ".join(f"{v.id} {v.measured_speed_kmh:.1f}" for v in scn.vehicles)
         print(f"{scn.name}: at the test speeds ({speeds} km/h), best of {len(STATES) ** 2} lock-state combinations "
               f"with restitution{WHAT[freedoms]} fitted: "
-              f"objective {fit.objective:.2f}{f' (priors {fit.prior_penalty:.2f})' if fit.prior_penalty else ''}, "
+              f"objective {fit.objective:.2f}{f' (priors {fit.prior_penalty:.2f})' if fit.prior_penalty else ''}"
+              f"{f' (marks missed {fit.miss_penalty:.2f})' if fit.miss_penalty else ''}, "
               f"{'inside' if fit.inside else 'OUTSIDE'} the tolerance")
         print(f"  lock states A {lock_bits(combo[0])} B {lock_bits(combo[1])}; restitution first {e1[0]:.2f}/{e1[1]:.2f}"
               + ("" if e2 is None else f", later {e2[0]:.2f}/{e2[1]:.2f}"))
