@@ -6,7 +6,8 @@ A case takes a base scenario's cars and impact poses and draws, from its own see
 restitution of both impacts (uniform over the scenario's ranges). It simulates that motion (a
 draw in which the cars do not strike each other or do not come to rest is drawn again), adds to
 each rest coordinate a normal error with sd its tolerance, and keeps no marks (the marks'
-likelihood is not calibrated here). Impact poses, masses and friction stay at the base values:
+likelihood is not calibrated here) unless asked to (:func:`simulated_marks`, for studies of the
+search rather than of the posterior). Impact poses, masses and friction stay at the base values:
 the posterior holds them fixed too. If the posterior is right, the true speed lies inside the
 90 % interval in 90 % of the cases.
 """
@@ -19,8 +20,10 @@ import time
 
 import numpy as np
 
+from sim.geometry import to_body
+from sim.outline import project_on_outline
 from sim.scenario import ImpactSpec, Restitution, Scenario
-from sim.vehicle import Pose
+from sim.vehicle import Mark, Pose
 from sim.world import Motion, World, initial_velocity
 
 from .common import SearchOptions
@@ -29,6 +32,8 @@ from .posterior_summary import summarize_posterior
 
 MAX_DRAWS = 50
 """Draws of one case before it gives up finding a motion in which the cars collide and stop."""
+MAX_DRAWS_SECOND = 2000
+"""The same where a second impact is asked for: on the JARI poses only 1-17 % of the draws have one."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,33 +55,59 @@ def _draw_restitution(rng, spec: ImpactSpec | None) -> tuple[float, float] | Non
             float(rng.uniform(t.lo, t.hi)) if t.is_range else t.value)
 
 
-def draw_case(base: Scenario, seed: int, index: int, options: SearchOptions = SearchOptions()) -> Case:
+def simulated_marks(tr, vehicles) -> tuple[Mark | None, ...]:
+    """The marks a simulated second impact leaves, per car: the centre of its dent (where the
+    bodies touched when the motion has no dents), named by the edge of the outline it lies
+    nearest; ``None`` for every car when the motion has no second impact."""
+    k = tr.impact(2)
+    if k is None:
+        return (None,) * len(vehicles)
+    out = []
+    for c, v in enumerate(vehicles):
+        if k.dents:
+            bx, by = k.dents[v.id].centre_body
+        else:
+            s = tr.state_at(k.time_s)[c]
+            bx, by = to_body(np.array([k.center]), s[0], s[1], s[2])[0]
+        edge = project_on_outline(v.front_x, v.rear_x, v.width / 2, float(bx), float(by))[1]
+        out.append(Mark(("left", "rear", "right", "front")[edge], float(bx if edge in (0, 2) else by)))
+    return tuple(out)
+
+
+def draw_case(base: Scenario, seed: int, index: int, options: SearchOptions = SearchOptions(),
+              marks: bool = False, noise: float = 1.0, second_impact: bool = False) -> Case:
     """Case ``index`` of a calibration run with ``seed``: its truth drawn from the priors, its
-    evidence simulated."""
+    evidence simulated. ``marks``: the second impact's marks are evidence too
+    (:func:`simulated_marks`); ``noise``: the rest poses' error sd in tolerances;
+    ``second_impact``: draw again until the motion has one."""
     rng = np.random.default_rng([seed, index])
     world = World(base, options.config)
     pri, tol = base.priors, base.tolerance
-    for _ in range(MAX_DRAWS):
+    draws = MAX_DRAWS_SECOND if second_impact else MAX_DRAWS
+    for _ in range(draws):
         speeds = tuple(float(s) for s in rng.uniform(pri.speed_min_kmh, pri.speed_max_kmh, 2))
         wheels = tuple(tuple(float(b) for b in rng.integers(0, 2, 4)) for _ in range(2))
         e1, e2 = _draw_restitution(rng, base.impact), _draw_restitution(rng, base.second_impact)
         vel = tuple(initial_velocity(v, Motion(s)) for v, s in zip(base.vehicles, speeds))
         tr = world.run(vel, wheels, e1, e2)
-        if tr.impact(1) is None or not tr.first_closing_speed_ms > 0.0 or not all(tr.at_rest):
+        if tr.impact(1) is None or not tr.first_closing_speed_ms > 0.0 or not all(tr.at_rest) or \
+                (second_impact and tr.impact(2) is None):
             continue
-        noise = rng.standard_normal((2, 3)) * np.array([tol.x, tol.y, tol.heading_deg])
+        err = noise * rng.standard_normal((2, 3)) * np.array([tol.x, tol.y, tol.heading_deg])
+        left = simulated_marks(tr, base.vehicles) if marks else (None,) * len(base.vehicles)
         cars = []
         for c, v in enumerate(base.vehicles):
             p = tr.rest_pose(c)
             cars.append(dataclasses.replace(
-                v, rest=Pose(p.x + noise[c, 0], p.y + noise[c, 1], p.heading_deg + noise[c, 2]),
-                wheels_locked=wheels[c], second_impact_mark=None, measured_speed_kmh=speeds[c]))
+                v, rest=Pose(p.x + err[c, 0], p.y + err[c, 1], p.heading_deg + err[c, 2]),
+                wheels_locked=wheels[c], second_impact_mark=left[c], measured_speed_kmh=speeds[c]))
         second = base.second_impact if tr.impact(2) is not None else None
         scn = dataclasses.replace(base, name=f"{base.name} case {index}", vehicles=tuple(cars),
                                   second_impact=second, measured_second_impact=None,
                                   source=f"calibration seed {seed} case {index}")
         return Case(index, scn, speeds, wheels, (e1, e2))
-    raise RuntimeError(f"case {index}: no colliding motion that comes to rest in {MAX_DRAWS} draws")
+    raise RuntimeError(f"case {index}: no colliding motion that comes to rest"
+                       f"{' with a second impact' if second_impact else ''} in {draws} draws")
 
 
 def fixed_restitution(base: Scenario) -> Scenario:

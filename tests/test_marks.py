@@ -130,3 +130,21 @@ def test_the_mark_tolerance_is_read_from_the_file(tmp_path):
     d["tolerance"]["mark"] = -1.0
     with pytest.raises(ScenarioError, match=r"tolerance.*mark"):
         parse_scenario(d)
+
+
+def test_a_drawn_case_carries_the_marks_its_own_second_impact_left():
+    from search.calibration import draw_case  # noqa: PLC0415
+    from sim.world import Motion, World, initial_velocity  # noqa: PLC0415
+
+    base = load_scenario(os.path.join(SCENARIOS, "jari_t3.toml"))
+    case = draw_case(base, 1, 0, marks=True, noise=0.0, second_impact=True)
+    scn = case.scenario
+    assert all(v.second_impact_mark is not None for v in scn.vehicles)
+    vel = tuple(initial_velocity(v, Motion(s)) for v, s in zip(scn.vehicles, case.speeds_kmh))
+    tr = World(scn).run(vel, case.wheels, *case.restitution)
+    assert tr.impact(2) is not None
+    fit = evaluate(scn, tr)
+    assert fit.inside and fit.marks_matched and all(m.error_m < 0.01 for m in fit.marks)
+    assert evaluate(mirrored(scn), tr).marks_matched is False
+    plain = draw_case(base, 1, 0)
+    assert all(v.second_impact_mark is None for v in plain.scenario.vehicles)

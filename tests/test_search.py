@@ -9,13 +9,12 @@ import numpy as np
 import pytest
 
 from crashrecon.cli import main
+from search.calibration import simulated_marks
 from search.forward import SearchOptions, reconstruct_forward
 from search.second_impact import axis_angle, estimate_second_impact
 from search.staged import reconstruct_staged
-from sim.geometry import to_body
-from sim.outline import project_on_outline
 from sim.scenario import Restitution, load_scenario
-from sim.vehicle import Mark, Pose
+from sim.vehicle import Pose
 from sim.world import WHEEL_PRESETS, simulate
 
 from conftest import SCENARIOS, scenario_dict
@@ -34,20 +33,11 @@ def made_by_simulator(scn, speeds, wheels, e1, e2=None):
                 for v in scn.vehicles]
     scn = dataclasses.replace(scn, vehicles=tuple(vehicles))
     tr = simulate(scn, speeds)
-    k = tr.impact(2)
+    marks = simulated_marks(tr, vehicles)
     out = []
     for c, v in enumerate(vehicles):
         p = tr.rest_pose(c)
-        mark = None
-        if k is not None and k.dents:  # a mark is where the impact dented the car: its centre
-            bx, by = k.dents[v.id].centre_body
-        elif k is not None:
-            s = tr.state_at(k.time_s)[c]
-            bx, by = to_body(np.array([k.center]), s[0], s[1], s[2])[0]
-        if k is not None:  # on the edge of the outline the point is nearest
-            edge = project_on_outline(v.front_x, v.rear_x, v.width / 2, float(bx), float(by))[1]
-            mark = Mark(("left", "rear", "right", "front")[edge], float(bx if edge in (0, 2) else by))
-        out.append(dataclasses.replace(v, rest=Pose(p.x, p.y, p.heading_deg), second_impact_mark=mark))
+        out.append(dataclasses.replace(v, rest=Pose(p.x, p.y, p.heading_deg), second_impact_mark=marks[c]))
     return dataclasses.replace(scn, vehicles=tuple(out)), tr
 
 

@@ -1,0 +1,108 @@
+"""Does ``--marks-first`` help where the model is right? Blind reconstructions of synthetic
+second impacts that carry their marks, with and without it.
+
+Each case takes a base scenario's cars and impact poses (JARI T1, T3, T4, T5 by default, in turn)
+and draws, from its seed, both speeds, each wheel locked or rolling and both impacts' restitution
+(:func:`search.calibration.draw_case`), again until the cars strike each other a second time. Its
+evidence is the simulated rest poses (with a normal error of ``--noise`` tolerances) and the
+marks that second impact left (:func:`search.calibration.simulated_marks`). Each case is then
+reconstructed blind, the lock states inferred, by the default search and with
+``SearchOptions(marks_first=True)``; the true speeds are read only for scoring.
+
+Prints one line per case and search, then per search: the mean and worst speed error, the share
+within 10 %, how many converged, how many struck both marks, and the median wall time; last
+``marks_first_gain_kmh=<mean error without - with>``.
+Usage: ``python benchmarks/marks_first_synthetic.py [--cases N] [--seed S] [--noise F] [--workers K]
+[--fit-poses] [SCENARIO ...]`` (about a minute per case and search on 2 workers).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import os
+import statistics
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from search.calibration import draw_case  # noqa: E402
+from search.forward import SearchOptions, reconstruct_forward  # noqa: E402
+from sim.scenario import load_scenario  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+BASES = ["jari_t1", "jari_t3", "jari_t4", "jari_t5"]
+
+
+def blind(case, opts: SearchOptions, pool) -> dict:
+    """One blind reconstruction of ``case`` (its lock states hidden), scored against its truth."""
+    scn = case.scenario
+    hidden = dataclasses.replace(scn, vehicles=tuple(dataclasses.replace(v, wheels_locked=None)
+                                                     for v in scn.vehicles))
+    t0 = time.perf_counter()
+    r = reconstruct_forward(hidden, opts, pool=pool)
+    errs = [abs(r.speeds_kmh[v.id] - s) for v, s in zip(scn.vehicles, case.speeds_kmh)]
+    rel = [e / s for e, s in zip(errs, case.speeds_kmh)]
+    return {"errs": errs, "rel": rel, "converged": r.converged, "marks": bool(r.fit.marks_matched),
+            "inside": bool(r.fit.rest_inside), "wall_s": time.perf_counter() - t0, "r": r}
+
+
+def summary(label: str, rows: list[dict]) -> float:
+    """Print the figures of one search over every case; returns its mean error."""
+    errs = [e for row in rows for e in row["errs"]]
+    rel = [x for row in rows for x in row["rel"]]
+    mean = statistics.fmean(errs)
+    print(f"{label}: mean error {mean:.1f} km/h, worst {max(errs):.1f}, {sum(x <= 0.10 for x in rel)} of "
+          f"{len(rel)} within 10 %, {sum(r['converged'] for r in rows)} of {len(rows)} converged, "
+          f"{sum(r['marks'] for r in rows)} struck both marks, median {statistics.median(r['wall_s'] for r in rows):.0f} s "
+          f"per case")
+    return mean
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--noise", type=float, default=0.3, help="rest-pose error sd in tolerances (default 0.3: the truth itself fits)")
+    ap.add_argument("--workers", type=int, default=2, help="local Dask workers (0: in this process)")
+    ap.add_argument("--fit-poses", action="store_true",
+                    help="both searches also fit the impact poses and directions of travel (the truth has none)")
+    ap.add_argument("scenarios", nargs="*")
+    a = ap.parse_args()
+    paths = a.scenarios or [os.path.join(HERE, "..", "scenarios", f"{n}.toml") for n in BASES]
+    bases = [load_scenario(p) for p in paths]
+    extra = {"fit_poses": True, "fit_sideslip": True} if a.fit_poses else {}
+    searches = {"default": SearchOptions(**extra), "marks-first": SearchOptions(marks_first=True, **extra)}
+    print(f"{a.cases} cases, seed {a.seed}, rest-pose noise {a.noise} tolerances, bases "
+          f"{', '.join(b.name for b in bases)}; lock states inferred{'; poses fitted' if a.fit_poses else ''}")
+    engine = contextlib.nullcontext()
+    if a.workers:
+        from crashrecon.engine import Engine  # noqa: PLC0415
+        engine = Engine(workers=a.workers)
+    rows = {k: [] for k in searches}
+    with engine as eng:
+        pool = None if eng is None else eng.pool()
+        for i in range(a.cases):
+            case = draw_case(bases[i % len(bases)], a.seed, i, marks=True, noise=a.noise, second_impact=True)
+            truth = ", ".join(f"{v.id} {s:.1f}" for v, s in zip(case.scenario.vehicles, case.speeds_kmh))
+            marks = "; ".join(f"{v.id} {v.second_impact_mark.side} {v.second_impact_mark.offset:+.2f} m"
+                              for v in case.scenario.vehicles)
+            wheels = " ".join("".join(str(int(b)) for b in w) for w in case.wheels)
+            print(f"case {i} ({case.scenario.name}): truth {truth} km/h, lock states {wheels}, marks {marks}",
+                  flush=True)
+            for label, opts in searches.items():
+                row = blind(case, opts, pool)
+                rows[label].append(row)
+                r = row["r"]
+                got = ", ".join(f"{k} {s:.1f}" for k, s in r.speeds_kmh.items())
+                print(f"  {label}: {got} km/h (errors {', '.join(f'{e:.1f}' for e in row['errs'])}), {r.verdict}, "
+                      f"marks {'struck' if row['marks'] else 'missed'}, rest poses "
+                      f"{'inside' if row['inside'] else 'outside'}, {row['wall_s']:.0f} s", flush=True)
+    means = {label: summary(label, rows[label]) for label in searches}
+    print(f"marks_first_gain_kmh={means['default'] - means['marks-first']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
