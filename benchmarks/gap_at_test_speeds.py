@@ -31,7 +31,7 @@ contacts after the impulses cost the fit.
 With ``--mark-at touch`` (a what-if) the marks are matched against the point where the bodies
 first touched at the second impact instead of the centre of the dent it leaves (``sim.dent``).
 Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses|impact|all|all+body|all+brakes]
-[--marks-first] [--pass-through] [--mark-at dent|touch] [SCENARIO ...]``
+[--marks-first] [--finalists N] [--budget N] [--pass-through] [--mark-at dent|touch] [SCENARIO ...]``
 (default: restitution only, every shipped JARI scenario); about a minute per scenario, three
 with ``--freedoms poses``.
 """
@@ -195,6 +195,7 @@ def tune_all(world, combo, speeds, options: SearchOptions, brakes: bool = False)
 
 
 def main() -> None:
+    global POSE_FINALISTS, POSE_BUDGET, MARKS_BUDGET
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--freedoms", choices=tuple(FREEDOMS), default="restitution")
     ap.add_argument("--pass-through", action="store_true",
@@ -206,8 +207,15 @@ def main() -> None:
     ap.add_argument("--marks-first", action="store_true",
                     help="tune the finalists as --marks-first does: the marks lead, misses beyond the mark "
                          "tolerance are enforced")
+    ap.add_argument("--finalists", type=int, default=POSE_FINALISTS,
+                    help=f"lock-state combinations tuned with the extra freedoms (default {POSE_FINALISTS})")
+    ap.add_argument("--budget", type=int, default=POSE_BUDGET,
+                    help=f"simulations of each finalist's polish (default {POSE_BUDGET}); with --marks-first each "
+                         f"CMA-ES stage gets {MARKS_BUDGET}/{POSE_BUDGET} of it")
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
+    MARKS_BUDGET = round(MARKS_BUDGET * a.budget / POSE_BUDGET)
+    POSE_FINALISTS, POSE_BUDGET = a.finalists, a.budget
     freedoms = a.freedoms
     config = SimConfig(hold_contacts=not a.pass_through, dents=a.mark_at == "dent")
     if a.pass_through:
