@@ -6,14 +6,14 @@ and draws, from its seed, both speeds, each wheel locked or rolling and both imp
 (:func:`search.calibration.draw_case`), again until the cars strike each other a second time. Its
 evidence is the simulated rest poses (with a normal error of ``--noise`` tolerances) and the
 marks that second impact left (:func:`search.calibration.simulated_marks`). Each case is then
-reconstructed blind, the lock states inferred, by the default search and with
+reconstructed blind, the lock states inferred (or, with ``--wheels-given``, told), by the default search and with
 ``SearchOptions(marks_first=True)``; the true speeds are read only for scoring.
 
 Prints one line per case and search, then per search: the mean and worst speed error, the share
 within 10 %, how many converged, how many struck both marks, and the median wall time; last
 ``marks_first_gain_kmh=<mean error without - with>``.
 Usage: ``python benchmarks/marks_first_synthetic.py [--cases N] [--seed S] [--noise F] [--workers K]
-[--fit-poses] [SCENARIO ...]`` (about a minute per case and search on 2 workers).
+[--fit-poses] [--wheels-given] [SCENARIO ...]`` (about a minute per case and search on 2 workers).
 """
 
 from __future__ import annotations
@@ -36,11 +36,12 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 BASES = ["jari_t1", "jari_t3", "jari_t4", "jari_t5"]
 
 
-def blind(case, opts: SearchOptions, pool) -> dict:
-    """One blind reconstruction of ``case`` (its lock states hidden), scored against its truth."""
+def blind(case, opts: SearchOptions, pool, wheels_given: bool = False) -> dict:
+    """One blind reconstruction of ``case`` (its lock states hidden unless ``wheels_given``),
+    scored against its truth."""
     scn = case.scenario
-    hidden = dataclasses.replace(scn, vehicles=tuple(dataclasses.replace(v, wheels_locked=None)
-                                                     for v in scn.vehicles))
+    hidden = scn if wheels_given else dataclasses.replace(
+        scn, vehicles=tuple(dataclasses.replace(v, wheels_locked=None) for v in scn.vehicles))
     t0 = time.perf_counter()
     r = reconstruct_forward(hidden, opts, pool=pool)
     errs = [abs(r.speeds_kmh[v.id] - s) for v, s in zip(scn.vehicles, case.speeds_kmh)]
@@ -56,8 +57,8 @@ def summary(label: str, rows: list[dict]) -> float:
     mean = statistics.fmean(errs)
     print(f"{label}: mean error {mean:.1f} km/h, worst {max(errs):.1f}, {sum(x <= 0.10 for x in rel)} of "
           f"{len(rel)} within 10 %, {sum(r['converged'] for r in rows)} of {len(rows)} converged, "
-          f"{sum(r['marks'] for r in rows)} struck both marks, median {statistics.median(r['wall_s'] for r in rows):.0f} s "
-          f"per case")
+          f"{sum(r['marks'] for r in rows)} struck both marks, "
+          f"median {statistics.median(r['wall_s'] for r in rows):.0f} s per case")
     return mean
 
 
@@ -65,10 +66,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=8)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--noise", type=float, default=0.3, help="rest-pose error sd in tolerances (default 0.3: the truth itself fits)")
+    ap.add_argument("--noise", type=float, default=0.3,
+                    help="rest-pose error sd in tolerances (default 0.3: the truth itself fits)")
     ap.add_argument("--workers", type=int, default=2, help="local Dask workers (0: in this process)")
     ap.add_argument("--fit-poses", action="store_true",
                     help="both searches also fit the impact poses and directions of travel (the truth has none)")
+    ap.add_argument("--wheels-given", action="store_true",
+                    help="the searches are told each case's true lock states (what is left is the search "
+                         "itself)")
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
     paths = a.scenarios or [os.path.join(HERE, "..", "scenarios", f"{n}.toml") for n in BASES]
@@ -76,7 +81,8 @@ def main() -> None:
     extra = {"fit_poses": True, "fit_sideslip": True} if a.fit_poses else {}
     searches = {"default": SearchOptions(**extra), "marks-first": SearchOptions(marks_first=True, **extra)}
     print(f"{a.cases} cases, seed {a.seed}, rest-pose noise {a.noise} tolerances, bases "
-          f"{', '.join(b.name for b in bases)}; lock states inferred{'; poses fitted' if a.fit_poses else ''}")
+          f"{', '.join(b.name for b in bases)}; lock states {'given' if a.wheels_given else 'inferred'}"
+          f"{'; poses fitted' if a.fit_poses else ''}")
     engine = contextlib.nullcontext()
     if a.workers:
         from crashrecon.engine import Engine  # noqa: PLC0415
@@ -93,7 +99,7 @@ def main() -> None:
             print(f"case {i} ({case.scenario.name}): truth {truth} km/h, lock states {wheels}, marks {marks}",
                   flush=True)
             for label, opts in searches.items():
-                row = blind(case, opts, pool)
+                row = blind(case, opts, pool, a.wheels_given)
                 rows[label].append(row)
                 r = row["r"]
                 got = ", ".join(f"{k} {s:.1f}" for k, s in r.speeds_kmh.items())
