@@ -25,13 +25,16 @@ With ``--marks-first`` the finalists are tuned as the reconstruction does with t
 (:mod:`search.marks_first`): CMA-ES on the marks' errors and the priors alone, then CMA-ES on the
 objective with misses beyond the mark tolerance enforced, then the Nelder-Mead polish, every
 stage at the test speeds.
+``--synthetic N`` is the control of all of this: the same search on N synthetic second impacts
+whose own speeds fit (their rest poses and marks simulated, :func:`search.calibration.draw_case`);
+a case it does not find inside the tolerance is a fit it missed.
 With ``--pass-through`` (a what-if, not the model) the bodies pass through each other after each
 impact until they have parted, as impulse-momentum programs treat the crash pulse: what the held
 contacts after the impulses cost the fit.
 With ``--mark-at touch`` (a what-if) the marks are matched against the point where the bodies
 first touched at the second impact instead of the centre of the dent it leaves (``sim.dent``).
 Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses|impact|all|all+body|all+brakes]
-[--marks-first] [--finalists N] [--budget N] [--pass-through] [--mark-at dent|touch] [SCENARIO ...]``
+[--marks-first] [--finalists N] [--budget N] [--synthetic N [--seed S]] [--pass-through] [--mark-at dent|touch] [SCENARIO ...]``
 (default: restitution only, every shipped JARI scenario); about a minute per scenario, three
 with ``--freedoms poses``.
 """
@@ -53,6 +56,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from crashrecon.report import format_mark_matches  # noqa: E402
 from search.forward import Problem, SearchOptions, moved_notes, nelder_mead  # noqa: E402
 from search.global_stage import global_search  # noqa: E402
+from search.calibration import draw_case  # noqa: E402
 from search.marks_first import marks_score  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.vehicle import lock_bits  # noqa: E402
@@ -212,6 +216,11 @@ def main() -> None:
     ap.add_argument("--budget", type=int, default=POSE_BUDGET,
                     help=f"simulations of each finalist's polish (default {POSE_BUDGET}); with --marks-first each "
                          f"CMA-ES stage gets {MARKS_BUDGET}/{POSE_BUDGET} of it")
+    ap.add_argument("--synthetic", type=int, default=0, metavar="N",
+                    help="a control: N synthetic second impacts drawn on the scenarios' poses (with their marks, "
+                         "rest poses 0.3 tolerances off; search.calibration.draw_case), whose own speeds do fit: "
+                         "how many does this search find inside the tolerance?")
+    ap.add_argument("--seed", type=int, default=1, help="seed of the --synthetic cases")
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
     MARKS_BUDGET = round(MARKS_BUDGET * a.budget / POSE_BUDGET)
@@ -226,9 +235,16 @@ def main() -> None:
               f"enforced ({MARKS_BUDGET}), then Nelder-Mead ({POSE_BUDGET}), per finalist")
     if a.mark_at == "touch":
         print("what-if: marks matched against the point where the bodies first touched, not the dent's centre")
-    paths = a.scenarios or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
-    for path in paths:
-        scn = load_scenario(path)
+    if a.synthetic:
+        names = a.scenarios or [os.path.join(HERE, "..", "scenarios", f"jari_t{n}.toml") for n in (1, 3, 4, 5)]
+        bases = [load_scenario(path) for path in names]
+        scns = [draw_case(bases[i % len(bases)], a.seed, i, marks=True, noise=0.3, second_impact=True).scenario
+                for i in range(a.synthetic)]
+    else:
+        paths = a.scenarios or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
+        scns = [load_scenario(path) for path in paths]
+    found = 0
+    for scn in scns:
         fit, traj, combo, (_, e1, e2), p, x = best_at_test_speeds(scn, freedoms, config, a.marks_first)
         tol = scn.tolerance
         res = np.array(fit.residuals) * np.array([tol.x, tol.y, tol.heading_deg] * 2)
@@ -264,7 +280,11 @@ def main() -> None:
             print(line)
         if fit.marks_matched is False and k is None:
             print("  the marks show a second impact: none, so no fit")
+        found += bool(fit.inside)
         sys.stdout.flush()
+    if a.synthetic:
+        print(f"synthetic control: {found} of {len(scns)} cases found inside the tolerance at their own speeds "
+              f"(every one fits there)")
 
 
 if __name__ == "__main__":
