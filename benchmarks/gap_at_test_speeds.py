@@ -34,7 +34,8 @@ contacts after the impulses cost the fit.
 With ``--mark-at touch`` (a what-if) the marks are matched against the point where the bodies
 first touched at the second impact instead of the centre of the dent it leaves (``sim.dent``).
 Usage: ``python benchmarks/gap_at_test_speeds.py [--freedoms restitution|poses|impact|all|all+body|all+brakes]
-[--marks-first] [--finalists N] [--budget N] [--synthetic N [--seed S]] [--pass-through] [--mark-at dent|touch] [SCENARIO ...]``
+[--marks-first] [--finalists N] [--budget N] [--synthetic N [--seed S]] [--pass-through] [--mark-at dent|touch]
+[SCENARIO ...]``
 (default: restitution only, every shipped JARI scenario); about a minute per scenario, three
 with ``--freedoms poses``.
 """

@@ -1,19 +1,21 @@
-"""Does ``--marks-first`` help where the model is right? Blind reconstructions of synthetic
-second impacts that carry their marks, with and without it.
+"""Does the search find the answer where the model is right? Blind reconstructions of synthetic
+second impacts that carry their marks, by several search configurations.
 
 Each case takes a base scenario's cars and impact poses (JARI T1, T3, T4, T5 by default, in turn)
 and draws, from its seed, both speeds, each wheel locked or rolling and both impacts' restitution
 (:func:`search.calibration.draw_case`), again until the cars strike each other a second time. Its
 evidence is the simulated rest poses (with a normal error of ``--noise`` tolerances) and the
 marks that second impact left (:func:`search.calibration.simulated_marks`). Each case is then
-reconstructed blind, the lock states inferred (or, with ``--wheels-given``, told), by the default search and with
-``SearchOptions(marks_first=True)``; the true speeds are read only for scoring.
+reconstructed blind, the lock states inferred (or, with ``--wheels-given``, told), by each
+search of ``--searches`` (:data:`SEARCHES`: the default, ``--marks-first``, a CMA-ES global
+stage, both); the true speeds are read only for scoring. Every case has a fit: its own motion.
 
 Prints one line per case and search, then per search: the mean and worst speed error, the share
-within 10 %, how many converged, how many struck both marks, and the median wall time; last
-``marks_first_gain_kmh=<mean error without - with>``.
-Usage: ``python benchmarks/marks_first_synthetic.py [--cases N] [--seed S] [--noise F] [--workers K]
-[--fit-poses] [--wheels-given] [SCENARIO ...]`` (about a minute per case and search on 2 workers).
+within 10 %, how many converged, how many struck both marks, and the median wall time; last,
+per search, ``converged_<search>=<k>/<N>``.
+Usage: ``python benchmarks/synthetic_recovery.py [--cases N] [--seed S] [--noise F] [--workers K]
+[--searches default,marks-first,global,marks-first+global] [--fit-poses] [--wheels-given] [SCENARIO ...]``
+(lock states inferred: about a minute per case and search on 2 workers; given: seconds).
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ from sim.scenario import load_scenario  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 BASES = ["jari_t1", "jari_t3", "jari_t4", "jari_t5"]
+SEARCHES = {"default": {}, "marks-first": {"marks_first": True}, "global": {"global_method": "cma"},
+            "marks-first+global": {"marks_first": True, "global_method": "cma"}}
+"""The search configurations to compare: :class:`SearchOptions` fields."""
 
 
 def blind(case, opts: SearchOptions, pool, wheels_given: bool = False) -> dict:
@@ -50,8 +55,8 @@ def blind(case, opts: SearchOptions, pool, wheels_given: bool = False) -> dict:
             "inside": bool(r.fit.rest_inside), "wall_s": time.perf_counter() - t0, "r": r}
 
 
-def summary(label: str, rows: list[dict]) -> float:
-    """Print the figures of one search over every case; returns its mean error."""
+def summary(label: str, rows: list[dict]) -> None:
+    """Print the figures of one search over every case."""
     errs = [e for row in rows for e in row["errs"]]
     rel = [x for row in rows for x in row["rel"]]
     mean = statistics.fmean(errs)
@@ -59,7 +64,6 @@ def summary(label: str, rows: list[dict]) -> float:
           f"{len(rel)} within 10 %, {sum(r['converged'] for r in rows)} of {len(rows)} converged, "
           f"{sum(r['marks'] for r in rows)} struck both marks, "
           f"median {statistics.median(r['wall_s'] for r in rows):.0f} s per case")
-    return mean
 
 
 def main() -> None:
@@ -74,12 +78,18 @@ def main() -> None:
     ap.add_argument("--wheels-given", action="store_true",
                     help="the searches are told each case's true lock states (what is left is the search "
                          "itself)")
+    ap.add_argument("--searches", default="default,marks-first",
+                    help=f"comma-separated, of {', '.join(SEARCHES)} (default default,marks-first)")
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
     paths = a.scenarios or [os.path.join(HERE, "..", "scenarios", f"{n}.toml") for n in BASES]
     bases = [load_scenario(p) for p in paths]
     extra = {"fit_poses": True, "fit_sideslip": True} if a.fit_poses else {}
-    searches = {"default": SearchOptions(**extra), "marks-first": SearchOptions(marks_first=True, **extra)}
+    wanted = [w.strip() for w in a.searches.split(",") if w.strip()]
+    bad = [w for w in wanted if w not in SEARCHES]
+    if bad or not wanted:
+        ap.error(f"--searches: {', '.join(bad) or 'empty'}: use {', '.join(SEARCHES)}")
+    searches = {w: SearchOptions(**SEARCHES[w], **extra) for w in wanted}
     print(f"{a.cases} cases, seed {a.seed}, rest-pose noise {a.noise} tolerances, bases "
           f"{', '.join(b.name for b in bases)}; lock states {'given' if a.wheels_given else 'inferred'}"
           f"{'; poses fitted' if a.fit_poses else ''}")
@@ -106,8 +116,10 @@ def main() -> None:
                 print(f"  {label}: {got} km/h (errors {', '.join(f'{e:.1f}' for e in row['errs'])}), {r.verdict}, "
                       f"marks {'struck' if row['marks'] else 'missed'}, rest poses "
                       f"{'inside' if row['inside'] else 'outside'}, {row['wall_s']:.0f} s", flush=True)
-    means = {label: summary(label, rows[label]) for label in searches}
-    print(f"marks_first_gain_kmh={means['default'] - means['marks-first']:.2f}")
+    for label in searches:
+        summary(label, rows[label])
+    for label in searches:
+        print(f"converged_{label}={sum(r['converged'] for r in rows[label])}/{len(rows[label])}")
 
 
 if __name__ == "__main__":
