@@ -218,8 +218,8 @@ def main() -> None:
                     help=f"simulations of each finalist's polish (default {POSE_BUDGET}); with --marks-first each "
                          f"CMA-ES stage gets {MARKS_BUDGET}/{POSE_BUDGET} of it")
     ap.add_argument("--synthetic", type=int, default=0, metavar="N",
-                    help="a control: N synthetic second impacts drawn on the scenarios' poses (with their marks, "
-                         "rest poses 0.3 tolerances off; search.calibration.draw_case), whose own speeds do fit: "
+                    help="a control: N synthetic second impacts drawn on the scenarios' poses (speeds 20-70 km/h, "
+                         "with their marks, rest poses 0.3 tolerances off; search.calibration.draw_case), whose own speeds do fit: "
                          "how many does this search find inside the tolerance?")
     ap.add_argument("--seed", type=int, default=1, help="seed of the --synthetic cases")
     ap.add_argument("scenarios", nargs="*")
@@ -239,8 +239,8 @@ def main() -> None:
     if a.synthetic:
         names = a.scenarios or [os.path.join(HERE, "..", "scenarios", f"jari_t{n}.toml") for n in (1, 3, 4, 5)]
         bases = [load_scenario(path) for path in names]
-        scns = [draw_case(bases[i % len(bases)], a.seed, i, marks=True, noise=0.3, second_impact=True).scenario
-                for i in range(a.synthetic)]
+        scns = [draw_case(bases[i % len(bases)], a.seed, i, marks=True, noise=0.3, second_impact=True,
+                          speeds_kmh=(20.0, 70.0)).scenario for i in range(a.synthetic)]
     else:
         paths = a.scenarios or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
         scns = [load_scenario(path) for path in paths]

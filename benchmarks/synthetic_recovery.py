@@ -3,7 +3,8 @@ second impacts that carry their marks, by several search configurations.
 
 Each case takes a base scenario's cars and impact poses (JARI T1, T3, T4, T5 by default, in turn)
 and draws, from its seed, both speeds, each wheel locked or rolling and both impacts' restitution
-(:func:`search.calibration.draw_case`), again until the cars strike each other a second time. Its
+(:func:`search.calibration.draw_case`; the speeds from ``--speeds``, default 20-70 km/h as in the
+JARI tests, the search's bounds the scenario's own), again until the cars strike each other a second time. Its
 evidence is the simulated rest poses (with a normal error of ``--noise`` tolerances) and the
 marks that second impact left (:func:`search.calibration.simulated_marks`). Each case is then
 reconstructed blind, the lock states inferred (or, with ``--wheels-given``, told), by each
@@ -14,7 +15,7 @@ Prints one line per case and search, then per search: the mean and worst speed e
 within 10 %, how many converged, how many struck both marks, and the median wall time; last,
 per search, ``converged_<search>=<k>/<N>``.
 Usage: ``python benchmarks/synthetic_recovery.py [--cases N] [--seed S] [--noise F] [--workers K]
-[--searches default,marks-first,global,marks-first+global] [--fit-poses] [--wheels-given] [SCENARIO ...]``
+[--speeds LO HI] [--searches default,marks-first,global,marks-first+global] [--fit-poses] [--wheels-given] [SCENARIO ...]``
 (lock states inferred: about a minute per case and search on 2 workers; given: seconds).
 """
 
@@ -70,6 +71,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=8)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--speeds", type=float, nargs=2, default=(20.0, 70.0), metavar=("LO", "HI"),
+                    help="the true speeds' range, km/h (default 20 70, as the JARI tests'; the searches keep the "
+                         "scenario's own bounds)")
     ap.add_argument("--noise", type=float, default=0.3,
                     help="rest-pose error sd in tolerances (default 0.3: the truth itself fits)")
     ap.add_argument("--workers", type=int, default=2, help="local Dask workers (0: in this process)")
@@ -90,7 +94,8 @@ def main() -> None:
     if bad or not wanted:
         ap.error(f"--searches: {', '.join(bad) or 'empty'}: use {', '.join(SEARCHES)}")
     searches = {w: SearchOptions(**SEARCHES[w], **extra) for w in wanted}
-    print(f"{a.cases} cases, seed {a.seed}, rest-pose noise {a.noise} tolerances, bases "
+    print(f"{a.cases} cases, seed {a.seed}, true speeds {a.speeds[0]:g}-{a.speeds[1]:g} km/h, rest-pose noise "
+          f"{a.noise} tolerances, bases "
           f"{', '.join(b.name for b in bases)}; lock states {'given' if a.wheels_given else 'inferred'}"
           f"{'; poses fitted' if a.fit_poses else ''}")
     engine = contextlib.nullcontext()
@@ -101,7 +106,8 @@ def main() -> None:
     with engine as eng:
         pool = None if eng is None else eng.pool()
         for i in range(a.cases):
-            case = draw_case(bases[i % len(bases)], a.seed, i, marks=True, noise=a.noise, second_impact=True)
+            case = draw_case(bases[i % len(bases)], a.seed, i, marks=True, noise=a.noise, second_impact=True,
+                             speeds_kmh=tuple(a.speeds))
             truth = ", ".join(f"{v.id} {s:.1f}" for v, s in zip(case.scenario.vehicles, case.speeds_kmh))
             marks = "; ".join(f"{v.id} {v.second_impact_mark.side} {v.second_impact_mark.offset:+.2f} m"
                               for v in case.scenario.vehicles)

@@ -75,17 +75,20 @@ def simulated_marks(tr, vehicles) -> tuple[Mark | None, ...]:
 
 
 def draw_case(base: Scenario, seed: int, index: int, options: SearchOptions = SearchOptions(),
-              marks: bool = False, noise: float = 1.0, second_impact: bool = False) -> Case:
+              marks: bool = False, noise: float = 1.0, second_impact: bool = False,
+              speeds_kmh: tuple[float, float] | None = None) -> Case:
     """Case ``index`` of a calibration run with ``seed``: its truth drawn from the priors, its
     evidence simulated. ``marks``: the second impact's marks are evidence too
     (:func:`simulated_marks`); ``noise``: the rest poses' error sd in tolerances;
-    ``second_impact``: draw again until the motion has one."""
+    ``second_impact``: draw again until the motion has one; ``speeds_kmh``: draw the speeds from
+    this range instead of the speed prior, which the case keeps for its search."""
     rng = np.random.default_rng([seed, index])
     world = World(base, options.config)
     pri, tol = base.priors, base.tolerance
     draws = MAX_DRAWS_SECOND if second_impact else MAX_DRAWS
     for _ in range(draws):
-        speeds = tuple(float(s) for s in rng.uniform(pri.speed_min_kmh, pri.speed_max_kmh, 2))
+        lo, hi = speeds_kmh or (pri.speed_min_kmh, pri.speed_max_kmh)
+        speeds = tuple(float(s) for s in rng.uniform(lo, hi, 2))
         wheels = tuple(tuple(float(b) for b in rng.integers(0, 2, 4)) for _ in range(2))
         e1, e2 = _draw_restitution(rng, base.impact), _draw_restitution(rng, base.second_impact)
         vel = tuple(initial_velocity(v, Motion(s)) for v, s in zip(base.vehicles, speeds))
