@@ -287,11 +287,19 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
         xm, _ = global_search(p, start, opts.marks_evaluations, "cma", opts.seed, tick, pool, score=marks_score)
         from_x = start if xm is None else xm
     method = _global_method(opts, p.scenario)
+    starts = [start]
     if method != "none":
         xg, fg = global_search(p, from_x, opts.global_evaluations, method, opts.seed, tick, pool)
         if fg is not None and fg.objective < p.fit(start)[0].objective:
-            start = xg
-    x, fit = nelder_mead(p, start, opts.max_evaluations, tick)
+            # where the marks lead, the plain start is polished too: a basin that strikes the
+            # marks is not always the one the rest poses are in, and a fit found from the plain
+            # start must not be lost to it
+            starts = [start, xg] if _marks_lead(opts, p.scenario) else [xg]
+    x, fit = None, None
+    for s0 in starts:
+        xs, fs = nelder_mead(p, s0, opts.max_evaluations, tick)
+        if fit is None or fs.objective < fit.objective:
+            x, fit = xs, fs
     if p.best is not None and p.best[0] < fit.objective:
         # never worse than a point the search evaluated (grid, screening or global stage)
         x, fit = p.best[1].copy(), p.best[2]
@@ -325,7 +333,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
     combos, inferred = wheel_options(scn, wheels)
     tick = progress.update if progress is not None else None
     grid = len(GRID_FACTORS) ** 2 + (opts.global_evaluations if _global_method(opts, scn) != "none" else 0) + \
-        (opts.marks_evaluations if _marks_lead(opts, scn) else 0)
+        (opts.marks_evaluations + opts.max_evaluations if _marks_lead(opts, scn) else 0)
     screen_cost = opts.screen_evaluations + len(GRID_FACTORS) ** 2
     if progress is not None:
         progress.total = (len(combos) * screen_cost if len(combos) > 1 else 0) + \

@@ -10,7 +10,8 @@ reconstruction however well it stops, so with this option:
 - **a start that strikes the marks**: before each full search, CMA-ES minimises the marks'
   errors plus the priors' penalty alone (:func:`marks_score`, the rest poses ignored) from the
   search's start; the global stage then starts from the best such motion, on the full
-  objective;
+  objective, and the local polish runs both from its best and from the plain start (the
+  better wins: a basin that strikes the marks is not always the one the rest poses are in);
 - **misses are enforced**: an error beyond the mark tolerance costs :data:`MISS_WEIGHT` times
   its square on top of the objective (:func:`miss_penalty`), so a motion that strikes the marks
   and stops a few tolerances off outranks one that glances and stops closer.

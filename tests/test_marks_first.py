@@ -58,3 +58,25 @@ def test_a_search_led_by_the_marks_recovers_a_simulated_second_impact(second_imp
     assert r.speeds_kmh["A"] == pytest.approx(40.0, abs=0.5) and r.speeds_kmh["B"] == pytest.approx(40.0, abs=0.5)
     assert r.converged and r.fit.inside and r.fit.marks_matched
     assert r.assumptions["marks_first"]["on"] and r.fit.miss_penalty == 0.0
+
+
+def test_a_fit_the_plain_start_reaches_is_not_lost_to_the_marks_basin():
+    # a synthetic T3 second impact (drawn, its marks and rest poses simulated, lock states
+    # given) that the plain search fits and whose marks-led global stage ends in another basin:
+    # with the plain start polished too, the marks-led search fits it as well
+    import os  # noqa: PLC0415
+
+    from search.calibration import draw_case  # noqa: PLC0415
+    from sim.scenario import load_scenario  # noqa: PLC0415
+
+    from conftest import SCENARIOS  # noqa: PLC0415
+
+    case = draw_case(load_scenario(os.path.join(SCENARIOS, "jari_t3.toml")), 1, 1, marks=True, noise=0.3,
+                     second_impact=True, speeds_kmh=(20.0, 70.0))
+    plain = reconstruct_forward(case.scenario, SearchOptions())
+    led = reconstruct_forward(case.scenario, SearchOptions(marks_first=True))
+    assert plain.converged
+    assert led.converged and led.fit.marks_matched
+    for v, truth in zip(case.scenario.vehicles, case.speeds_kmh):
+        assert led.speeds_kmh[v.id] == pytest.approx(truth, abs=1.5)
+    assert all(v.wheels_locked is not None for v in case.scenario.vehicles)  # one combination searched
