@@ -23,8 +23,8 @@ and where each car's bumpers lie (``--fit-body``).
 :func:`sim.priors.brake_prior_penalty`), starting from each finalist's lock states.
 With ``--marks-first`` the finalists are tuned as the reconstruction does with that flag
 (:mod:`search.marks_first`): CMA-ES on the marks' errors and the priors alone, then CMA-ES on the
-objective with misses beyond the mark tolerance enforced, then the Nelder-Mead polish, every
-stage at the test speeds.
+objective with misses beyond the mark tolerance enforced, then the Nelder-Mead polish from its
+best and from the plain start, every stage at the test speeds.
 ``--synthetic N`` is the control of all of this: the same search on N synthetic second impacts
 whose own speeds fit (their rest poses and marks simulated, :func:`search.calibration.draw_case`);
 a case it does not find inside the tolerance is a fit it missed.
@@ -128,11 +128,10 @@ def tune_marks_first(world, combo, speeds, options: SearchOptions, brakes: bool)
     y = x0[q.free]
     ym, _ = global_search(q, y, MARKS_BUDGET, "cma", 1, score=marks_score)
     yg, fg = global_search(q, y if ym is None else ym, MARKS_BUDGET, "cma", 1)
-    y, fit = nelder_mead(q, y if yg is None else yg, POSE_BUDGET)
-    if p.best is not None and p.best[0] < fit.objective:
-        x = p.best[1]
-    else:
-        x = q.full(y)
+    # as in the reconstruction, the plain start is polished too and the better wins
+    for start in (y, yg) if yg is not None else (y,):
+        nelder_mead(q, start, POSE_BUDGET)
+    x = p.best[1]
     fit, traj = p.fit(x)
     return fit, traj, x, p
 
@@ -233,7 +232,8 @@ def main() -> None:
               "(contacts not held)")
     if a.marks_first:
         print(f"the marks lead: CMA-ES on the marks alone ({MARKS_BUDGET}), then on the objective with misses "
-              f"enforced ({MARKS_BUDGET}), then Nelder-Mead ({POSE_BUDGET}), per finalist")
+              f"enforced ({MARKS_BUDGET}), then Nelder-Mead ({POSE_BUDGET}) from its best and from the plain start, "
+              f"per finalist")
     if a.mark_at == "touch":
         print("what-if: marks matched against the point where the bodies first touched, not the dent's centre")
     if a.synthetic:
