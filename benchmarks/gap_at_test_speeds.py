@@ -232,8 +232,8 @@ def main() -> None:
               "(contacts not held)")
     if a.marks_first:
         print(f"the marks lead: CMA-ES on the marks alone ({MARKS_BUDGET}), then on the objective with misses "
-              f"enforced ({MARKS_BUDGET}), then Nelder-Mead ({POSE_BUDGET}) from its best and from the plain start, "
-              f"per finalist")
+              f"enforced ({MARKS_BUDGET}), then Nelder-Mead ({POSE_BUDGET}) from its best and from the plain "
+              f"start, per finalist")
     if a.mark_at == "touch":
         print("what-if: marks matched against the point where the bodies first touched, not the dent's centre")
     if a.synthetic:
