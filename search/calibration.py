@@ -86,8 +86,8 @@ def draw_case(base: Scenario, seed: int, index: int, options: SearchOptions = Se
     world = World(base, options.config)
     pri, tol = base.priors, base.tolerance
     draws = MAX_DRAWS_SECOND if second_impact else MAX_DRAWS
+    lo, hi = speeds_kmh or (pri.speed_min_kmh, pri.speed_max_kmh)
     for _ in range(draws):
-        lo, hi = speeds_kmh or (pri.speed_min_kmh, pri.speed_max_kmh)
         speeds = tuple(float(s) for s in rng.uniform(lo, hi, 2))
         wheels = tuple(tuple(float(b) for b in rng.integers(0, 2, 4)) for _ in range(2))
         e1, e2 = _draw_restitution(rng, base.impact), _draw_restitution(rng, base.second_impact)

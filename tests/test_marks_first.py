@@ -2,15 +2,20 @@
 the objective; misses beyond the tolerance are charged as documented; and a search with it still
 recovers a simulated second impact and strikes its marks."""
 
+import os
+
 import numpy as np
 import pytest
 
+from search.calibration import draw_case
 from search.evidence import Fit
 from search.forward import Problem, SearchOptions, reconstruct_forward
 from search.global_stage import global_search
 from search.marks_first import MISS_WEIGHT, marks_score
+from sim.scenario import load_scenario
 from sim.world import World
 
+from conftest import SCENARIOS
 from test_marks import mirrored, second_impact_case  # noqa: F401 (a fixture)
 
 
@@ -64,13 +69,6 @@ def test_a_fit_the_plain_start_reaches_is_not_lost_to_the_marks_basin():
     # a synthetic T3 second impact (drawn, its marks and rest poses simulated, lock states
     # given) that the plain search fits and whose marks-led global stage ends in another basin:
     # with the plain start polished too, the marks-led search fits it as well
-    import os  # noqa: PLC0415
-
-    from search.calibration import draw_case  # noqa: PLC0415
-    from sim.scenario import load_scenario  # noqa: PLC0415
-
-    from conftest import SCENARIOS  # noqa: PLC0415
-
     case = draw_case(load_scenario(os.path.join(SCENARIOS, "jari_t3.toml")), 1, 1, marks=True, noise=0.3,
                      second_impact=True, speeds_kmh=(20.0, 70.0))
     plain = reconstruct_forward(case.scenario, SearchOptions())
