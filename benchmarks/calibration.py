@@ -21,7 +21,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from crashrecon.engine import Engine  # noqa: E402
 from search import SearchOptions  # noqa: E402
-from search.calibration import coverage, draw_case, fixed_restitution, run_case  # noqa: E402
+from search.calibration import TEST_SPEEDS_KMH, coverage, draw_case, fixed_restitution, run_case  # noqa: E402
 from search.posterior import SamplerOptions  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 
@@ -48,7 +48,7 @@ def main() -> None:
     ap.add_argument("--cases", type=int, default=40)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--scenario", default=os.path.join(HERE, "..", "scenarios", "jari_t3.toml"))
-    ap.add_argument("--speeds", type=float, nargs=2, default=(20.0, 70.0), metavar=("LO", "HI"),
+    ap.add_argument("--speeds", type=float, nargs=2, default=TEST_SPEEDS_KMH, metavar=("LO", "HI"),
                     help="the speed prior of the cases and of their reconstruction, km/h")
     ap.add_argument("--fixed-restitution", action="store_true", help="restitution at its midpoints (speeds only)")
     ap.add_argument("--live-points", type=int, default=SamplerOptions.live_points)

@@ -43,6 +43,7 @@ with ``--freedoms poses``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import glob
 import itertools
 import math
@@ -55,9 +56,9 @@ from scipy.optimize import minimize
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from crashrecon.report import format_mark_matches  # noqa: E402
+from search.calibration import SEARCH_STUDY_NOISE, TEST_SPEEDS_KMH, draw_case  # noqa: E402
 from search.forward import Problem, SearchOptions, moved_notes, nelder_mead  # noqa: E402
 from search.global_stage import global_search  # noqa: E402
-from search.calibration import draw_case  # noqa: E402
 from search.marks_first import marks_score  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 from sim.vehicle import lock_bits  # noqa: E402
@@ -119,15 +120,13 @@ class AtSpeeds:
 
 def tune_marks_first(world, combo, speeds, options: SearchOptions, brakes: bool):
     """The ``--marks-first`` stages at the test speeds (see the module's docstring)."""
-    import dataclasses  # noqa: PLC0415
-
     p = Problem(world, combo, dataclasses.replace(options, marks_first=True),
                 brake_cars=(brakes, brakes))
     x0 = p.x0(dict(zip(world.scenario.ids, speeds)))
     q = AtSpeeds(p, x0)
     y = x0[q.free]
     ym, _ = global_search(q, y, MARKS_BUDGET, "cma", 1, score=marks_score)
-    yg, fg = global_search(q, y if ym is None else ym, MARKS_BUDGET, "cma", 1)
+    yg, _ = global_search(q, y if ym is None else ym, MARKS_BUDGET, "cma", 1)
     # as in the reconstruction, the plain start is polished too and the better wins
     for start in (y, yg) if yg is not None else (y,):
         nelder_mead(q, start, POSE_BUDGET)
@@ -217,9 +216,10 @@ def main() -> None:
                     help=f"simulations of each finalist's polish (default {POSE_BUDGET}); with --marks-first each "
                          f"CMA-ES stage gets {MARKS_BUDGET}/{POSE_BUDGET} of it")
     ap.add_argument("--synthetic", type=int, default=0, metavar="N",
-                    help="a control: N synthetic second impacts drawn on the scenarios' poses (speeds 20-70 km/h, "
-                         "with their marks, rest poses 0.3 tolerances off; search.calibration.draw_case), whose own speeds do fit: "
-                         "how many does this search find inside the tolerance?")
+                    help="a control: N synthetic second impacts drawn on the scenarios' poses (speeds "
+                         f"{TEST_SPEEDS_KMH[0]:g}-{TEST_SPEEDS_KMH[1]:g} km/h, with their marks, rest poses "
+                         f"{SEARCH_STUDY_NOISE:g} tolerances off; search.calibration.draw_case), whose own speeds "
+                         "do fit: how many does this search find inside the tolerance?")
     ap.add_argument("--seed", type=int, default=1, help="seed of the --synthetic cases")
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
@@ -239,8 +239,8 @@ def main() -> None:
     if a.synthetic:
         names = a.scenarios or [os.path.join(HERE, "..", "scenarios", f"jari_t{n}.toml") for n in (1, 3, 4, 5)]
         bases = [load_scenario(path) for path in names]
-        scns = [draw_case(bases[i % len(bases)], a.seed, i, marks=True, noise=0.3, second_impact=True,
-                          speeds_kmh=(20.0, 70.0)).scenario for i in range(a.synthetic)]
+        scns = [draw_case(bases[i % len(bases)], a.seed, i, marks=True, noise=SEARCH_STUDY_NOISE,
+                          second_impact=True, speeds_kmh=TEST_SPEEDS_KMH).scenario for i in range(a.synthetic)]
     else:
         paths = a.scenarios or sorted(glob.glob(os.path.join(HERE, "..", "scenarios", "jari_t*.toml")))
         scns = [load_scenario(path) for path in paths]

@@ -15,8 +15,9 @@ Prints one line per case and search, then per search: the mean and worst speed e
 within 10 %, how many converged, how many struck both marks, and the median wall time; last,
 per search, ``converged_<search>=<k>/<N>``.
 Usage: ``python benchmarks/synthetic_recovery.py [--cases N] [--seed S] [--noise F] [--workers K]
-[--speeds LO HI] [--searches default,marks-first,global,marks-first+global] [--fit-poses] [--wheels-given] [SCENARIO ...]``
-(lock states inferred: about a minute per case and search on 2 workers; given: seconds).
+[--speeds LO HI] [--searches default,marks-first,global,marks-first+global] [--fit-poses] [--wheels-given]
+[SCENARIO ...]`` (lock states inferred: about a minute per case and search on 2 workers; given:
+seconds).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from search.calibration import draw_case  # noqa: E402
+from search.calibration import SEARCH_STUDY_NOISE, TEST_SPEEDS_KMH, draw_case  # noqa: E402
 from search.forward import SearchOptions, reconstruct_forward  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
 
@@ -71,11 +72,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=8)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--speeds", type=float, nargs=2, default=(20.0, 70.0), metavar=("LO", "HI"),
-                    help="the true speeds' range, km/h (default 20 70, as the JARI tests'; the searches keep the "
-                         "scenario's own bounds)")
-    ap.add_argument("--noise", type=float, default=0.3,
-                    help="rest-pose error sd in tolerances (default 0.3: the truth itself fits)")
+    ap.add_argument("--speeds", type=float, nargs=2, default=TEST_SPEEDS_KMH, metavar=("LO", "HI"),
+                    help=f"the true speeds' range, km/h (default {TEST_SPEEDS_KMH[0]:g} {TEST_SPEEDS_KMH[1]:g}, as "
+                         "the JARI tests'; the searches keep the scenario's own bounds)")
+    ap.add_argument("--noise", type=float, default=SEARCH_STUDY_NOISE,
+                    help=f"rest-pose error sd in tolerances (default {SEARCH_STUDY_NOISE:g}: the truth itself fits)")
     ap.add_argument("--workers", type=int, default=2, help="local Dask workers (0: in this process)")
     ap.add_argument("--fit-poses", action="store_true",
                     help="both searches also fit the impact poses and directions of travel (the truth has none)")

@@ -32,6 +32,13 @@ from .posterior_summary import summarize_posterior
 
 MAX_DRAWS = 50
 """Draws of one case before it gives up finding a motion in which the cars collide and stop."""
+TEST_SPEEDS_KMH = (20.0, 70.0)
+"""Speeds drawn for synthetic cases like the JARI tests (16-61 km/h there): at 90-190 km/h with
+rolling cars a fit's basin can be narrower than 0.1 km/h, a test of luck rather than of a search."""
+SEARCH_STUDY_NOISE = 0.3
+"""Rest-pose error sd, in tolerances, of synthetic cases that test a search: small enough that
+the truth itself fits (all six rest coordinates inside their tolerances in all but about 1 case
+in 200)."""
 MAX_DRAWS_SECOND = 2000
 """The same where a second impact is asked for: on the JARI poses only 1-17 % of the draws have one."""
 

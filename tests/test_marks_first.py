@@ -7,7 +7,7 @@ import os
 import numpy as np
 import pytest
 
-from search.calibration import draw_case
+from search.calibration import SEARCH_STUDY_NOISE, TEST_SPEEDS_KMH, draw_case
 from search.evidence import Fit
 from search.forward import Problem, SearchOptions, reconstruct_forward
 from search.global_stage import global_search
@@ -69,8 +69,8 @@ def test_a_fit_the_plain_start_reaches_is_not_lost_to_the_marks_basin():
     # a synthetic T3 second impact (drawn, its marks and rest poses simulated, lock states
     # given) that the plain search fits and whose marks-led global stage ends in another basin:
     # with the plain start polished too, the marks-led search fits it as well
-    case = draw_case(load_scenario(os.path.join(SCENARIOS, "jari_t3.toml")), 1, 1, marks=True, noise=0.3,
-                     second_impact=True, speeds_kmh=(20.0, 70.0))
+    case = draw_case(load_scenario(os.path.join(SCENARIOS, "jari_t3.toml")), 1, 1, marks=True,
+                     noise=SEARCH_STUDY_NOISE, second_impact=True, speeds_kmh=TEST_SPEEDS_KMH)
     plain = reconstruct_forward(case.scenario, SearchOptions())
     led = reconstruct_forward(case.scenario, SearchOptions(marks_first=True))
     assert plain.converged
