@@ -143,21 +143,12 @@ def best_at_test_speeds(scn, freedoms: str = "restitution", config: SimConfig = 
     ranked = []
     for combo in itertools.product(STATES, STATES):
         p = Problem(world, combo, SearchOptions())
-        x0 = p.x0(dict(zip(scn.ids, speeds)))
-        free = list(range(2, len(x0)))  # restitution only: the speeds stay at the test values
-
-        def f(y, x0=x0, p=p, free=free):
-            x = x0.copy()
-            x[free] = y
-            return p.fit(p.clip(x))[0].objective
-
-        if free:
-            r = minimize(f, x0[free], method="Nelder-Mead", options={"maxfev": BUDGET, "xatol": 1e-3})
-            x = x0.copy()
-            x[free] = r.x
-            x = p.clip(x)
-        else:
-            x = x0
+        q = AtSpeeds(p, p.x0(dict(zip(scn.ids, speeds))))  # restitution only
+        x = q.x0
+        if q.free:
+            r = minimize(lambda y: q.fit(y)[0].objective, q.x0[q.free], method="Nelder-Mead",
+                         options={"maxfev": BUDGET, "xatol": 1e-3})
+            x = q.full(r.x)
         fit, traj = p.fit(x)
         ranked.append((fit.objective, combo))
         if best is None or fit.objective < best[0].objective:
@@ -179,20 +170,12 @@ def best_at_test_speeds(scn, freedoms: str = "restitution", config: SimConfig = 
 def tune_all(world, combo, speeds, options: SearchOptions, brakes: bool = False):
     """Restitution and the ``options``' unknowns at the test speeds (Nelder-Mead)."""
     p = Problem(world, combo, options, brake_cars=(brakes, brakes))
-    x0 = p.x0(dict(zip(world.scenario.ids, speeds)))
-    free = list(range(2, len(x0)))
-
-    def f(y):
-        x = x0.copy()
-        x[free] = y
-        return p.fit(p.clip(x))[0].objective
-
-    simplex = [x0[free]] + [x0[free] + np.eye(len(free))[i] * p.steps(x0)[free][i] for i in range(len(free))]
-    r = minimize(f, x0[free], method="Nelder-Mead",
+    q = AtSpeeds(p, p.x0(dict(zip(world.scenario.ids, speeds))))
+    y0 = q.x0[q.free]
+    simplex = [y0] + [y0 + np.eye(len(y0))[i] * q.steps(y0)[i] for i in range(len(y0))]
+    r = minimize(lambda y: q.fit(y)[0].objective, y0, method="Nelder-Mead",
                  options={"maxfev": POSE_BUDGET, "xatol": 1e-3, "adaptive": True, "initial_simplex": np.array(simplex)})
-    x = x0.copy()
-    x[free] = r.x
-    x = p.clip(x)
+    x = q.full(r.x)
     fit, traj = p.fit(x)
     return fit, traj, x, p
 

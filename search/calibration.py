@@ -20,13 +20,12 @@ import time
 
 import numpy as np
 
-from sim.geometry import to_body
-from sim.outline import project_on_outline
 from sim.scenario import ImpactSpec, Restitution, Scenario
 from sim.vehicle import Mark, Pose
 from sim.world import Motion, World, initial_velocity
 
 from .common import SearchOptions
+from .marks import mark_at, struck_point_body
 from .posterior import SamplerOptions, SerialPool, plan_posterior, run_posterior
 from .posterior_summary import summarize_posterior
 
@@ -69,16 +68,9 @@ def simulated_marks(tr, vehicles) -> tuple[Mark | None, ...]:
     k = tr.impact(2)
     if k is None:
         return (None,) * len(vehicles)
-    out = []
-    for c, v in enumerate(vehicles):
-        if k.dents:
-            bx, by = k.dents[v.id].centre_body
-        else:
-            s = tr.state_at(k.time_s)[c]
-            bx, by = to_body(np.array([k.center]), s[0], s[1], s[2])[0]
-        edge = project_on_outline(v.front_x, v.rear_x, v.width / 2, float(bx), float(by))[1]
-        out.append(Mark(("left", "rear", "right", "front")[edge], float(bx if edge in (0, 2) else by)))
-    return tuple(out)
+    states = tr.state_at(k.time_s)
+    return tuple(mark_at(v, struck_point_body(k.center, tuple(states[c][:3]), k.dents.get(v.id) if k.dents else None))
+                 for c, v in enumerate(vehicles))
 
 
 def draw_case(base: Scenario, seed: int, index: int, options: SearchOptions = SearchOptions(),

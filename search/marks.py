@@ -18,7 +18,7 @@ from functools import lru_cache
 
 from sim.outline import perimeter_distance, project_on_outline
 from sim.trajectory import Dent
-from sim.vehicle import Vehicle
+from sim.vehicle import Mark, Vehicle
 
 SIDES = ("left", "rear", "right", "front")
 """The outline's edges in the order of ``Vehicle.outline()`` (counter-clockwise from the
@@ -96,19 +96,32 @@ def mark_error_m(v: Vehicle, s: float) -> float:
                                     perimeter_m(v)))
 
 
+def struck_point_body(center_world: tuple[float, float], pose: tuple[float, float, float],
+                      dent: Dent | None = None) -> tuple[float, float]:
+    """Where a second impact struck a car, in its body frame: the centre of its ``dent`` where
+    there is one (:mod:`sim.dent`), else the point where the bodies first touched,
+    ``center_world``, with ``pose`` the car's (x, y, heading_rad) then."""
+    if dent is not None:
+        return dent.centre_body
+    x, y, th = pose
+    c, sn = math.cos(th), math.sin(th)
+    ex, ey = center_world[0] - x, center_world[1] - y
+    return c * ex + sn * ey, -sn * ex + c * ey
+
+
+def mark_at(v: Vehicle, p_body) -> Mark:
+    """The mark a strike at body point ``p_body`` leaves on car ``v``: the outline's edge nearest
+    it, and the point's coordinate in the mark's convention (x along a side, y across an end)."""
+    side = outline_position(v, p_body)[1][0]
+    return Mark(side, _along(side, p_body))
+
+
 def match_mark(v: Vehicle, center_world: tuple[float, float], pose: tuple[float, float, float],
                tolerance_m: float, dent: Dent | None = None) -> MarkMatch:
-    """Match a car's mark against a second impact: the centre of its ``dent`` on this car where
-    there is one (:mod:`sim.dent`), else the point where the bodies first touched,
-    ``center_world``, with ``pose`` the car's (x, y, heading_rad) then. The car must have a mark."""
+    """Match a car's mark against a second impact (where it struck: :func:`struck_point_body`).
+    The car must have a mark."""
     m = v.second_impact_mark
-    if dent is not None:
-        s, sides, q = outline_position(v, dent.centre_body)
-    else:
-        x, y, th = pose
-        c, sn = math.cos(th), math.sin(th)
-        ex, ey = center_world[0] - x, center_world[1] - y
-        s, sides, q = outline_position(v, (c * ex + sn * ey, -sn * ex + c * ey))
+    s, sides, q = outline_position(v, struck_point_body(center_world, pose, dent))
     err = mark_error_m(v, s)
     along = _along(m.side if m.side in sides else sides[0], q)
     return MarkMatch(v.id, m.side, float(m.offset), sides, along, float(err), bool(err <= tolerance_m),
