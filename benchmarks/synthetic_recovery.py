@@ -15,7 +15,7 @@ Prints one line per case and search, then per search: the mean and worst speed e
 within 10 %, how many converged, how many struck both marks, and the median wall time; last,
 per search, ``converged_<search>=<k>/<N>``.
 Usage: ``python benchmarks/synthetic_recovery.py [--cases N] [--seed S] [--noise F] [--workers K]
-[--speeds LO HI] [--searches default,marks-first,global,marks-first+global] [--fit-poses] [--wheels-given]
+[--speeds LO HI] [--only 2,5] [--searches default,marks-first,global,marks-first+global] [--fit-poses] [--wheels-given]
 [SCENARIO ...]`` (lock states inferred: about a minute per case and search on 2 workers; given:
 seconds).
 """
@@ -35,6 +35,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from search.calibration import SEARCH_STUDY_NOISE, TEST_SPEEDS_KMH, draw_case  # noqa: E402
 from search.forward import SearchOptions, reconstruct_forward  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
+from sim.vehicle import lock_bits  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 BASES = ["jari_t1", "jari_t3", "jari_t4", "jari_t5"]
@@ -72,6 +73,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=8)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--only", default="",
+                    help="comma-separated case numbers to run of the --cases drawn (default: all)")
     ap.add_argument("--speeds", type=float, nargs=2, default=TEST_SPEEDS_KMH, metavar=("LO", "HI"),
                     help=f"the true speeds' range, km/h (default {TEST_SPEEDS_KMH[0]:g} {TEST_SPEEDS_KMH[1]:g}, as "
                          "the JARI tests'; the searches keep the scenario's own bounds)")
@@ -85,6 +88,8 @@ def main() -> None:
                          "itself)")
     ap.add_argument("--searches", default="default,marks-first",
                     help=f"comma-separated, of {', '.join(SEARCHES)} (default default,marks-first)")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a SearchOptions field for every search, e.g. marks_evaluations=300 (repeatable)")
     ap.add_argument("scenarios", nargs="*")
     a = ap.parse_args()
     paths = a.scenarios or [os.path.join(HERE, "..", "scenarios", f"{n}.toml") for n in BASES]
@@ -94,11 +99,26 @@ def main() -> None:
     bad = [w for w in wanted if w not in SEARCHES]
     if bad or not wanted:
         ap.error(f"--searches: {', '.join(bad) or 'empty'}: use {', '.join(SEARCHES)}")
-    searches = {w: SearchOptions(**SEARCHES[w], **extra) for w in wanted}
+    try:
+        only = {int(k) for k in a.only.split(",") if k.strip()}
+    except ValueError:
+        ap.error(f"--only: {a.only!r}: give case numbers, e.g. 2,5")
+    fields = {f.name: f.type for f in dataclasses.fields(SearchOptions)}
+    for item in a.set:
+        key, _, val = item.partition("=")
+        if key not in fields or not val or fields[key] not in ("int", "float", "str", "bool"):
+            ap.error(f"--set {item}: give FIELD=VALUE for a number, text or yes/no field of SearchOptions")
+        kind = fields[key]
+        try:
+            extra[key] = (val.lower() in ("1", "true", "yes")) if kind == "bool" else \
+                int(val) if kind == "int" else float(val) if kind == "float" else val
+        except ValueError:
+            ap.error(f"--set {item}: {key} takes a {kind}")
+    searches = {w: SearchOptions(**{**SEARCHES[w], **extra}) for w in wanted}
     print(f"{a.cases} cases, seed {a.seed}, true speeds {a.speeds[0]:g}-{a.speeds[1]:g} km/h, rest-pose noise "
           f"{a.noise} tolerances, bases "
           f"{', '.join(b.name for b in bases)}; lock states {'given' if a.wheels_given else 'inferred'}"
-          f"{'; poses fitted' if a.fit_poses else ''}")
+          f"{'; poses fitted' if a.fit_poses else ''}{''.join('; ' + x for x in a.set)}")
     engine = contextlib.nullcontext()
     if a.workers:
         from crashrecon.engine import Engine  # noqa: PLC0415
@@ -107,6 +127,8 @@ def main() -> None:
     with engine as eng:
         pool = None if eng is None else eng.pool()
         for i in range(a.cases):
+            if only and i not in only:
+                continue
             case = draw_case(bases[i % len(bases)], a.seed, i, marks=True, noise=a.noise, second_impact=True,
                              speeds_kmh=tuple(a.speeds))
             truth = ", ".join(f"{v.id} {s:.1f}" for v, s in zip(case.scenario.vehicles, case.speeds_kmh))
@@ -120,7 +142,9 @@ def main() -> None:
                 rows[label].append(row)
                 r = row["r"]
                 got = ", ".join(f"{k} {s:.1f}" for k, s in r.speeds_kmh.items())
+                found = " ".join(lock_bits(w) for w in r.wheels)
                 print(f"  {label}: {got} km/h (errors {', '.join(f'{e:.1f}' for e in row['errs'])}), {r.verdict}, "
+                      f"lock states {found}, "
                       f"marks {'struck' if row['marks'] else 'missed'}, rest poses "
                       f"{'inside' if row['inside'] else 'outside'}, {row['wall_s']:.0f} s", flush=True)
     for label in searches:

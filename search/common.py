@@ -56,6 +56,10 @@ class SearchOptions:
     strikes them before each full search, and misses beyond the mark tolerance enforced."""
     marks_evaluations: int = 600
     """Simulations of the marks-first start per full search."""
+    marks_rescue: bool = True
+    """Where the search ends with no fit and the scenario has marks, search the best lock-state
+    combination once more with the marks leading (as :attr:`marks_first` does for every full
+    search); its answer is kept where it fits better on the plain objective."""
     start: str = "estimate"
     """Where the forward search starts: "estimate" (momentum through the impact with run-out
     distances, then a grid and a screening of lock states) or "momentum" (the momentum method's

@@ -3,13 +3,14 @@ simulated motion fits the evidence (rest poses, and the marks on the bodies).
 
 Lock states the scenario leaves unknown are searched over a discrete set: every combination is
 screened with a small budget, the best few get the full search (optionally after a global
-stage, :mod:`search.global_stage`); where none fits, per-wheel mixtures, then (on request)
-brake factors. The answer is never worse than the best point any stage evaluated. The measured
-speeds in a scenario are never read here.
+stage, :mod:`search.global_stage`); where none fits, per-wheel mixtures of one car at a time,
+then a last search led by the marks, then (on request) brake factors. The answer is never worse than the best
+point any stage evaluated. The measured speeds in a scenario are never read here.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
@@ -26,7 +27,7 @@ from .estimate import momentum_start
 from .evidence import NO_COLLISION, Fit, motion_warnings
 from .global_stage import global_search
 from .marks_first import MISS_WEIGHT, has_marks, marks_score
-from .locks import WHEEL_CANDIDATES, per_wheel_mixtures, wheel_options
+from .locks import MIXTURE_ROUNDS, WHEEL_CANDIDATES, per_wheel_mixtures, states_beside, wheel_options
 from .problem import Problem, WorkerBuilt, moved_notes  # noqa: F401 (Problem re-exported)
 from .result import Reconstruction, WheelTrial, fitting_trials, verdict_of
 
@@ -244,6 +245,26 @@ class _LockSearch:
         return p, x, fit
 
 
+    def best_combo(self):
+        """The lock states of the best full search so far."""
+        return min(self.results.items(), key=lambda kv: kv[1][2].objective)[0]
+
+    def marks_rescue(self, combo) -> tuple[Problem, np.ndarray, Fit]:
+        """The full search of ``combo`` once more with the marks leading, from its best point
+        so far; kept (scored on the plain objective) where it fits better."""
+        lead = dataclasses.replace(self.opts, marks_first=True)
+        _, x_from, fit_from = self.results[combo]
+        x, _, n, records = run_stage(self.world, lead, ("rescue", combo, (x_from, None)), self.tick, self.pool)
+        p = Problem(self.world, combo, self.opts)
+        fit = p.fit(x)[0]
+        self.evaluations += n + p.evaluations
+        self.optimizer_runs += records
+        self._trial(p, combo, x, fit, "full")
+        if fit.objective < fit_from.objective:
+            self.results[combo] = (p, x, fit)
+        return self.results[combo]
+
+
 def _marks_lead(opts: SearchOptions, scn: Scenario) -> bool:
     """Whether the marks-first start runs in a search of ``scn`` (:mod:`search.marks_first`)."""
     return opts.marks_first and has_marks(scn)
@@ -260,8 +281,10 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
     None)`` (every unknown, the screening budget, from the grid's best) or ``("full", combo,
     (x_screen, given))`` (the full budget, from the screening's point or the ``given`` start
     values when either fits better than the grid's best; after the global stage if one is
-    asked for). Returns ``(x, fit, evaluations, optimizer records)``: plain data, the same
-    wherever it runs."""
+    asked for) or ``("rescue", combo, (x_from, None))`` (as "full", but where the marks lead
+    only their basin is polished: ``x_from`` is a point a full search has polished already).
+    Returns ``(x, fit, evaluations, optimizer records)``: plain data, the same wherever it
+    runs."""
     stage, combo, arg = job
     p = Problem(world, combo, opts)
     x0 = p.x0(momentum_start(p.scenario, combo, world.first.normal))
@@ -288,13 +311,17 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
         from_x = start if xm is None else xm
     method = _global_method(opts, p.scenario)
     starts = [start]
+    xg, fg = None, None
     if method != "none":
         xg, fg = global_search(p, from_x, opts.global_evaluations, method, opts.seed, tick, pool)
-        if fg is not None and fg.objective < p.fit(start)[0].objective:
-            # where the marks lead, the plain start is polished too: a basin that strikes the
-            # marks is not always the one the rest poses are in, and a fit found from the plain
-            # start must not be lost to it
-            starts = [start, xg] if _marks_lead(opts, p.scenario) else [xg]
+    if fg is None and from_x is not start:
+        # no global stage ran (a budget of 0): the motion that strikes the marks is polished as it is
+        xg, fg = from_x, p.fit(from_x)[0]
+    if fg is not None and fg.objective < p.fit(start)[0].objective:
+        # where the marks lead, the plain start is polished too: a basin that strikes the
+        # marks is not always the one the rest poses are in, and a fit found from the plain
+        # start must not be lost to it
+        starts = [start, xg] if _marks_lead(opts, p.scenario) and stage != "rescue" else [xg]
     x, fit = None, None
     for s0 in starts:
         xs, fs = nelder_mead(p, s0, opts.max_evaluations, tick)
@@ -303,7 +330,7 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
     if p.best is not None and p.best[0] < fit.objective:
         # never worse than a point the search evaluated (grid, screening or global stage)
         x, fit = p.best[1].copy(), p.best[2]
-    return x, fit, p.evaluations, [optimizer_record("full", r, combo) for r in p.runs]
+    return x, fit, p.evaluations, [optimizer_record(stage, r, combo) for r in p.runs]
 
 
 class StageTask(WorkerBuilt):
@@ -349,17 +376,49 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         search.fulls(finalists)
     if any(inferred) and not fitting_trials(search.trials):
         # no axle-level combination fits: try the per-wheel mixtures around the best one
-        best_combo = min(search.results.items(), key=lambda kv: kv[1][2].objective)[0]
+        best_combo = search.best_combo()
+
+        def screen_and_search(more):
+            if progress is not None:
+                progress.total += len(more) * screen_cost + 2 * (opts.max_evaluations + grid + 2)
+                progress.refresh()
+            search.fulls([(combo, x) for _, combo, x in search.screen(more)[:2]])
+
         mixtures = per_wheel_mixtures(best_combo, inferred)
-        if progress is not None:
-            progress.total += len(mixtures) * screen_cost + 2 * (opts.max_evaluations + grid + 2)
-            progress.refresh()
-        search.fulls([(combo, x) for _, combo, x in search.screen(mixtures)[:2]])
+        screen_and_search(mixtures)
         notes.append(f"no axle-level lock states fit; {len(mixtures)} per-wheel mixtures were screened "
                      "(one car at a time, the other at its best state)")
+        before = best_combo
+        for _ in range(MIXTURE_ROUNDS):
+            # one car's best state moved: the other car's best mixture beside it may be another
+            now = search.best_combo()
+            moved = [c for c in range(2) if now[c] != before[c]]
+            if fitting_trials(search.trials) or len(moved) != 1 or not inferred[1 - moved[0]]:
+                break
+            more = states_beside(now, 1 - moved[0], {t.wheels for t in search.trials})
+            if not more:
+                break
+            screen_and_search(more)
+            notes.append(f"{scn.vehicles[moved[0]].id}'s best state moved to {lock_bits(now[moved[0]])}: "
+                         f"{len(more)} states of {scn.vehicles[1 - moved[0]].id} beside it were screened")
+            before = now
+    if opts.marks_rescue and not _marks_lead(opts, scn) and has_marks(scn) and not fitting_trials(search.trials):
+        # the plain search missed: a fit's basin can be too narrow for it to find, and the marks
+        # lead to the motions that strike them
+        best_combo = search.best_combo()
+        if progress is not None:
+            progress.total += len(GRID_FACTORS) ** 2 + opts.marks_evaluations + opts.global_evaluations + \
+                opts.max_evaluations + 3
+            progress.refresh()
+        before = search.results[best_combo][2].objective
+        after = search.marks_rescue(best_combo)[2].objective
+        notes.append(f"no fit found: the best lock states ({' '.join(lock_bits(w) for w in best_combo)}) were "
+                     f"searched again with the marks leading (objective {before:.2f} before, {min(before, after):.2f} "
+                     "after)")
     if opts.fit_brakes and any(inferred) and not fitting_trials(search.trials):
         # nothing fits with wheels locked or rolling: let the inferred cars' wheels drag
-        best_combo, (bp, bx, _) = min(search.results.items(), key=lambda kv: kv[1][2].objective)
+        best_combo = search.best_combo()
+        bp, bx, _ = search.results[best_combo]
         if progress is not None:
             progress.total += opts.max_evaluations
             progress.refresh()
@@ -469,6 +528,7 @@ def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
         "global_stage": {"method": opts.global_method, "evaluations": opts.global_evaluations, "seed": opts.seed},
         "marks_first": {"on": opts.marks_first, "evaluations": opts.marks_evaluations,
                         "miss_weight": MISS_WEIGHT} if opts.marks_first else {"on": False},
+        "marks_rescue": opts.marks_rescue and not opts.marks_first,
         "priors": p.scenario.priors.as_json(),
         "wheel_candidates": list(WHEEL_CANDIDATES),
     }

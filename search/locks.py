@@ -2,7 +2,9 @@
 
 First the four axle-level candidates per car (all locked, all free, front axle, rear axle);
 where no combination of those fits, the per-wheel mixtures of one car at a time (16 per car),
-the other car keeping its best state.
+the other car keeping its best state; where that moves one car's best state and still nothing
+fits, the other car's states beside its new one (:func:`states_beside`), and so on for a few
+rounds.
 """
 
 from __future__ import annotations
@@ -14,6 +16,9 @@ from sim.world import WHEEL_PRESETS
 
 WHEEL_CANDIDATES = ("locked", "free", "front", "rear")
 """The axle-level candidates, tried first."""
+
+MIXTURE_ROUNDS = 2
+"""Rounds of :func:`states_beside` after the first screening of per-wheel mixtures."""
 
 Combo = tuple[tuple[bool, ...], tuple[bool, ...]]
 
@@ -44,5 +49,18 @@ def per_wheel_mixtures(best: Combo, inferred: tuple[bool, bool]) -> list[Combo]:
             if bits in axle:
                 continue
             combo = (bits, best[1]) if c == 0 else (best[0], bits)
+            out.append(combo)
+    return out
+
+
+
+def states_beside(best: Combo, car: int, tried) -> list[Combo]:
+    """Every per-wheel state of car ``car`` (16) beside the other car's state in ``best``, those in
+    ``tried`` left out: the next round of a screening that changes one car at a time, after the
+    other car's state changed (a car's best mixture depends on the other car's wheels)."""
+    out = []
+    for bits in itertools.product((True, False), repeat=4):
+        combo = (bits, best[1]) if car == 0 else (best[0], bits)
+        if combo not in tried:
             out.append(combo)
     return out

@@ -78,3 +78,20 @@ def test_a_fit_the_plain_start_reaches_is_not_lost_to_the_marks_basin():
     for v, truth in zip(case.scenario.vehicles, case.speeds_kmh):
         assert led.speeds_kmh[v.id] == pytest.approx(truth, abs=1.5)
     assert all(v.wheels_locked is not None for v in case.scenario.vehicles)  # one combination searched
+
+
+def test_where_the_plain_search_misses_the_marks_rescue_finds_the_fit():
+    # a synthetic T4 second impact (lock states given: one combination) whose fit lies in a basin
+    # under 1 km/h wide in car B's speed (B rolls out): the plain search ends far from it, and the
+    # default's last try, the same combination searched again with the marks leading, fits it
+    case = draw_case(load_scenario(os.path.join(SCENARIOS, "jari_t4.toml")), 1, 2, marks=True,
+                     noise=SEARCH_STUDY_NOISE, second_impact=True, speeds_kmh=TEST_SPEEDS_KMH)
+    plain = reconstruct_forward(case.scenario, SearchOptions(marks_rescue=False))
+    rescued = reconstruct_forward(case.scenario, SearchOptions())
+    assert not plain.converged
+    assert rescued.converged and rescued.fit.marks_matched
+    assert rescued.fit.objective < plain.fit.objective
+    for v, truth in zip(case.scenario.vehicles, case.speeds_kmh):
+        assert rescued.speeds_kmh[v.id] == pytest.approx(truth, abs=1.0)
+    assert any("searched again with the marks leading" in n for n in rescued.notes)
+    assert rescued.assumptions["marks_rescue"] and not plain.assumptions["marks_rescue"]

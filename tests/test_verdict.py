@@ -3,7 +3,7 @@
 import dataclasses
 
 from search.forward import SearchOptions, reconstruct_forward
-from search.locks import per_wheel_mixtures
+from search.locks import per_wheel_mixtures, states_beside
 from search.result import WheelTrial, verdict_of
 from sim.scenario import parse_scenario
 from sim.world import WHEEL_PRESETS
@@ -35,6 +35,14 @@ def test_per_wheel_mixtures_leave_out_what_was_tried():
     assert len(set(m[0] for m in mixes)) == 12 and L not in [m[0] for m in mixes]
     assert len(per_wheel_mixtures((L, F), (True, True))) == 24
     assert per_wheel_mixtures((L, F), (False, False)) == []
+
+
+def test_states_beside_change_one_car_and_leave_out_what_was_tried():
+    tried = {(L, F), ((True, False, True, False), F)}
+    more = states_beside((L, F), 0, tried)
+    assert len(more) == 14 and all(m[1] == F for m in more) and not tried & set(more)
+    more = states_beside((L, F), 1, tried)
+    assert len(more) == 15 and all(m[0] == L for m in more) and (L, F) not in more
 
 
 def test_two_fitting_lock_states_make_the_answer_ambiguous():

@@ -218,16 +218,25 @@ STRATEGY_FLAGS = {
 """Boolean :class:`search.SearchOptions` fields that change how the forward search goes about the
 same unknowns, each with its flag's help."""
 
+STRATEGY_OFF_FLAGS = {
+    "marks_rescue": "turn off the forward search's last try where nothing fits and the scenario has marks: the "
+                    "best lock states searched once more with the marks leading (see search/forward.py)",
+}
+"""Boolean :class:`search.SearchOptions` fields that are on by default, each with the help of the
+flag that turns it off (``--no-...``)."""
+
 _SEARCH_FLAGS = {**UNKNOWN_FLAGS, **STRATEGY_FLAGS}
 
 
 def add_unknown_flags(p: argparse.ArgumentParser) -> None:
-    """A ``--fit-...`` flag for each of :data:`UNKNOWN_FLAGS`, and one for each of
-    :data:`STRATEGY_FLAGS`."""
+    """A ``--fit-...`` flag for each of :data:`UNKNOWN_FLAGS`, one for each of
+    :data:`STRATEGY_FLAGS`, and a ``--no-...`` flag for each of :data:`STRATEGY_OFF_FLAGS`."""
     for field, text in _SEARCH_FLAGS.items():
         p.add_argument("--" + field.replace("_", "-"), action="store_true", help=text)
+    for field, text in STRATEGY_OFF_FLAGS.items():
+        p.add_argument("--no-" + field.replace("_", "-"), dest=field, action="store_false", help=text)
 
 
 def unknown_options(args) -> dict:
     """The :class:`search.SearchOptions` fields the flags of :func:`add_unknown_flags` set."""
-    return {k: bool(getattr(args, k)) for k in _SEARCH_FLAGS}
+    return {k: bool(getattr(args, k)) for k in (*_SEARCH_FLAGS, *STRATEGY_OFF_FLAGS)}

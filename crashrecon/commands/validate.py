@@ -62,9 +62,10 @@ def run(args) -> int:
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]
     unknowns = unknown_options(args)
     opts = SearchOptions(config=SimConfig(crush=args.crush), **unknowns)
-    if any(unknowns.values()):
-        print("forward search also fits: " + ", ".join(
-            k.removeprefix("fit_").replace("_", " ") for k, v in unknowns.items() if v))
+    changed = [k.removeprefix("fit_").replace("_", " ") if v else "no " + k.replace("_", " ")
+               for k, v in unknowns.items() if v != getattr(SearchOptions(), k)]
+    if changed:
+        print("forward search, not as by default: " + ", ".join(changed))
     if (args.uncertainty or args.posterior) and "forward" not in methods:
         flag = "--posterior" if args.posterior else "--uncertainty"
         raise UsageError(f"{flag}: needs the forward method (--method {args.method} leaves it out)")
