@@ -252,7 +252,7 @@ class _LockSearch:
     def marks_rescue(self, combo) -> tuple[Problem, np.ndarray, Fit]:
         """The full search of ``combo`` once more with the marks leading, from its best point
         so far; kept (scored on the plain objective) where it fits better."""
-        lead = dataclasses.replace(self.opts, marks_first=True)
+        lead = rescue_options(self.opts)
         _, x_from, fit_from = self.results[combo]
         x, _, n, records = run_stage(self.world, lead, ("rescue", combo, (x_from, None)), self.tick, self.pool)
         p = Problem(self.world, combo, self.opts)
@@ -263,6 +263,14 @@ class _LockSearch:
         if fit.objective < fit_from.objective:
             self.results[combo] = (p, x, fit)
         return self.results[combo]
+
+
+def rescue_options(opts: SearchOptions) -> SearchOptions:
+    """The options of the marks rescue (:meth:`_LockSearch.marks_rescue`): the marks lead, and
+    its two CMA-ES stages stay inside the full search's budget (600 each by default)."""
+    cap = opts.max_evaluations // 2
+    return dataclasses.replace(opts, marks_first=True, marks_evaluations=min(opts.marks_evaluations, cap),
+                               global_evaluations=min(opts.global_evaluations, cap))
 
 
 def _marks_lead(opts: SearchOptions, scn: Scenario) -> bool:
@@ -407,7 +415,8 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         # lead to the motions that strike them
         best_combo = search.best_combo()
         if progress is not None:
-            progress.total += len(GRID_FACTORS) ** 2 + opts.marks_evaluations + opts.global_evaluations + \
+            lead = rescue_options(opts)
+            progress.total += len(GRID_FACTORS) ** 2 + lead.marks_evaluations + lead.global_evaluations + \
                 opts.max_evaluations + 3
             progress.refresh()
         before = search.results[best_combo][2].objective
