@@ -3,8 +3,9 @@ simulated motion fits the evidence (rest poses, and the marks on the bodies).
 
 Lock states the scenario leaves unknown are searched over a discrete set: every combination is
 screened with a small budget, the best few get the full search (optionally after a global
-stage, :mod:`search.global_stage`); where none fits, per-wheel mixtures of one car at a time,
-then a last search led by the marks, then (on request) brake factors. The answer is never worse than the best
+stage, :mod:`search.global_stage`); where none fits, per-wheel mixtures of one car at a time
+(on request for more rounds), then, on request, a last search led by the marks and brake
+factors. The answer is never worse than the best
 point any stage evaluated. The measured speeds in a scenario are never read here.
 """
 
@@ -27,7 +28,7 @@ from .estimate import momentum_start
 from .evidence import NO_COLLISION, Fit, motion_warnings
 from .global_stage import global_search
 from .marks_first import MISS_WEIGHT, has_marks, marks_score
-from .locks import MIXTURE_ROUNDS, WHEEL_CANDIDATES, per_wheel_mixtures, states_beside, wheel_options
+from .locks import WHEEL_CANDIDATES, per_wheel_mixtures, states_beside, wheel_options
 from .problem import Problem, WorkerBuilt, moved_notes  # noqa: F401 (Problem re-exported)
 from .result import Reconstruction, WheelTrial, fitting_trials, verdict_of
 
@@ -397,7 +398,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         notes.append(f"no axle-level lock states fit; {len(mixtures)} per-wheel mixtures were screened "
                      "(one car at a time, the other at its best state)")
         before = best_combo
-        for _ in range(MIXTURE_ROUNDS):
+        for _ in range(opts.mixture_rounds):
             # one car's best state moved: the other car's best mixture beside it may be another
             now = search.best_combo()
             moved = [c for c in range(2) if now[c] != before[c]]
@@ -537,7 +538,7 @@ def search_assumptions(opts: SearchOptions, p: Problem) -> dict:
         "global_stage": {"method": opts.global_method, "evaluations": opts.global_evaluations, "seed": opts.seed},
         "marks_first": {"on": opts.marks_first, "evaluations": opts.marks_evaluations,
                         "miss_weight": MISS_WEIGHT} if opts.marks_first else {"on": False},
-        "marks_rescue": opts.marks_rescue and not opts.marks_first,
+        "marks_rescue": opts.marks_rescue and not opts.marks_first, "mixture_rounds": opts.mixture_rounds,
         "priors": p.scenario.priors.as_json(),
         "wheel_candidates": list(WHEEL_CANDIDATES),
     }

@@ -4,7 +4,7 @@ First the four axle-level candidates per car (all locked, all free, front axle, 
 where no combination of those fits, the per-wheel mixtures of one car at a time (16 per car),
 the other car keeping its best state; where that moves one car's best state and still nothing
 fits, the other car's states beside its new one (:func:`states_beside`), and so on for a few
-rounds.
+rounds (``SearchOptions.mixture_rounds``).
 """
 
 from __future__ import annotations
@@ -16,9 +16,6 @@ from sim.world import WHEEL_PRESETS
 
 WHEEL_CANDIDATES = ("locked", "free", "front", "rear")
 """The axle-level candidates, tried first."""
-
-MIXTURE_ROUNDS = 2
-"""Rounds of :func:`states_beside` after the first screening of per-wheel mixtures."""
 
 Combo = tuple[tuple[bool, ...], tuple[bool, ...]]
 

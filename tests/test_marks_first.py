@@ -82,12 +82,12 @@ def test_a_fit_the_plain_start_reaches_is_not_lost_to_the_marks_basin():
 
 def test_where_the_plain_search_misses_the_marks_rescue_finds_the_fit():
     # a synthetic T4 second impact (lock states given: one combination) whose fit lies in a basin
-    # under 1 km/h wide in car B's speed (B rolls out): the plain search ends far from it, and the
-    # default's last try, the same combination searched again with the marks leading, fits it
+    # under 1 km/h wide in car B's speed (B rolls out): the plain search ends far from it, and
+    # the marks rescue, the same combination searched again with the marks leading, fits it
     case = draw_case(load_scenario(os.path.join(SCENARIOS, "jari_t4.toml")), 1, 2, marks=True,
                      noise=SEARCH_STUDY_NOISE, second_impact=True, speeds_kmh=TEST_SPEEDS_KMH)
-    plain = reconstruct_forward(case.scenario, SearchOptions(marks_rescue=False))
-    rescued = reconstruct_forward(case.scenario, SearchOptions())
+    plain = reconstruct_forward(case.scenario, SearchOptions())
+    rescued = reconstruct_forward(case.scenario, SearchOptions(marks_rescue=True))
     assert not plain.converged
     assert rescued.converged and rescued.fit.marks_matched
     assert rescued.fit.objective < plain.fit.objective

@@ -214,29 +214,31 @@ STRATEGY_FLAGS = {
     "marks_first": "let the second-impact marks lead the forward search: before each full search a stage that "
                    "strikes the marks (their errors and the priors alone), and misses beyond the mark tolerance "
                    "cost 100 times their square (see search/marks_first.py)",
+    "marks_rescue": "where the forward search ends with no fit and the scenario has marks, search the best lock "
+                    "states once more with the marks leading, and keep that answer where it fits better (about "
+                    "2,400 more simulations; see search/forward.py)",
 }
 """Boolean :class:`search.SearchOptions` fields that change how the forward search goes about the
 same unknowns, each with its flag's help."""
 
-STRATEGY_OFF_FLAGS = {
-    "marks_rescue": "turn off the forward search's last try where nothing fits and the scenario has marks: the "
-                    "best lock states searched once more with the marks leading (see search/forward.py)",
-}
-"""Boolean :class:`search.SearchOptions` fields that are on by default, each with the help of the
-flag that turns it off (``--no-...``)."""
-
 _SEARCH_FLAGS = {**UNKNOWN_FLAGS, **STRATEGY_FLAGS}
+
+MIXTURE_ROUNDS_HELP = ("where no per-wheel mixture of one car fits and a car's best state moved, screen the other "
+                       "car's states beside it, for up to N rounds (default 0; each costs 16 screenings and 2 full "
+                       "searches)")
 
 
 def add_unknown_flags(p: argparse.ArgumentParser) -> None:
     """A ``--fit-...`` flag for each of :data:`UNKNOWN_FLAGS`, one for each of
-    :data:`STRATEGY_FLAGS`, and a ``--no-...`` flag for each of :data:`STRATEGY_OFF_FLAGS`."""
+    :data:`STRATEGY_FLAGS`, and ``--mixture-rounds N``."""
     for field, text in _SEARCH_FLAGS.items():
         p.add_argument("--" + field.replace("_", "-"), action="store_true", help=text)
-    for field, text in STRATEGY_OFF_FLAGS.items():
-        p.add_argument("--no-" + field.replace("_", "-"), dest=field, action="store_false", help=text)
+    p.add_argument("--mixture-rounds", type=int, default=0, metavar="N", help=MIXTURE_ROUNDS_HELP)
 
 
 def unknown_options(args) -> dict:
     """The :class:`search.SearchOptions` fields the flags of :func:`add_unknown_flags` set."""
-    return {k: bool(getattr(args, k)) for k in (*_SEARCH_FLAGS, *STRATEGY_OFF_FLAGS)}
+    rounds = getattr(args, "mixture_rounds", 0)
+    if not 0 <= rounds <= 8:
+        raise UsageError(f"--mixture-rounds {rounds}: give 0 to 8")
+    return {**{k: bool(getattr(args, k)) for k in _SEARCH_FLAGS}, "mixture_rounds": rounds}

@@ -62,7 +62,7 @@ def run(args) -> int:
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]
     unknowns = unknown_options(args)
     opts = SearchOptions(config=SimConfig(crush=args.crush), **unknowns)
-    changed = [k.removeprefix("fit_").replace("_", " ") if v else "no " + k.replace("_", " ")
+    changed = [k.removeprefix("fit_").replace("_", " ") + ("" if v is True else f" {v}")
                for k, v in unknowns.items() if v != getattr(SearchOptions(), k)]
     if changed:
         print("forward search, not as by default: " + ", ".join(changed))
