@@ -9,7 +9,7 @@ import pytest
 
 from crashrecon.cli import main
 
-from conftest import ROOT, scenario_dict, to_toml
+from conftest import ROOT, SCENARIOS, scenario_dict, to_toml
 
 
 def run(tmp_path, capsys, text, *extra):
@@ -103,6 +103,19 @@ def test_bad_command_line_values(tmp_path, capsys, args, expected):
     scn.write_text(to_toml(scenario_dict()))
     out = tmp_path / "out.json"
     rc = main(["simulate", str(scn), *args, "--json", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and expected in err and err.count("\n") == 1 and not out.exists()
+
+
+@pytest.mark.parametrize("args,expected", [
+    (["--mixture-rounds", "9"], "--mixture-rounds 9: give 0 to 8"),
+    (["--mixture-rounds", "-1"], "--mixture-rounds -1: give 0 to 8"),
+    (["--method", "momentum", "--marks-rescue"], "--marks-rescue: only the forward search has it"),
+    (["--method", "staged", "--mixture-rounds", "1"], "--mixture-rounds: only the forward search has it"),
+])
+def test_bad_search_strategy_flags(tmp_path, capsys, args, expected):
+    out = tmp_path / "out.json"
+    rc = main(["reconstruct", os.path.join(SCENARIOS, "jari_t1.toml"), *args, "--json", str(out), "--quiet"])
     err = capsys.readouterr().err
     assert rc == 2 and expected in err and err.count("\n") == 1 and not out.exists()
 

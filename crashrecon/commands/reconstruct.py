@@ -101,6 +101,9 @@ def _options(args, scn):
                          f"method (--method {args.method} runs in this process)")
     if not 10 <= args.global_evaluations <= 100000:
         raise UsageError(f"--global-evaluations {args.global_evaluations}: must lie between 10 and 100000")
+    for flag, on in (("--marks-rescue", args.marks_rescue), ("--mixture-rounds", args.mixture_rounds)):
+        if on and args.method != "forward":
+            raise UsageError(f"{flag}: only the forward search has it (--method {args.method})")
     if args.fit_brakes and args.method != "forward":
         raise UsageError("--fit-brakes: only the forward search fits brake factors")
     if args.fit_poses and args.method != "forward":
