@@ -5,8 +5,8 @@ Lock states the scenario leaves unknown are searched over a discrete set: every 
 screened with a small budget, the best few get the full search (optionally after a global
 stage, :mod:`search.global_stage`); where none fits, per-wheel mixtures of one car at a time
 (on request for more rounds), then, on request, a last search led by the marks and brake
-factors. The answer is never worse than the best
-point any stage evaluated. The measured speeds in a scenario are never read here.
+factors. The answer is never worse than the best point any stage evaluated. The measured
+speeds in a scenario are never read here.
 """
 
 from __future__ import annotations
@@ -245,7 +245,6 @@ class _LockSearch:
         self.results[wheels] = (p, x, fit)
         return p, x, fit
 
-
     def best_combo(self):
         """The lock states of the best full search so far."""
         return min(self.results.items(), key=lambda kv: kv[1][2].objective)[0]
@@ -420,11 +419,10 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
             progress.total += len(GRID_FACTORS) ** 2 + lead.marks_evaluations + lead.global_evaluations + \
                 opts.max_evaluations + 3
             progress.refresh()
-        before = search.results[best_combo][2].objective
-        after = search.marks_rescue(best_combo)[2].objective
+        was = search.results[best_combo][2].objective
+        now = search.marks_rescue(best_combo)[2].objective
         notes.append(f"no fit found: the best lock states ({' '.join(lock_bits(w) for w in best_combo)}) were "
-                     f"searched again with the marks leading (objective {before:.2f} before, {min(before, after):.2f} "
-                     "after)")
+                     f"searched again with the marks leading (objective {was:.2f} before, {now:.2f} after)")
     if opts.fit_brakes and any(inferred) and not fitting_trials(search.trials):
         # nothing fits with wheels locked or rolling: let the inferred cars' wheels drag
         best_combo = search.best_combo()

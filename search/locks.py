@@ -38,17 +38,7 @@ def per_wheel_mixtures(best: Combo, inferred: tuple[bool, bool]) -> list[Combo]:
     """Per-wheel mixtures not yet tried: each inferred car's 16 states with the other car at
     its state in ``best`` (axle-level states already tried are left out)."""
     axle = set(WHEEL_PRESETS.values())
-    out = []
-    for c in range(2):
-        if not inferred[c]:
-            continue
-        for bits in itertools.product((True, False), repeat=4):
-            if bits in axle:
-                continue
-            combo = (bits, best[1]) if c == 0 else (best[0], bits)
-            out.append(combo)
-    return out
-
+    return [combo for c in range(2) if inferred[c] for combo in states_beside(best, c, ()) if combo[c] not in axle]
 
 
 def states_beside(best: Combo, car: int, tried) -> list[Combo]:
