@@ -16,9 +16,9 @@ Prints one line per case and search, then per search: the mean and worst speed e
 within 10 %, how many converged, how many struck both marks, and the median wall time; last,
 per search, ``converged_<search>=<k>/<N>``.
 Usage: ``python benchmarks/synthetic_recovery.py [--cases N] [--seed S] [--noise F] [--workers K]
-[--speeds LO HI] [--only 2,5] [--searches default,marks-first,global,marks-first+global,rescue] [--fit-poses] [--wheels-given]
-[SCENARIO ...]`` (lock states inferred: about a minute per case and search on 2 workers; given:
-seconds).
+[--speeds LO HI] [--only 2,5] [--searches default,marks-first,global,marks-first+global,rescue]
+[--set FIELD=VALUE ...] [--fit-poses] [--wheels-given] [SCENARIO ...]`` (lock states inferred:
+about a minute per case and search on 2 workers; given: seconds).
 """
 
 from __future__ import annotations
