@@ -72,6 +72,9 @@ def nelder_mead(problem: Problem, x0: np.ndarray, budget: int, tick=None) -> tup
         if best.inside and not improved:
             break
         scale *= 0.5 if best.inside else 1.0
+    if best is None:
+        # a budget too small for one simplex: the start itself is the answer
+        best = problem.fit(best_x)[0]
     return best_x, best
 
 

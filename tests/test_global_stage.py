@@ -52,6 +52,12 @@ def test_the_global_stage_finds_the_deep_basin_a_local_start_misses(method):
     assert g.evaluations <= 800
 
 
+def test_a_budget_too_small_for_a_simplex_returns_the_scored_start():
+    p = TwoBasins()
+    x, f = nelder_mead(p, np.array([-5.5, -4.5]), 3)
+    assert np.allclose(x, [-5.5, -4.5]) and f.objective == pytest.approx(p.value(x)) and p.evaluations == 1
+
+
 def test_the_global_stage_is_seeded():
     a = global_search(TwoBasins(), np.zeros(2), 300, "cma", seed=5)
     b = global_search(TwoBasins(), np.zeros(2), 300, "cma", seed=5)
