@@ -35,8 +35,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from search.calibration import SEARCH_STUDY_NOISE, TEST_SPEEDS_KMH, draw_case  # noqa: E402
 from search.forward import SearchOptions, reconstruct_forward  # noqa: E402
+from search.locks import wheel_bits  # noqa: E402
 from sim.scenario import load_scenario  # noqa: E402
-from sim.vehicle import lock_bits  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 BASES = ["jari_t1", "jari_t3", "jari_t4", "jari_t5"]
@@ -144,9 +144,8 @@ def main() -> None:
                 rows[label].append(row)
                 r = row["r"]
                 got = ", ".join(f"{k} {s:.1f}" for k, s in r.speeds_kmh.items())
-                found = " ".join(lock_bits(w) for w in r.wheels)
                 print(f"  {label}: {got} km/h (errors {', '.join(f'{e:.1f}' for e in row['errs'])}), {r.verdict}, "
-                      f"lock states {found}, "
+                      f"lock states {wheel_bits(r.wheels)}, "
                       f"marks {'struck' if row['marks'] else 'missed'}, rest poses "
                       f"{'inside' if row['inside'] else 'outside'}, {row['wall_s']:.0f} s", flush=True)
     for label in searches:

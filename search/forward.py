@@ -28,7 +28,7 @@ from .estimate import momentum_start
 from .evidence import NO_COLLISION, Fit, motion_warnings
 from .global_stage import global_search
 from .marks_first import MISS_WEIGHT, has_marks, marks_score
-from .locks import WHEEL_CANDIDATES, per_wheel_mixtures, states_beside, wheel_options
+from .locks import WHEEL_CANDIDATES, per_wheel_mixtures, states_beside, wheel_bits, wheel_options
 from .problem import Problem, WorkerBuilt, moved_notes  # noqa: F401 (Problem re-exported)
 from .result import Reconstruction, WheelTrial, fitting_trials, verdict_of
 
@@ -424,7 +424,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
             progress.refresh()
         was = search.results[best_combo][2].objective
         now = search.marks_rescue(best_combo)[2].objective
-        notes.append(f"no fit found: the best lock states ({' '.join(lock_bits(w) for w in best_combo)}) were "
+        notes.append(f"no fit found: the best lock states ({wheel_bits(best_combo)}) were "
                      f"searched again with the marks leading (objective {was:.2f} before, {now:.2f} after)")
     if opts.fit_brakes and any(inferred) and not fitting_trials(search.trials):
         # nothing fits with wheels locked or rolling: let the inferred cars' wheels drag
@@ -435,7 +435,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
             progress.refresh()
         search.brakes(best_combo, bx, bp.names, inferred)
         notes.append(f"no locked/rolling wheel states fit; brake factors in [0, 1] were fitted from the best "
-                     f"({' '.join(lock_bits(w) for w in best_combo)}), with a prior that favours locked and rolling "
+                     f"({wheel_bits(best_combo)}), with a prior that favours locked and rolling "
                      "wheels")
     # the answer: the best fitting combination with a plausible motion, else the best of all
     ranked = sorted(search.results.items(), key=lambda kv: kv[1][2].objective)

@@ -12,12 +12,18 @@ from __future__ import annotations
 import itertools
 
 from sim.scenario import Scenario
+from sim.vehicle import lock_bits
 from sim.world import WHEEL_PRESETS
 
 WHEEL_CANDIDATES = ("locked", "free", "front", "rear")
 """The axle-level candidates, tried first."""
 
 Combo = tuple[tuple[bool, ...], tuple[bool, ...]]
+
+
+def wheel_bits(wheels) -> str:
+    """Both cars' lock states as bits, e.g. ``"0001 1111"``."""
+    return " ".join(lock_bits(w) for w in wheels)
 
 
 def wheel_options(scn: Scenario, given: dict[str, tuple[bool, ...]] | None) -> tuple[list[Combo], tuple[bool, bool]]:

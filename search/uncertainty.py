@@ -23,11 +23,11 @@ from scipy.stats import spearmanr
 
 from sim.inputs import Distribution, draw, varied_inputs, with_values
 from sim.scenario import Scenario
-from sim.vehicle import lock_bits
 from sim.world import SimulationError, World
 
 from .common import SearchOptions
 from .forward import Problem
+from .locks import wheel_bits  # noqa: F401 (re-exported)
 from .result import Reconstruction, fitting_trials
 
 FORMAT = "crashrecon-uncertainty"
@@ -125,11 +125,6 @@ class SampleResult:
     def wheels(self) -> str:
         """The best mode's lock states."""
         return self.best.wheels if self.modes else ""
-
-
-def wheel_bits(wheels) -> str:
-    """Both cars' lock states as bits, e.g. ``"0001 1111"``."""
-    return " ".join(lock_bits(w) for w in wheels)
 
 
 def residual_vector(fit, opts: SearchOptions) -> np.ndarray:

@@ -62,8 +62,9 @@ def run(args) -> int:
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]
     unknowns = unknown_options(args)
     opts = SearchOptions(config=SimConfig(crush=args.crush), **unknowns)
+    defaults = SearchOptions()
     changed = [k.removeprefix("fit_").replace("_", " ") + ("" if v is True else f" {v}")
-               for k, v in unknowns.items() if v != getattr(SearchOptions(), k)]
+               for k, v in unknowns.items() if v != getattr(defaults, k)]
     if changed:
         print("forward search, not as by default: " + ", ".join(changed))
     if (args.uncertainty or args.posterior) and "forward" not in methods:
