@@ -8,7 +8,7 @@ the same lock states given; medians are printed. Last lines: ``median_momentum_s
 ``median_reconstruct_s=<number>`` (medians over the five scenarios; the last with lock states
 given).
 Usage: ``python benchmarks/bench_reconstruct.py [--repeats N] [--inferred-repeats N] [--workers K]
-[--fit-brakes] [--marks-rescue] [--mixture-rounds N] [--only jari_t1,...] [--workers-only]``
+[--fit-brakes] [--no-marks-rescue] [--mixture-rounds N] [--only jari_t1,...] [--workers-only]``
 (``--fit-brakes``: the inferred runs fit brake factors where no locked/rolling state fits; the
 runs with lock states given take the inferred run's wheel states, factors included)
 """
@@ -50,7 +50,8 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=0, help="also time the inferred runs on K Dask workers")
     ap.add_argument("--fit-brakes", action="store_true",
                     help="the inferred runs fit brake factors where no locked/rolling state fits")
-    ap.add_argument("--marks-rescue", action="store_true", help="every run with the marks rescue")
+    ap.add_argument("--no-marks-rescue", dest="marks_rescue", action="store_false",
+                    help="every run without the marks rescue (on by default)")
     ap.add_argument("--mixture-rounds", type=int, default=0, metavar="N",
                     help="the inferred runs with N rounds of per-wheel screening (default 0)")
     ap.add_argument("--only", default=",".join(NAMES), help=f"comma-separated scenarios (default {','.join(NAMES)})")

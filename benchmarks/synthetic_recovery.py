@@ -8,15 +8,16 @@ JARI tests, the search's bounds the scenario's own), again until the cars strike
 evidence is the simulated rest poses (with a normal error of ``--noise`` tolerances) and the
 marks that second impact left (:func:`search.calibration.simulated_marks`). Each case is then
 reconstructed blind, the lock states inferred (or, with ``--wheels-given``, told), by each
-search of ``--searches`` (:data:`SEARCHES`: the default, ``--marks-first``, a CMA-ES global
-stage, both; "rescue", the default with ``--marks-rescue --mixture-rounds 2``); the true speeds
+search of ``--searches`` (:data:`SEARCHES`: the default; "plain", the default without the
+marks rescue, ``--no-marks-rescue``; ``--marks-first``; a CMA-ES global stage; both; "rounds",
+the default with ``--mixture-rounds 2``); the true speeds
 are read only for scoring. Every case has a fit: its own motion.
 
 Prints one line per case and search, then per search: the mean and worst speed error, the share
 within 10 %, how many converged, how many struck both marks, and the median wall time; last,
 per search, ``converged_<search>=<k>/<N>``.
 Usage: ``python benchmarks/synthetic_recovery.py [--cases N] [--seed S] [--noise F] [--workers K]
-[--speeds LO HI] [--only 2,5] [--searches default,marks-first,global,marks-first+global,rescue]
+[--speeds LO HI] [--only 2,5] [--searches default,plain,marks-first,global,marks-first+global,rounds]
 [--set FIELD=VALUE ...] [--fit-poses] [--wheels-given] [SCENARIO ...]`` (lock states inferred:
 about a minute per case and search on 2 workers; given: seconds).
 """
@@ -40,9 +41,9 @@ from sim.scenario import load_scenario  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 BASES = ["jari_t1", "jari_t3", "jari_t4", "jari_t5"]
-SEARCHES = {"default": {}, "marks-first": {"marks_first": True}, "global": {"global_method": "cma"},
-            "marks-first+global": {"marks_first": True, "global_method": "cma"},
-            "rescue": {"marks_rescue": True, "mixture_rounds": 2}}
+SEARCHES = {"default": {}, "plain": {"marks_rescue": False}, "marks-first": {"marks_first": True},
+            "global": {"global_method": "cma"}, "marks-first+global": {"marks_first": True, "global_method": "cma"},
+            "rounds": {"mixture_rounds": 2}}
 """The search configurations to compare: :class:`SearchOptions` fields."""
 
 

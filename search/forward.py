@@ -254,7 +254,8 @@ class _LockSearch:
 
     def marks_rescue(self, combo) -> tuple[Problem, np.ndarray, Fit]:
         """The full search of ``combo`` once more with the marks leading, from its best point
-        so far; kept (scored on the plain objective) where it fits better."""
+        so far; kept (scored on the plain objective) where it fits better. Where its first stage
+        finds no motion that strikes every mark, it stops there: the marks cannot lead."""
         lead = rescue_options(self.opts)
         _, x_from, fit_from = self.results[combo]
         x, _, n, records = run_stage(self.world, lead, ("rescue", combo, (x_from, None)), self.tick, self.pool)
@@ -293,7 +294,8 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
     (x_screen, given))`` (the full budget, from the screening's point or the ``given`` start
     values when either fits better than the grid's best; after the global stage if one is
     asked for) or ``("rescue", combo, (x_from, None))`` (as "full", but where the marks lead
-    only their basin is polished: ``x_from`` is a point a full search has polished already).
+    only their basin is polished: ``x_from`` is a point a full search has polished already; and
+    where no motion of the marks stage strikes every mark, it stops there and returns the start).
     Returns ``(x, fit, evaluations, optimizer records)``: plain data, the same wherever it
     runs."""
     stage, combo, arg = job
@@ -318,7 +320,14 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
     from_x = start
     if _marks_lead(opts, p.scenario):
         # a motion that strikes the marks, whatever its rest poses, starts the global stage
-        xm, _ = global_search(p, start, opts.marks_evaluations, "cma", opts.seed, tick, pool, score=marks_score)
+        before = p.evaluations
+        xm, fm = global_search(p, start, opts.marks_evaluations, "cma", opts.seed, tick, pool, score=marks_score)
+        if stage == "rescue" and (fm is None or not fm.marks_matched):
+            # no motion struck every mark: they cannot lead this search, and the plain answer stands
+            n = p.evaluations - before
+            return start, p.fit(start)[0], p.evaluations, [
+                {"stage": "rescue", "success": False, "marks_struck": False, "nfev": n,
+                 "message": f"no motion of {n} struck every mark", "wheels": wheel_bits(combo).split()}]
         from_x = start if xm is None else xm
     method = _global_method(opts, p.scenario)
     starts = [start]
@@ -424,8 +433,16 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
             progress.refresh()
         was = search.results[best_combo][2].objective
         now = search.marks_rescue(best_combo)[2].objective
-        notes.append(f"no fit found: the best lock states ({wheel_bits(best_combo)}) were "
-                     f"searched again with the marks leading (objective {was:.2f} before, {now:.2f} after)")
+        if search.optimizer_runs[-1].get("marks_struck") is False:
+            if progress is not None:
+                progress.total = progress.n  # the rescue's later stages do not run
+                progress.refresh()
+            notes.append(f"no fit found: with the best lock states ({wheel_bits(best_combo)}) none of "
+                         f"{search.optimizer_runs[-1]['nfev']} motions sought struck every mark, so the marks could "
+                         "not lead another search")
+        else:
+            notes.append(f"no fit found: the best lock states ({wheel_bits(best_combo)}) were "
+                         f"searched again with the marks leading (objective {was:.2f} before, {now:.2f} after)")
     if opts.fit_brakes and any(inferred) and not fitting_trials(search.trials):
         # nothing fits with wheels locked or rolling: let the inferred cars' wheels drag
         best_combo = search.best_combo()

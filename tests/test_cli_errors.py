@@ -120,6 +120,14 @@ def test_bad_search_strategy_flags(tmp_path, capsys, args, expected):
     assert rc == 2 and expected in err and err.count("\n") == 1 and not out.exists()
 
 
+@pytest.mark.parametrize("flags,on", [([], True), (["--marks-rescue"], True), (["--no-marks-rescue"], False)])
+def test_the_marks_rescue_is_on_unless_turned_off(tmp_path, capsys, flags, on):
+    out = tmp_path / "r.json"
+    rc = main(["reconstruct", os.path.join(SCENARIOS, "jari_t1.toml"), "--wheels", "A=locked", "--wheels", "B=locked",
+               "--max-evaluations", "20", *flags, "--quiet", "--json", str(out)])
+    assert rc == 0 and json.loads(out.read_text())["assumptions"]["marks_rescue"] is on
+
+
 def test_valid_scenario_writes_the_json_contract(tmp_path, capsys):
     rc, err, out = run(tmp_path, capsys, to_toml(scenario_dict()))
     assert rc == 0

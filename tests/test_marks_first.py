@@ -2,6 +2,7 @@
 the objective; misses beyond the tolerance are charged as documented; and a search with it still
 recovers a simulated second impact and strikes its marks."""
 
+import dataclasses
 import os
 
 import numpy as np
@@ -83,15 +84,34 @@ def test_a_fit_the_plain_start_reaches_is_not_lost_to_the_marks_basin():
 def test_where_the_plain_search_misses_the_marks_rescue_finds_the_fit():
     # a synthetic T4 second impact (lock states given: one combination) whose fit lies in a basin
     # under 1 km/h wide in car B's speed (B rolls out): the plain search ends far from it, and
-    # the marks rescue, the same combination searched again with the marks leading, fits it
+    # the marks rescue (on by default), the same combination searched again with the marks
+    # leading, fits it
     case = draw_case(load_scenario(os.path.join(SCENARIOS, "jari_t4.toml")), 1, 2, marks=True,
                      noise=SEARCH_STUDY_NOISE, second_impact=True, speeds_kmh=TEST_SPEEDS_KMH)
-    plain = reconstruct_forward(case.scenario, SearchOptions())
-    rescued = reconstruct_forward(case.scenario, SearchOptions(marks_rescue=True))
-    assert not plain.converged
+    rescued = reconstruct_forward(case.scenario, SearchOptions())
+    plain, again = [t for t in rescued.wheel_trials if t.stage == "full"]  # the plain search's, the rescue's
+    assert not plain.inside and again.inside
     assert rescued.converged and rescued.fit.marks_matched
-    assert rescued.fit.objective < plain.fit.objective
+    assert rescued.fit.objective == again.objective < plain.objective
     for v, truth in zip(case.scenario.vehicles, case.speeds_kmh):
         assert rescued.speeds_kmh[v.id] == pytest.approx(truth, abs=1.0)
     assert any("searched again with the marks leading" in n for n in rescued.notes)
-    assert rescued.assumptions["marks_rescue"] and not plain.assumptions["marks_rescue"]
+    assert rescued.assumptions["marks_rescue"]
+
+
+def test_the_rescue_stops_where_no_motion_strikes_the_marks():
+    # JARI T1 as printed: no motion strikes both marks (benchmarks/marks_reach.py), so the
+    # rescue stops after its marks stage and the plain answer stands
+    scn = load_scenario(os.path.join(SCENARIOS, "jari_t1.toml"))
+    wheels = {"A": (False, True, False, False), "B": (True, True, True, True)}
+    opts = SearchOptions(max_evaluations=200)
+    plain = reconstruct_forward(scn, dataclasses.replace(opts, marks_rescue=False), wheels=wheels)
+    rescued = reconstruct_forward(scn, opts, wheels=wheels)
+    assert not plain.converged and not rescued.fit.marks_matched
+    assert rescued.optimizer_runs[-1]["marks_struck"] is False
+    sought = rescued.optimizer_runs[-1]["nfev"]
+    assert 0 < sought <= 100  # the marks stage's budget: half the search's
+    assert any(f"none of {sought} motions sought struck every mark" in n for n in rescued.notes)
+    assert rescued.speeds_kmh == plain.speeds_kmh and rescued.fit.objective == plain.fit.objective
+    # no more than the marks stage, the rescue's speed grid (25) and a few fits of its start
+    assert plain.evaluations + sought < rescued.evaluations <= plain.evaluations + sought + 25 + 5

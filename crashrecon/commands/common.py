@@ -214,14 +214,20 @@ STRATEGY_FLAGS = {
     "marks_first": "let the second-impact marks lead the forward search: before each full search a stage that "
                    "strikes the marks (their errors and the priors alone), and misses beyond the mark tolerance "
                    "cost 100 times their square (see search/marks_first.py)",
-    "marks_rescue": "where the forward search ends with no fit and the scenario has marks, search the best lock "
-                    "states once more with the marks leading, and keep that answer where it fits better (about "
-                    "2,400 more simulations; see search/forward.py)",
 }
 """Boolean :class:`search.SearchOptions` fields that change how the forward search goes about the
 same unknowns, each with its flag's help."""
 
 _SEARCH_FLAGS = {**UNKNOWN_FLAGS, **STRATEGY_FLAGS}
+
+ON_BY_DEFAULT = {
+    "marks_rescue": "where the forward search ends with no fit and the scenario has marks, search the best lock "
+                    "states once more with the marks leading, and keep that answer where it fits better (on by "
+                    "default; 600 more simulations where no motion strikes every mark, about 2,400 where one "
+                    "does; see search/forward.py)",
+}
+"""Boolean :class:`search.SearchOptions` fields that are on by default, each with the help of its
+``--flag`` / ``--no-flag`` pair."""
 
 MIXTURE_ROUNDS_HELP = ("where no per-wheel mixture of one car fits and a car's best state moved, screen the other "
                        "car's states beside it, for up to N rounds (default 0; each costs 16 screenings and 2 full "
@@ -230,9 +236,14 @@ MIXTURE_ROUNDS_HELP = ("where no per-wheel mixture of one car fits and a car's b
 
 def add_unknown_flags(p: argparse.ArgumentParser) -> None:
     """A ``--fit-...`` flag for each of :data:`UNKNOWN_FLAGS`, one for each of
-    :data:`STRATEGY_FLAGS`, and ``--mixture-rounds N``."""
+    :data:`STRATEGY_FLAGS`, a ``--flag`` / ``--no-flag`` pair for each of :data:`ON_BY_DEFAULT`,
+    and ``--mixture-rounds N``."""
     for field, text in _SEARCH_FLAGS.items():
         p.add_argument("--" + field.replace("_", "-"), action="store_true", help=text)
+    for field, text in ON_BY_DEFAULT.items():
+        # None unless given, so that a command can tell a flag given from the default
+        p.add_argument("--" + field.replace("_", "-"), action=argparse.BooleanOptionalAction, default=None,
+                       help=text)
     p.add_argument("--mixture-rounds", type=int, default=0, metavar="N", help=MIXTURE_ROUNDS_HELP)
 
 
@@ -241,4 +252,5 @@ def unknown_options(args) -> dict:
     rounds = getattr(args, "mixture_rounds", 0)
     if not 0 <= rounds <= 8:
         raise UsageError(f"--mixture-rounds {rounds}: give 0 to 8")
-    return {**{k: bool(getattr(args, k)) for k in _SEARCH_FLAGS}, "mixture_rounds": rounds}
+    on = {k: getattr(args, k) is not False for k in ON_BY_DEFAULT}
+    return {**{k: bool(getattr(args, k)) for k in _SEARCH_FLAGS}, **on, "mixture_rounds": rounds}
