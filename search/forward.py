@@ -238,9 +238,7 @@ class _LockSearch:
         vals = dict(zip(names_from, x_from))
         start = p.x0({v.id: vals[f"speed_kmh.{v.id}"] for v in p.scenario.vehicles})
         start = np.array([vals.get(n, s) for n, s in zip(p.names, start)])
-        x, fit = nelder_mead(p, start, self.opts.max_evaluations, self.tick)
-        if p.best is not None and p.best[0] < fit.objective:
-            x, fit = p.best[1].copy(), p.best[2]
+        x, fit = p.best_of(*nelder_mead(p, start, self.opts.max_evaluations, self.tick))
         self.evaluations += p.evaluations
         self.optimizer_runs += [optimizer_record("brake factors", r, combo) for r in p.runs]
         wheels = p.wheels_at(x)
@@ -325,7 +323,7 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
         if stage == "rescue" and (fm is None or not fm.marks_matched):
             # no motion struck every mark: they cannot lead this search, and the plain answer stands
             n = p.evaluations - before
-            return start, p.fit(start)[0], p.evaluations, [
+            return *p.best_of(start, p.fit(start)[0]), p.evaluations, [
                 {"stage": "rescue", "success": False, "marks_struck": False, "nfev": n,
                  "message": f"no motion of {n} struck every mark", "wheels": wheel_bits(combo).split()}]
         from_x = start if xm is None else xm
@@ -347,9 +345,7 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
         xs, fs = nelder_mead(p, s0, opts.max_evaluations, tick)
         if fit is None or fs.objective < fit.objective:
             x, fit = xs, fs
-    if p.best is not None and p.best[0] < fit.objective:
-        # never worse than a point the search evaluated (grid, screening or global stage)
-        x, fit = p.best[1].copy(), p.best[2]
+    x, fit = p.best_of(x, fit)
     return x, fit, p.evaluations, [optimizer_record(stage, r, combo) for r in p.runs]
 
 

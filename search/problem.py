@@ -304,6 +304,13 @@ class Problem:
         self.evaluations += 1
         self._keep_best(x, fit)
 
+    def best_of(self, x: np.ndarray, fit: Fit) -> tuple[np.ndarray, Fit]:
+        """``(x, fit)``, or the best point this problem evaluated where it fits better: an answer
+        is never worse than a point its search evaluated (a grid, a screening, a global stage)."""
+        if self.best is not None and self.best[0] < fit.objective:
+            return self.best[1].copy(), self.best[2]
+        return x, fit
+
     def _keep_best(self, x: np.ndarray, fit: Fit) -> None:
         if self.best is None or fit.objective < self.best[0]:
             self.best = (fit.objective, np.array(x, float), fit)
