@@ -27,7 +27,7 @@ from .common import SearchError, SearchOptions, check_can_start, optimizer_recor
 from .estimate import momentum_start
 from .evidence import NO_COLLISION, Fit, motion_warnings
 from .global_stage import global_search
-from .marks_first import MISS_WEIGHT, has_marks, marks_score
+from .marks_first import MISS_WEIGHT, has_marks, marks_score, struck_every_mark
 from .locks import WHEEL_CANDIDATES, per_wheel_mixtures, states_beside, wheel_bits, wheel_options
 from .problem import Problem, WorkerBuilt, moved_notes  # noqa: F401 (Problem re-exported)
 from .result import Reconstruction, WheelTrial, fitting_trials, verdict_of
@@ -319,8 +319,12 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
     if _marks_lead(opts, p.scenario):
         # a motion that strikes the marks, whatever its rest poses, starts the global stage
         before = p.evaluations
-        xm, fm = global_search(p, start, opts.marks_evaluations, "cma", opts.seed, tick, pool, score=marks_score)
-        if stage == "rescue" and (fm is None or not fm.marks_matched):
+        # the rescue gives up early where no motion strikes the marks: in the synthetic second
+        # impacts where some did, the first came within 22-64 simulations
+        patience = opts.marks_evaluations // 3 if stage == "rescue" else None
+        xm, fm = global_search(p, start, opts.marks_evaluations, "cma", opts.seed, tick, pool, score=marks_score,
+                               found=struck_every_mark, patience=patience)
+        if stage == "rescue" and (fm is None or not struck_every_mark(fm)):
             # no motion struck every mark: they cannot lead this search, and the plain answer stands
             n = p.evaluations - before
             return *p.best_of(start, p.fit(start)[0]), p.evaluations, [

@@ -25,19 +25,25 @@ def unit_box(problem):
 
 
 def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", seed: int = 1, tick=None,
-                  pool=None, score=None):
+                  pool=None, score=None, found=None, patience: int | None = None):
     """The best point the global optimiser finds in ``budget`` simulations, started around
     ``x0``; returns ``(x, Fit)``. Each generation is scored at once: in this process through
     ``problem.fit``, or with ``pool`` (a ``map(fn, items)``, e.g. the Dask engine's) on its
     workers; either way the problem keeps the best point any stage evaluated, and the answer is
     the same. ``score`` (``Fit -> float``, default its objective) is what the optimiser
-    minimises, e.g. the marks alone (:func:`search.marks_first.marks_score`)."""
+    minimises, e.g. the marks alone (:func:`search.marks_first.marks_score`). With ``found``
+    (``Fit -> bool``) and ``patience``, the stage gives up after ``patience`` simulations of
+    which none was ``found`` (e.g. none struck the marks)."""
     if method not in GLOBAL_METHODS:
         raise ValueError(f"global method {method!r}: use one of {', '.join(GLOBAL_METHODS)}")
     lo, span = unit_box(problem)
     n = len(lo)
     best = [np.inf, None, None]
     used = [0]
+    seen = [found is None]  # whether a point ``found`` was seen
+
+    def gave_up() -> bool:
+        return patience is not None and used[0] >= patience and not seen[0]
 
     def scored(xs: list[np.ndarray]) -> list:
         if pool is None:
@@ -49,7 +55,7 @@ def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", see
 
     def generation(us) -> list[float]:
         """Objectives of a generation (points past the budget score infinity, unsimulated)."""
-        take = max(0, min(len(us), budget - used[0]))
+        take = 0 if gave_up() else max(0, min(len(us), budget - used[0]))
         xs = [lo + np.clip(np.asarray(u, float), 0.0, 1.0) * span for u in us[:take]]
         fits = scored(xs)
         used[0] += take
@@ -60,6 +66,7 @@ def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", see
         for x, fit, obj in zip(xs, fits, objs):
             if obj < best[0]:
                 best[:] = [obj, x, fit]
+            seen[0] = seen[0] or bool(found(fit))
         return objs + [float("inf")] * (len(us) - take)
 
     u0 = np.clip((np.asarray(x0, float) - lo) / span, 0.0, 1.0)
@@ -71,10 +78,10 @@ def global_search(problem, x0: np.ndarray, budget: int, method: str = "cma", see
         # so that the stage does not end in the start's basin
         rng = np.random.default_rng(seed)
         start, popsize, run = u0, 4 + int(3 * np.log(n)), 0
-        while used[0] < budget - popsize:
+        while used[0] < budget - popsize and not gave_up():
             es = cma.CMAEvolutionStrategy(start, SIGMA0, {"bounds": [0.0, 1.0], "seed": seed + run, "verbose": -9,
                                                           "popsize": popsize, "tolfun": 1e-4, "tolx": 1e-3})
-            while not es.stop() and used[0] < budget:
+            while not es.stop() and used[0] < budget and not gave_up():
                 pop = es.ask()
                 es.tell(pop, generation(pop))
             start, popsize, run = rng.uniform(0.0, 1.0, n), 2 * popsize, run + 1

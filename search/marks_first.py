@@ -38,6 +38,11 @@ def marks_score(fit) -> float:
     return float(sum(r * r for r in fit.mark_residuals)) + fit.prior_penalty
 
 
+def struck_every_mark(fit) -> bool:
+    """Whether a motion in which the cars collide strikes every mark within its tolerance."""
+    return bool(fit.collision and fit.marks_matched)
+
+
 def has_marks(scenario) -> bool:
     """Whether any car in ``scenario`` carries a second-impact mark."""
     return any(v.second_impact_mark is not None for v in scenario.vehicles)
