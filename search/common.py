@@ -63,9 +63,10 @@ class SearchOptions:
     marks_rescue: bool = True
     """Where the search ends with no fit and the scenario has marks, search the best lock-state
     combination once more with the marks leading (as :attr:`marks_first` does for every full
-    search); its answer is kept where it fits better on the plain objective. It stops after its
-    first stage (:attr:`marks_evaluations` simulations) where no motion struck every mark, as in
-    every JARI test, and otherwise costs about 2,400 simulations."""
+    search); its answer is kept where it fits better on the plain objective. It stops a third of
+    the way through its first stage (200 of :attr:`marks_evaluations` simulations) where no
+    motion has struck every mark, as in every JARI test, and otherwise costs about 2,400
+    simulations."""
     start: str = "estimate"
     """Where the forward search starts: "estimate" (momentum through the impact with run-out
     distances, then a grid and a screening of lock states) or "momentum" (the momentum method's

@@ -58,6 +58,19 @@ def test_a_budget_too_small_for_a_simplex_returns_the_scored_start():
     assert np.allclose(x, [-5.5, -4.5]) and f.objective == pytest.approx(p.value(x)) and p.evaluations == 1
 
 
+@pytest.mark.parametrize("method", ["cma", "de"])
+def test_the_global_stage_gives_up_when_nothing_is_found_within_its_patience(method):
+    # nothing is ever "found": the stage stops once its patience is spent, not at its budget
+    p = TwoBasins()
+    global_search(p, np.zeros(2), 800, method, seed=3, found=lambda fit: False, patience=100)
+    assert 100 <= p.evaluations < 200
+    # found early (the deep basin's floor): the whole budget is spent, as without patience
+    q, r = TwoBasins(), TwoBasins()
+    global_search(q, np.zeros(2), 800, method, seed=3, found=lambda fit: fit.objective < 1.0, patience=100)
+    global_search(r, np.zeros(2), 800, method, seed=3)
+    assert q.evaluations == r.evaluations > 200
+
+
 def test_the_global_stage_is_seeded():
     a = global_search(TwoBasins(), np.zeros(2), 300, "cma", seed=5)
     b = global_search(TwoBasins(), np.zeros(2), 300, "cma", seed=5)

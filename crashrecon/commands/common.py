@@ -223,8 +223,8 @@ _SEARCH_FLAGS = {**UNKNOWN_FLAGS, **STRATEGY_FLAGS}
 ON_BY_DEFAULT = {
     "marks_rescue": "where the forward search ends with no fit and the scenario has marks, search the best lock "
                     "states once more with the marks leading, and keep that answer where it fits better (on by "
-                    "default; 600 more simulations where no motion strikes every mark, about 2,400 where one "
-                    "does; see search/forward.py)",
+                    "default; about 200-280 more simulations where no motion strikes every mark, about 2,400 "
+                    "where one does; see search/forward.py)",
 }
 """Boolean :class:`search.SearchOptions` fields that are on by default, each with the help of its
 ``--flag`` / ``--no-flag`` pair."""
