@@ -261,8 +261,11 @@ class _LockSearch:
         fit = p.fit(x)[0]
         self.evaluations += n + p.evaluations
         self.optimizer_runs += records
-        self._trial(p, combo, x, fit, "full")
-        if fit.objective < fit_from.objective:
+        better = fit.objective < fit_from.objective
+        if better or records[-1].get("marks_struck") is not False:
+            # a rescue that stopped and found nothing better tried no lock states of its own
+            self._trial(p, combo, x, fit, "full")
+        if better:
             self.results[combo] = (p, x, fit)
         return self.results[combo]
 

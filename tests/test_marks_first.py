@@ -113,5 +113,6 @@ def test_the_rescue_stops_where_no_motion_strikes_the_marks():
     assert 0 < sought <= 100  # the marks stage's budget: half the search's
     assert any(f"none of {sought} motions sought struck every mark" in n for n in rescued.notes)
     assert rescued.speeds_kmh == plain.speeds_kmh and rescued.fit.objective == plain.fit.objective
+    assert rescued.wheel_trials == plain.wheel_trials  # the stopped rescue tried nothing of its own
     # no more than the marks stage, the rescue's speed grid (25) and a few fits of its start
     assert plain.evaluations + sought < rescued.evaluations <= plain.evaluations + sought + 25 + 5
