@@ -659,3 +659,11 @@ def test_a_full_disk_names_the_users_path_not_a_temporary_file(tmp_path):
     assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr[-2000:]
     assert f"{out}: cannot write: File too large" in res.stderr and ".part" not in res.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ok.toml"]
+
+
+def test_the_search_options_not_as_by_default_are_named():
+    from crashrecon.commands.common import not_as_by_default
+
+    assert not_as_by_default({"fit_poses": False, "marks_rescue": True, "mixture_rounds": 0}) == []
+    assert not_as_by_default({"fit_poses": True, "marks_rescue": False, "mixture_rounds": 2}) == \
+        ["poses", "no marks rescue", "mixture rounds 2"]

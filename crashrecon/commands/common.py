@@ -247,6 +247,20 @@ def add_unknown_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mixture-rounds", type=int, default=0, metavar="N", help=MIXTURE_ROUNDS_HELP)
 
 
+def not_as_by_default(fields: dict) -> list[str]:
+    """The :class:`search.SearchOptions` ``fields`` (as :func:`unknown_options` gives them) that
+    differ from the defaults, in words: "poses", "no marks rescue", "mixture rounds 2"."""
+    from search import SearchOptions  # noqa: PLC0415
+
+    defaults, out = SearchOptions(), []
+    for k, v in fields.items():
+        if v == getattr(defaults, k):
+            continue
+        name = k.removeprefix("fit_").replace("_", " ")
+        out.append(name if v is True else f"no {name}" if v is False else f"{name} {v}")
+    return out
+
+
 def unknown_options(args) -> dict:
     """The :class:`search.SearchOptions` fields the flags of :func:`add_unknown_flags` set."""
     rounds = getattr(args, "mixture_rounds", 0)

@@ -12,8 +12,8 @@ from search.posterior import SamplerOptions
 
 from .. import report
 from ..outputs import Outputs
-from .common import (CRUSH_HELP, UsageError, add_unknown_flags, check_outputs, check_sampling, dask_engine, progress,
-                     unknown_options, warn)
+from .common import (CRUSH_HELP, UsageError, add_unknown_flags, check_outputs, check_sampling, dask_engine,
+                     not_as_by_default, progress, unknown_options, warn)
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -62,9 +62,7 @@ def run(args) -> int:
     methods = list(METHODS) if args.method in ("both", "all") else [args.method]
     unknowns = unknown_options(args)
     opts = SearchOptions(config=SimConfig(crush=args.crush), **unknowns)
-    defaults = SearchOptions()
-    changed = [k.removeprefix("fit_").replace("_", " ") + ("" if v is True else f" {v}")
-               for k, v in unknowns.items() if v != getattr(defaults, k)]
+    changed = not_as_by_default(unknowns)
     if changed:
         print("forward search, not as by default: " + ", ".join(changed))
     if (args.uncertainty or args.posterior) and "forward" not in methods:
