@@ -250,10 +250,12 @@ class _LockSearch:
         """The lock states of the best full search so far."""
         return min(self.results.items(), key=lambda kv: kv[1][2].objective)[0]
 
-    def marks_rescue(self, combo) -> tuple[Problem, np.ndarray, Fit]:
+    def marks_rescue(self, combo) -> tuple[tuple[Problem, np.ndarray, Fit], int | None]:
         """The full search of ``combo`` once more with the marks leading, from its best point
         so far; kept (scored on the plain objective) where it fits better. Where its first stage
-        finds no motion that strikes every mark, it stops there: the marks cannot lead."""
+        finds no motion that strikes every mark, it stops there: the marks cannot lead. Returns
+        the combination's best ``(problem, x, fit)`` and, where the rescue stopped, how many
+        motions it tried (else ``None``)."""
         lead = rescue_options(self.opts)
         _, x_from, fit_from = self.results[combo]
         x, _, n, records = run_stage(self.world, lead, ("rescue", combo, (x_from, None)), self.tick, self.pool)
@@ -262,12 +264,13 @@ class _LockSearch:
         self.evaluations += n + p.evaluations
         self.optimizer_runs += records
         better = fit.objective < fit_from.objective
-        if better or records[-1].get("marks_struck") is not False:
+        stopped = records[-1]["nfev"] if records[-1].get("marks_struck") is False else None
+        if better or stopped is None:
             # a rescue that stopped and found nothing better tried no lock states of its own
             self._trial(p, combo, x, fit, "full")
         if better:
             self.results[combo] = (p, x, fit)
-        return self.results[combo]
+        return self.results[combo], stopped
 
 
 def rescue_options(opts: SearchOptions) -> SearchOptions:
@@ -321,13 +324,19 @@ def run_stage(world: World, opts: SearchOptions, job, tick=None, pool=None) -> t
     from_x = start
     if _marks_lead(opts, p.scenario):
         # a motion that strikes the marks, whatever its rest poses, starts the global stage
-        before = p.evaluations
+        before, struck = p.evaluations, [False]
+
+        def strikes(fit) -> bool:
+            struck[0] = struck[0] or struck_every_mark(fit)
+            return struck[0]
+
         # the rescue gives up early where no motion strikes the marks: in the synthetic second
         # impacts where some did, the first came within 22-64 simulations
-        patience = opts.marks_evaluations // 3 if stage == "rescue" else None
-        xm, fm = global_search(p, start, opts.marks_evaluations, "cma", opts.seed, tick, pool, score=marks_score,
-                               found=struck_every_mark, patience=patience)
-        if stage == "rescue" and (fm is None or not struck_every_mark(fm)):
+        rescue = stage == "rescue"
+        xm, _ = global_search(p, start, opts.marks_evaluations, "cma", opts.seed, tick, pool, score=marks_score,
+                              found=strikes if rescue else None,
+                              patience=opts.marks_evaluations // 3 if rescue else None)
+        if rescue and not struck[0]:
             # no motion struck every mark: they cannot lead this search, and the plain answer stands
             n = p.evaluations - before
             return *p.best_of(start, p.fit(start)[0]), p.evaluations, [
@@ -435,17 +444,16 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
                 opts.max_evaluations + 3
             progress.refresh()
         was = search.results[best_combo][2].objective
-        now = search.marks_rescue(best_combo)[2].objective
-        if search.optimizer_runs[-1].get("marks_struck") is False:
+        (_, _, now), stopped = search.marks_rescue(best_combo)
+        if stopped is not None:
             if progress is not None:
                 progress.total = progress.n  # the rescue's later stages do not run
                 progress.refresh()
             notes.append(f"no fit found: with the best lock states ({wheel_bits(best_combo)}) none of "
-                         f"{search.optimizer_runs[-1]['nfev']} motions sought struck every mark, so the marks could "
-                         "not lead another search")
+                         f"{stopped} motions sought struck every mark, so the marks could not lead another search")
         else:
             notes.append(f"no fit found: the best lock states ({wheel_bits(best_combo)}) were "
-                         f"searched again with the marks leading (objective {was:.2f} before, {now:.2f} after)")
+                         f"searched again with the marks leading (objective {was:.2f} before, {now.objective:.2f} after)")
     if opts.fit_brakes and any(inferred) and not fitting_trials(search.trials):
         # nothing fits with wheels locked or rolling: let the inferred cars' wheels drag
         best_combo = search.best_combo()
