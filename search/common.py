@@ -61,12 +61,12 @@ class SearchOptions:
     (:func:`search.locks.states_beside`) after the first; 0 for none (the default: each round
     costs 16 screenings and 2 full searches)."""
     marks_rescue: bool = True
-    """Where the search ends with no fit and the scenario has marks, search the best lock-state
-    combination once more with the marks leading (as :attr:`marks_first` does for every full
-    search); its answer is kept where it fits better on the plain objective. It stops a third of
-    the way through its first stage (200 of :attr:`marks_evaluations` simulations) where no
-    motion has struck every mark, as in every JARI test, and otherwise costs about 2,400
-    simulations."""
+    """Where the search ends with no fit and the scenario has marks, search every lock-state
+    combination searched fully once more with the marks leading (as :attr:`marks_first` does
+    for every full search); each answer is kept where it fits better on the plain objective.
+    Each stops a third of the way through its first stage (200 of :attr:`marks_evaluations`
+    simulations) where no motion has struck every mark, as in every JARI test, and otherwise
+    costs about 2,400 simulations."""
     start: str = "estimate"
     """Where the forward search starts: "estimate" (momentum through the impact with run-out
     distances, then a grid and a screening of lock states) or "momentum" (the momentum method's

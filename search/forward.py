@@ -4,8 +4,8 @@ simulated motion fits the evidence (rest poses, and the marks on the bodies).
 Lock states the scenario leaves unknown are searched over a discrete set: every combination is
 screened with a small budget, the best few get the full search (optionally after a global
 stage, :mod:`search.global_stage`); where none fits, per-wheel mixtures of one car at a time
-(on request for more rounds), then, on request, a last search led by the marks and brake
-factors. The answer is never worse than the best point any stage evaluated. The measured
+(on request for more rounds); then, where the scenario has marks, each combination searched
+fully once more with the marks leading (the marks rescue), and, on request, brake factors. The answer is never worse than the best point any stage evaluated. The measured
 speeds in a scenario are never read here.
 """
 
@@ -218,14 +218,16 @@ class _LockSearch:
             out.append((p, x, fit))
         return out
 
-    def _run(self, jobs) -> list:
-        """Each stage job's ``(x, fit, evaluations, optimizer records)``, here or on the pool."""
+    def _run(self, jobs, opts: SearchOptions | None = None) -> list:
+        """Each stage job's ``(x, fit, evaluations, optimizer records)`` under ``opts`` (the
+        search's own by default), here or on the pool."""
+        opts = opts or self.opts
         remote = self.pool is not None and len(jobs) > 1 and (
-            jobs[0][0] == "screen" or self.opts.global_method == "none")
+            jobs[0][0] == "screen" or opts.global_method == "none")
         if not remote:
-            return [run_stage(self.world, self.opts, job, self.tick, self.pool) for job in jobs]
+            return [run_stage(self.world, opts, job, self.tick, self.pool) for job in jobs]
         # one task per job: the jobs are few, long and unequal
-        done = self.pool.map_each(StageTask(self.world.scenario, self.opts), jobs)
+        done = self.pool.map_each(StageTask(self.world.scenario, opts), jobs)
         if self.tick is not None:
             for d in done:
                 self.tick(d[2])
@@ -250,35 +252,53 @@ class _LockSearch:
         """The lock states of the best full search so far."""
         return min(self.results.items(), key=lambda kv: kv[1][2].objective)[0]
 
-    def marks_rescue(self, combo) -> tuple[tuple[Problem, np.ndarray, Fit], int | None]:
-        """The full search of ``combo`` once more with the marks leading, from its best point
-        so far; kept (scored on the plain objective) where it fits better. Where its first stage
-        finds no motion that strikes every mark, it stops there: the marks cannot lead. Returns
-        the combination's best ``(problem, x, fit)`` and, where the rescue stopped, how many
-        motions it tried (else ``None``)."""
+    def marks_rescues(self, combos) -> list[tuple[tuple, float, Fit, int | None]]:
+        """The full search of each of ``combos`` once more with the marks leading, from its best
+        point so far; each kept (scored on the plain objective) where it fits better. Where a
+        rescue's first stage finds no motion that strikes every mark, it stops there: the marks
+        cannot lead. With a pool, the rescues run side by side on its workers. Returns per
+        combination ``(combo, objective before, best fit now, motions tried where it stopped,
+        else None)``."""
         lead = rescue_options(self.opts)
-        _, x_from, fit_from = self.results[combo]
-        x, _, n, records = run_stage(self.world, lead, ("rescue", combo, (x_from, None)), self.tick, self.pool)
-        p = Problem(self.world, combo, self.opts)
-        fit = p.fit(x)[0]
-        self.evaluations += n + p.evaluations
-        self.optimizer_runs += records
-        better = fit.objective < fit_from.objective
-        stopped = records[-1]["nfev"] if records[-1].get("marks_struck") is False else None
-        if better or stopped is None:
-            # a rescue that stopped and found nothing better tried no lock states of its own
-            self._trial(p, combo, x, fit, "full")
-        if better:
-            self.results[combo] = (p, x, fit)
-        return self.results[combo], stopped
+        jobs = [("rescue", combo, (self.results[combo][1], None)) for combo in combos]
+        out = []
+        for combo, (x, _, n, records) in zip(combos, self._run(jobs, lead)):
+            fit_from = self.results[combo][2]
+            p = Problem(self.world, combo, self.opts)
+            fit = p.fit(x)[0]
+            self.evaluations += n + p.evaluations
+            self.optimizer_runs += records
+            better = fit.objective < fit_from.objective
+            stopped = records[-1]["nfev"] if records[-1].get("marks_struck") is False else None
+            if better or stopped is None:
+                # a rescue that stopped and found nothing better tried no lock states of its own
+                self._trial(p, combo, x, fit, "full")
+            if better:
+                self.results[combo] = (p, x, fit)
+            out.append((combo, fit_from.objective, self.results[combo][2], stopped))
+        return out
 
 
 def rescue_options(opts: SearchOptions) -> SearchOptions:
-    """The options of the marks rescue (:meth:`_LockSearch.marks_rescue`): the marks lead, and
+    """The options of the marks rescue (:meth:`_LockSearch.marks_rescues`): the marks lead, and
     its two CMA-ES stages stay inside the full search's budget (600 each by default)."""
     cap = opts.max_evaluations // 2
     return dataclasses.replace(opts, marks_first=True, marks_evaluations=min(opts.marks_evaluations, cap),
                                global_evaluations=min(opts.global_evaluations, cap))
+
+
+def rescue_note(rescued) -> str:
+    """What the marks rescues (:meth:`_LockSearch.marks_rescues`) did, in words."""
+    stopped = [(c, n) for c, _, _, n in rescued if n is not None]
+    parts = []
+    if stopped:
+        lo, hi = min(n for _, n in stopped), max(n for _, n in stopped)
+        parts.append(f"with {', '.join(wheel_bits(c) for c, _ in stopped)} none of {lo if lo == hi else f'{lo}-{hi}'} "
+                     "motions sought struck every mark, so the marks could not lead another search")
+    parts += [f"{wheel_bits(c)} was searched again with the marks leading (objective {was:.2f} before, "
+              f"{now.objective:.2f} after)" for c, was, now, n in rescued if n is None]
+    which = "the lock states" if len(rescued) == 1 else f"each of the {len(rescued)} lock-state combinations searched fully"
+    return f"no fit found: the marks rescue tried {which}; " + "; ".join(parts)
 
 
 def _marks_lead(opts: SearchOptions, scn: Scenario) -> bool:
@@ -436,24 +456,19 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
             before = now
     if opts.marks_rescue and not _marks_lead(opts, scn) and has_marks(scn) and not fitting_trials(search.trials):
         # the plain search missed: a fit's basin can be too narrow for it to find, and the marks
-        # lead to the motions that strike them
-        best_combo = search.best_combo()
+        # lead to the motions that strike them. Every combination searched fully is rescued,
+        # not only the best: the one whose basin holds the fit need not rank first, and where
+        # two fit, the answer is ambiguous.
+        ranked = sorted(search.results, key=lambda c: search.results[c][2].objective)
         if progress is not None:
             lead = rescue_options(opts)
-            progress.total += len(GRID_FACTORS) ** 2 + lead.marks_evaluations + lead.global_evaluations + \
-                opts.max_evaluations + 3
+            progress.total += len(ranked) * (len(GRID_FACTORS) ** 2 + lead.marks_evaluations +
+                                             lead.global_evaluations + opts.max_evaluations + 3)
             progress.refresh()
-        was = search.results[best_combo][2].objective
-        (_, _, now), stopped = search.marks_rescue(best_combo)
-        if stopped is not None:
-            if progress is not None:
-                progress.total = progress.n  # the rescue's later stages do not run
-                progress.refresh()
-            notes.append(f"no fit found: with the best lock states ({wheel_bits(best_combo)}) none of "
-                         f"{stopped} motions sought struck every mark, so the marks could not lead another search")
-        else:
-            notes.append(f"no fit found: the best lock states ({wheel_bits(best_combo)}) were "
-                         f"searched again with the marks leading (objective {was:.2f} before, {now.objective:.2f} after)")
+        notes.append(rescue_note(search.marks_rescues(ranked)))
+        if progress is not None:
+            progress.total = progress.n  # the rescues that stopped left their later stages out
+            progress.refresh()
     if opts.fit_brakes and any(inferred) and not fitting_trials(search.trials):
         # nothing fits with wheels locked or rolling: let the inferred cars' wheels drag
         best_combo = search.best_combo()

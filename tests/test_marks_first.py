@@ -81,22 +81,33 @@ def test_a_fit_the_plain_start_reaches_is_not_lost_to_the_marks_basin():
     assert all(v.wheels_locked is not None for v in case.scenario.vehicles)  # one combination searched
 
 
-def test_where_the_plain_search_misses_the_marks_rescue_finds_the_fit():
-    # a synthetic T4 second impact (lock states given: one combination) whose fit lies in a basin
-    # under 1 km/h wide in car B's speed (B rolls out): the plain search ends far from it, and
-    # the marks rescue (on by default), the same combination searched again with the marks
-    # leading, fits it
+def test_where_the_plain_search_misses_the_marks_rescue_finds_the_fit_in_a_combination_not_ranked_first():
+    # a synthetic T4 second impact (car B's lock states given, car A's inferred) whose fit lies in
+    # a basin under 1 km/h wide in car B's speed (B rolls out): the plain search ends far from it
+    # under every lock-state combination it searches fully, and ranks the truth's (A 1100) fourth.
+    # The marks rescue (on by default) searches each of them again with the marks leading and
+    # fits the truth's.
     case = draw_case(load_scenario(os.path.join(SCENARIOS, "jari_t4.toml")), 1, 2, marks=True,
                      noise=SEARCH_STUDY_NOISE, second_impact=True, speeds_kmh=TEST_SPEEDS_KMH)
-    rescued = reconstruct_forward(case.scenario, SearchOptions())
-    plain, again = [t for t in rescued.wheel_trials if t.stage == "full"]  # the plain search's, the rescue's
-    assert not plain.inside and again.inside
-    assert rescued.converged and rescued.fit.marks_matched
-    assert rescued.fit.objective == again.objective < plain.objective
-    for v, truth in zip(case.scenario.vehicles, case.speeds_kmh):
-        assert rescued.speeds_kmh[v.id] == pytest.approx(truth, abs=1.0)
-    assert any("searched again with the marks leading" in n for n in rescued.notes)
-    assert rescued.assumptions["marks_rescue"]
+    scn = case.scenario
+    truth = case.scenario.vehicles[0].wheels_locked
+    hidden = dataclasses.replace(scn, vehicles=(dataclasses.replace(scn.vehicles[0], wheels_locked=None),
+                                                scn.vehicles[1]))
+    r = reconstruct_forward(hidden, SearchOptions())
+    full = [t for t in r.wheel_trials if t.stage == "full"]
+    plain = {}
+    for t in full:
+        plain.setdefault(t.wheels, t)  # the first full trial of a combination is the plain search's
+    assert not any(t.inside for t in plain.values())
+    ranked = sorted(plain, key=lambda c: plain[c].objective)
+    assert ranked.index((truth, scn.vehicles[1].wheels_locked)) > 0
+    assert r.converged and r.fit.marks_matched and r.wheels[0] == truth
+    assert [t.wheels for t in full if t.inside] == [r.wheels]  # only the rescued truth's fits
+    for v, speed in zip(scn.vehicles, case.speeds_kmh):
+        assert r.speeds_kmh[v.id] == pytest.approx(speed, abs=1.0)
+    assert any(f"each of the {len(plain)} lock-state combinations searched fully" in n and
+               "searched again with the marks leading" in n for n in r.notes)
+    assert r.assumptions["marks_rescue"]
 
 
 def test_the_rescue_stops_where_no_motion_strikes_the_marks():

@@ -221,10 +221,10 @@ same unknowns, each with its flag's help."""
 _SEARCH_FLAGS = {**UNKNOWN_FLAGS, **STRATEGY_FLAGS}
 
 ON_BY_DEFAULT = {
-    "marks_rescue": "where the forward search ends with no fit and the scenario has marks, search the best lock "
-                    "states once more with the marks leading, and keep that answer where it fits better (on by "
-                    "default; about 200-280 more simulations where no motion strikes every mark, about 2,400 "
-                    "where one does; see search/forward.py)",
+    "marks_rescue": "where the forward search ends with no fit and the scenario has marks, search each lock-state "
+                    "combination it searched fully once more with the marks leading, and keep each answer where "
+                    "it fits better (on by default; per combination about 200-280 more simulations where no "
+                    "motion strikes every mark, about 2,400 where one does; see search/forward.py)",
 }
 """Boolean :class:`search.SearchOptions` fields that are on by default, each with the help of its
 ``--flag`` / ``--no-flag`` pair."""
