@@ -5,8 +5,9 @@ Lock states the scenario leaves unknown are searched over a discrete set: every 
 screened with a small budget, the best few get the full search (optionally after a global
 stage, :mod:`search.global_stage`); where none fits, per-wheel mixtures of one car at a time
 (on request for more rounds); then, where the scenario has marks, each combination searched
-fully once more with the marks leading (the marks rescue), and, on request, brake factors. The answer is never worse than the best point any stage evaluated. The measured
-speeds in a scenario are never read here.
+fully once more with the marks leading (the marks rescue), and, on request, brake factors.
+The answer is never worse than the best point any stage evaluated. The measured speeds in a
+scenario are never read here.
 """
 
 from __future__ import annotations
