@@ -66,7 +66,9 @@ class SearchOptions:
     for every full search); each answer is kept where it fits better on the plain objective.
     Each stops a third of the way through its first stage (200 of :attr:`marks_evaluations`
     simulations) where no motion has struck every mark, as in every JARI test, and otherwise
-    costs about 2,400 simulations."""
+    costs about 2,400 simulations. Where lock states are inferred and the best answer then
+    strikes every mark but stops outside, the states one car at a time beside its lock states
+    are screened, the best two searched fully, and rescued in turn where they do not fit."""
     start: str = "estimate"
     """Where the forward search starts: "estimate" (momentum through the impact with run-out
     distances, then a grid and a screening of lock states) or "momentum" (the momentum method's

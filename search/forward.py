@@ -5,7 +5,8 @@ Lock states the scenario leaves unknown are searched over a discrete set: every 
 screened with a small budget, the best few get the full search (optionally after a global
 stage, :mod:`search.global_stage`); where none fits, per-wheel mixtures of one car at a time
 (on request for more rounds); then, where the scenario has marks, each combination searched
-fully once more with the marks leading (the marks rescue), and, on request, brake factors.
+fully once more with the marks leading (the marks rescue; where its best answer strikes every
+mark but stops outside, the lock states beside it as well), and, on request, brake factors.
 The answer is never worse than the best point any stage evaluated. The measured speeds in a
 scenario are never read here.
 """
@@ -427,16 +428,30 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         else:
             finalists = [(combos[0], None)]
         search.fulls(finalists)
+
+    def screen_and_search(more) -> list:
+        """Screen ``more``, search the best two fully; returns those two."""
+        if progress is not None:
+            progress.total += len(more) * screen_cost + 2 * (opts.max_evaluations + grid + 2)
+            progress.refresh()
+        best_two = [(combo, x) for _, combo, x in search.screen(more)[:2]]
+        search.fulls(best_two)
+        return [combo for combo, _ in best_two]
+
+    def rescue(combos) -> None:
+        if progress is not None:
+            lead = rescue_options(opts)
+            progress.total += len(combos) * (len(GRID_FACTORS) ** 2 + lead.marks_evaluations +
+                                             lead.global_evaluations + opts.max_evaluations + 3)
+            progress.refresh()
+        notes.append(rescue_note(search.marks_rescues(combos)))
+        if progress is not None:
+            progress.total = progress.n  # the rescues that stopped left their later stages out
+            progress.refresh()
+
     if any(inferred) and not fitting_trials(search.trials):
         # no axle-level combination fits: try the per-wheel mixtures around the best one
         best_combo = search.best_combo()
-
-        def screen_and_search(more):
-            if progress is not None:
-                progress.total += len(more) * screen_cost + 2 * (opts.max_evaluations + grid + 2)
-                progress.refresh()
-            search.fulls([(combo, x) for _, combo, x in search.screen(more)[:2]])
-
         mixtures = per_wheel_mixtures(best_combo, inferred)
         screen_and_search(mixtures)
         notes.append(f"no axle-level lock states fit; {len(mixtures)} per-wheel mixtures were screened "
@@ -460,16 +475,20 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         # lead to the motions that strike them. Every combination searched fully is rescued,
         # not only the best: the one whose basin holds the fit need not rank first, and where
         # two fit, the answer is ambiguous.
-        ranked = sorted(search.results, key=lambda c: search.results[c][2].objective)
-        if progress is not None:
-            lead = rescue_options(opts)
-            progress.total += len(ranked) * (len(GRID_FACTORS) ** 2 + lead.marks_evaluations +
-                                             lead.global_evaluations + opts.max_evaluations + 3)
-            progress.refresh()
-        notes.append(rescue_note(search.marks_rescues(ranked)))
-        if progress is not None:
-            progress.total = progress.n  # the rescues that stopped left their later stages out
-            progress.refresh()
+        rescue(sorted(search.results, key=lambda c: search.results[c][2].objective))
+        best_combo = search.best_combo()
+        if any(inferred) and not fitting_trials(search.trials) and struck_every_mark(search.results[best_combo][2]):
+            # the best answer strikes every mark and stops outside: the second impact is placed,
+            # what is left wrong is the run-outs, and the lock states decide them
+            tried = {t.wheels for t in search.trials}
+            more = [c for car in range(2) if inferred[car] for c in states_beside(best_combo, car, tried)]
+            if more:
+                new = screen_and_search(more)
+                notes.append(f"the best answer ({wheel_bits(best_combo)}) strikes every mark but stops outside the "
+                             f"tolerance: {len(more)} lock states beside it (one car at a time) were screened and "
+                             f"the best two ({', '.join(map(wheel_bits, new))}) searched fully")
+                if not fitting_trials(search.trials):
+                    rescue(new)
     if opts.fit_brakes and any(inferred) and not fitting_trials(search.trials):
         # nothing fits with wheels locked or rolling: let the inferred cars' wheels drag
         best_combo = search.best_combo()

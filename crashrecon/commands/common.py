@@ -224,7 +224,9 @@ ON_BY_DEFAULT = {
     "marks_rescue": "where the forward search ends with no fit and the scenario has marks, search each lock-state "
                     "combination it searched fully once more with the marks leading, and keep each answer where "
                     "it fits better (on by default; per combination about 200-280 more simulations where no "
-                    "motion strikes every mark, about 2,400 where one does; see search/forward.py)",
+                    "motion strikes every mark, about 2,400 where one does; where the best answer then strikes "
+                    "every mark but stops outside, the lock states beside it are screened and searched too; see "
+                    "search/forward.py)",
 }
 """Boolean :class:`search.SearchOptions` fields that are on by default, each with the help of its
 ``--flag`` / ``--no-flag`` pair."""
