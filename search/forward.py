@@ -439,6 +439,7 @@ def reconstruct_forward(scn: Scenario, opts: SearchOptions = SearchOptions(),
         return [combo for combo, _ in best_two]
 
     def rescue(combos) -> None:
+        """The marks rescue of each of ``combos``, with its note."""
         if progress is not None:
             lead = rescue_options(opts)
             progress.total += len(combos) * (len(GRID_FACTORS) ** 2 + lead.marks_evaluations +
