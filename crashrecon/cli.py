@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 
 from sim.scenario import ScenarioError
@@ -17,6 +16,7 @@ from sim.world import SimulationError
 
 from .commands import COMMANDS
 from .commands.common import EXIT_BAD_INPUT, UsageError, parse_wheels
+from .interrupts import Terminated, handling_signals
 from .outputs import OutputError, printable
 
 __all__ = ["EXIT_BAD_INPUT", "UsageError", "build_parser", "main", "parse_wheels"]
@@ -33,14 +33,6 @@ def build_parser() -> argparse.ArgumentParser:
     for command in COMMANDS:
         command.add_parser(sub)
     return ap
-
-
-class _Terminated(BaseException):
-    """SIGTERM, raised where the program is so that staged outputs are removed on the way out."""
-
-
-def _on_sigterm(signum, frame) -> None:
-    raise _Terminated()
 
 
 class _QuietStdout:
@@ -94,19 +86,18 @@ def main(argv: list[str] | None = None) -> int:
     from .provenance import record_command  # noqa: PLC0415
 
     record_command(argv)
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     stdout = sys.stdout
     _quiet_stdout()
     try:
-        return _run(args)
+        with handling_signals():
+            return _run(args)
     except KeyboardInterrupt:
         print(f"crashrecon {args.command}: interrupted; nothing written", file=sys.stderr)
         return 130
-    except _Terminated:
+    except Terminated:
         print(f"crashrecon {args.command}: terminated; nothing written", file=sys.stderr)
         return 143
     finally:
-        signal.signal(signal.SIGTERM, previous)
         if isinstance(sys.stdout, _QuietStdout):
             sys.stdout.flush()
             sys.stdout = stdout
