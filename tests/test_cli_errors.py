@@ -459,15 +459,10 @@ def test_a_normal_mostly_outside_its_range_is_refused(dist, ok):
     assert "d.toml: vehicle[0] (A).mass: a normal of mean" in str(e.value) and "outside [100, 60000]" in str(e.value)
 
 
-# A known fault, not yet found: in the full suite (two processes, other Dask tests beside it) the
-# uncertainty command sometimes neither stops nor exits after the signal (seen 3 times in 4 runs
-# of the suite, never when the test runs alone or under CPU load alone); xfail until it is mended
-UNCERTAINTY_HANG = pytest.mark.xfail(reason="uncertainty sometimes ignores a signal to its process group in the "
-                                     "full suite (cause not found)", strict=False)
-
-
-@pytest.mark.parametrize("command,sig", [pytest.param("uncertainty", "SIGINT", marks=UNCERTAINTY_HANG),
-                                         pytest.param("uncertainty", "SIGTERM", marks=UNCERTAINTY_HANG),
+# the signal used to be lost now and then in the full suite: its handler ran inside a finalizer
+# (seen: importlib's module-lock weakref callback), where Python drops the exception it raises;
+# crashrecon.interrupts delivers it again (tests/test_interrupts.py has the mechanism alone)
+@pytest.mark.parametrize("command,sig", [("uncertainty", "SIGINT"), ("uncertainty", "SIGTERM"),
                                          ("validate", "SIGINT"), ("reconstruct", "SIGINT")])
 def test_a_signal_to_the_process_group_during_a_dask_run_is_one_line(tmp_path, command, sig):
     # a terminal's Ctrl-C reaches every process of the group, the Dask workers too; the signal is
