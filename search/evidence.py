@@ -79,6 +79,12 @@ def marks_world(marks: list[np.ndarray], states: np.ndarray) -> list[np.ndarray]
     return [to_world_many(marks[c], states[:, c])[:, 0] for c in range(2)]
 
 
+def _placed(point, pose) -> tuple[float, float]:
+    """A body-frame point at one pose (x, y, heading), ground frame (``to_world_many`` of one)."""
+    ch, sh = math.cos(pose[2]), math.sin(pose[2])
+    return (pose[0] + ch * point[0] - sh * point[1], pose[1] + sh * point[0] + ch * point[1])
+
+
 def match_marks(scn: Scenario, traj: Trajectory) -> tuple[MarkMatch, ...]:
     """Every marked car's mark against the trajectory's second impact (empty without one)."""
     k = traj.impact(2)
@@ -120,8 +126,8 @@ def evaluate(scn: Scenario, traj: Trajectory) -> Fit:
     dist = None
     if both is not None:
         if k is not None:
-            wa, wb = marks_world(both, traj.state_at(k.time_s)[None])
-            dist = 0.5 * (math.dist(wa[0], k.center) + math.dist(wb[0], k.center))
+            st = traj.state_at(k.time_s)
+            dist = 0.5 * sum(math.dist(_placed(both[c], st[c]), k.center) for c in range(2))
         else:
             wa, wb = marks_world(both, traj.states)
             dist = float(np.min(np.hypot(*(wa - wb).T)))

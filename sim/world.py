@@ -144,8 +144,8 @@ the default 20 Hz, a third of where the explicit step first creates energy."""
 def kinetic_energy_j(states: np.ndarray, bodies) -> np.ndarray:
     """The pair's kinetic energy at each sample of ``states`` (shape (n, 2, 6)), J."""
     s = np.asarray(states)
-    return sum(0.5 * b.mass * (s[:, c, 3] ** 2 + s[:, c, 4] ** 2) + 0.5 * b.inertia * s[:, c, 5] ** 2
-               for c, b in enumerate(bodies))
+    half = np.array([[0.5 * b.mass, 0.5 * b.mass, 0.5 * b.inertia] for b in bodies])
+    return np.einsum("ncj,cj->n", s[:, :, 3:6] ** 2, half)
 
 
 def energy_rise_j(energy_j: np.ndarray) -> np.ndarray:
@@ -213,6 +213,13 @@ def kernel_shapes(pieces: list[list[np.ndarray]]) -> Shapes:
                 outer[c, k, i] = not geo.edge_covered(poly[i], poly[(i + 1) % len(poly)], others)
     return Shapes(pieces=arr, npieces=np.array([len(p) for p in pieces], dtype=np.int64), nverts=nverts,
                   radius=np.array([max(np.hypot(*pt) for poly in p for pt in poly) for p in pieces]), outer=outer)
+
+
+def _frozen(a) -> np.ndarray:
+    """A read-only copy of ``a``: one array shared by many trajectories must not be changed by one."""
+    out = np.array(a, dtype=np.float64)
+    out.flags.writeable = False
+    return out
 
 
 def new_dynamics(state: np.ndarray | None = None) -> Dynamics:
@@ -288,6 +295,10 @@ class World:
                                            zone_m=config.impact_zone_m, pass_zones=config.pass_zones)
         self._set_first_zone()
         self._build_bodies(pieces)
+        # what every trajectory carries unchanged, built once and shared read-only
+        self._outlines = tuple(tuple(_frozen(p) for p in plist) for plist in pieces)
+        self._original_outlines = tuple(_frozen(v.outline()) for v in scenario.vehicles)
+        self._wheel_positions = tuple(_frozen(v.wheel_positions()) for v in scenario.vehicles)
 
     def _set_first_zone(self) -> None:
         # the first impact's crush, in each car's body frame: a fast contact there belongs to it
@@ -546,7 +557,9 @@ class World:
         if k >= held_contact.MAX_SPOTS:
             return
         for c in range(2):
-            held.spots[c, k] = geo.to_body(np.array([center]), st[c][0], st[c][1], st[c][2])[0]
+            x, y, h = st[c][0], st[c][1], st[c][2]
+            ex, ey, ch, sh = center[0] - x, center[1] - y, math.cos(h), math.sin(h)
+            held.spots[c, k, 0], held.spots[c, k, 1] = ch * ex + sh * ey, -sh * ex + ch * ey  # geo.to_body
         held.nspots[0] = k + 1
 
     def _crush_shares(self, index: int) -> tuple[tuple[float, float], str]:
@@ -611,9 +624,8 @@ class World:
         return Trajectory(
             ids=scn.ids, t=t_out, states=s_out, wheel_forces=out_f[:idx].copy(),
             sliding=out_sl[:idx].copy(), impacts=self._energy_rises(events, t_out, s_out),
-            outlines=tuple(tuple(p) for p in self.pieces),
-            original_outlines=tuple(v.outline() for v in scn.vehicles),
-            wheel_positions=tuple(v.wheel_positions() for v in scn.vehicles),
+            outlines=self._outlines, original_outlines=self._original_outlines,
+            wheel_positions=self._wheel_positions,
             wheels_locked=tuple(tuple(w) for w in wheels), at_rest=at_rest, dt_s=dt, notes=tuple(notes),
             first_closing_speed_ms=closing,
         )
