@@ -240,7 +240,8 @@ def forces_at(s, car, held, pts, n, gf):
         uy = (s[1, 4] + s[1, 5] * rbx) - (s[0, 4] + s[0, 5] * rax)
         u_n, u_t = ux * nx + uy * ny, ux * tx + uy * ty
         m_n = _effective_mass(car, s, px, py, nx, ny)
-        f_n = POINT_SHARE * m_n * omega * (omega * depth - 2.0 * zeta * u_n)
+        spring = min(depth, PASS_SPRING_M) if passing else depth
+        f_n = POINT_SHARE * m_n * omega * (omega * spring - 2.0 * zeta * u_n)
         if f_n <= 0.0:
             continue
         m_t = _effective_mass(car, s, px, py, tx, ty)
@@ -297,6 +298,10 @@ def _rel(state, rax, ray, rbx, rby, nx, ny):
         (state[1, 4] + state[1, 5] * rbx - state[0, 4] - state[0, 5] * rax) * ny
 
 
+PASS_SPRING_M = 0.002
+"""Where the bodies pass through each other in the impact zones, the depth a held contact's
+spring acts on is at most this: a point that leaves a zone deep in the other body must not push
+with a spring it never compressed (its release would create the energy; 2 mm stores ~10 J)."""
 NOTHING, CAUGHT, STRIKE = 0, 1, 2
 """What :func:`catch` found: no fast contact, one it caught, or a strike (a new impact)."""
 TOUCH_M = 1e-4

@@ -224,3 +224,51 @@ def test_the_pass_through_what_if_holds_no_contact_and_lets_the_bodies_overlap()
     assert depths(free)[1:].max() > 0.05  # interpenetration: why it is a what-if and not the model
     # the first impulse is the same; only what follows it differs
     assert free.impact(1).velocity_change == held.impact(1).velocity_change
+
+
+def _pushing_force(pass_zones, depth):
+    """forces_at of one contact point ``depth`` deep, outside every impact zone, the bodies at
+    rest: (normal force on the second car, the pair's effective mass at the point)."""
+    from sim.contact import POINT_SHARE, forces_at
+
+    held = new_held(0.5, 20.0, 1.0, 0.01, 0.1, pass_zones=pass_zones)  # no zones, no spots
+    car = np.array([[1200.0, 1800.0, 0.5, 2.5, 1.5], [1500.0, 2500.0, 0.5, 2.7, 1.5]])
+    s = np.zeros((2, 6))
+    s[1, 0] = 4.0
+    px, py, nx, ny = 2.0, 0.5, 1.0, 0.0
+    pts = np.array([[px, py, depth, nx, ny]])
+    gf = np.zeros((2, 3))
+    forces_at(s, car, held, pts, 1, gf)
+    # 1 / m_n = 1/m_a + 1/m_b + (r_a x n)^2 / I_a + (r_b x n)^2 / I_b, worked out here
+    inv = 1 / 1200.0 + 1 / 1500.0 + (0.5 * nx - px * ny) ** 2 / 1800.0 + (0.5 * nx - (px - 4.0) * ny) ** 2 / 2500.0
+    return gf[1, 0], POINT_SHARE / inv
+
+
+def test_where_the_bodies_pass_through_a_deep_point_pushes_only_with_a_spring_it_compressed():
+    # a point that leaves an impact zone deep inside the other body: its full depth as a spring
+    # would push the cars apart with energy no collision stored (the crash pulse model did, up
+    # to 44 kJ on the RICSAC tests); where the bodies pass through, the spring is capped
+    from sim.contact import PASS_SPRING_M
+
+    omega = 2 * math.pi * 20.0
+    f_held, m = _pushing_force(False, 0.2)
+    assert f_held == pytest.approx(m * omega ** 2 * 0.2, rel=1e-12)  # held contacts: k d
+    f_pass, m = _pushing_force(True, 0.2)
+    assert f_pass == pytest.approx(m * omega ** 2 * PASS_SPRING_M, rel=1e-12)
+    assert 0.5 * m * omega ** 2 * PASS_SPRING_M ** 2 < 20.0  # what the capped spring can give back, J
+    assert _pushing_force(True, 0.001)[0] == pytest.approx(_pushing_force(False, 0.001)[0], rel=1e-12)
+
+
+def test_the_crash_pulse_model_creates_no_energy_on_a_real_side_impact():
+    # RICSAC 2 at 50/50 km/h under the crash pulse model: before the cap the run gained 17.8 kJ
+    # after its second impact and was refused
+    from sim.models import model_config
+    from sim.trajectory import ENERGY_RISE_TOL_J
+    from sim.world import energy_rise_j, kinetic_energy_j
+
+    scn = load_scenario(os.path.join(SCENARIOS, "real", "ricsac2.toml"))
+    world = World(scn, model_config("pulse"))
+    tr = simulate(scn, {v.id: 50.0 for v in scn.vehicles}, config=model_config("pulse"))
+    assert len(tr.impacts) >= 2
+    assert float(energy_rise_j(kinetic_energy_j(tr.states, world.bodies)).max()) < ENERGY_RISE_TOL_J
+    assert not any(e.energy_gain for e in tr.impacts)
