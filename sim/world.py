@@ -591,8 +591,10 @@ class World:
         ends = [e.time_s for e in events[1:]] + [math.inf]
         out = []
         for e, end in zip(events, ends):
-            inside = (t >= e.time_s) & (t < end) if end > e.time_s else t >= e.time_s
-            top = float(rise[inside].max()) if inside.any() else 0.0
+            # the samples from the impact until the next one (t is sorted: a slice, not a mask)
+            i0 = int(np.searchsorted(t, e.time_s, side="left"))
+            i1 = int(np.searchsorted(t, end, side="left")) if end > e.time_s else len(t)
+            top = float(rise[i0:i1].max()) if i1 > i0 else 0.0
             out.append(dataclasses.replace(e, kinetic_energy_rise_j=top) if top > 0.0 else e)
         return tuple(out)
 
