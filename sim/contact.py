@@ -239,6 +239,10 @@ def forces_at(s, car, held, pts, n, gf):
         ux = (s[1, 3] - s[1, 5] * rby) - (s[0, 3] - s[0, 5] * ray)
         uy = (s[1, 4] + s[1, 5] * rbx) - (s[0, 4] + s[0, 5] * rax)
         u_n, u_t = ux * nx + uy * ny, ux * tx + uy * ty
+        if passing and u_n < -cfg[C_CATCH]:
+            # a fast point out of the zones strikes (see catch) at the next sub-step: a damper
+            # taking part of its approach first would take a share that shrinks with the step
+            continue
         m_n = _effective_mass(car, s, px, py, nx, ny)
         spring = min(depth, PASS_SPRING_M) if passing else depth
         f_n = POINT_SHARE * m_n * omega * (omega * spring - 2.0 * zeta * u_n)

@@ -111,6 +111,25 @@ def test_results_do_not_move_with_the_time_step():
     assert math.hypot(ka.center[0] - kb.center[0], ka.center[1] - kb.center[1]) < 0.05
 
 
+def test_the_crash_pulse_model_does_not_move_with_the_time_step():
+    # the same second-impact case under the crash pulse (bodies passing through the impact zones):
+    # it strikes six times. A damper that took part of a fast point's approach before the strike
+    # took a share that shrank with the step (rest poses 8.8 cm apart between dt and dt/4)
+    from sim.models import model_config
+
+    scn = jari("t3")
+    runs = [simulate(scn, {"A": 40.0, "B": 40.0}, {"A": WHEEL_PRESETS["free"], "B": WHEEL_PRESETS["locked"]},
+                     restitution=(0.3, 0.0), second_restitution=(0.3, 0.0),
+                     config=model_config("pulse", SimConfig(dt_s=dt))) for dt in (SimConfig().dt_s, SimConfig().dt_s / 4)]
+    assert len(runs[0].impacts) == len(runs[1].impacts) >= 4
+    for c in range(2):
+        a, b = runs[0].rest_pose(c), runs[1].rest_pose(c)
+        assert math.hypot(a.x - b.x, a.y - b.y) < 0.01
+        assert abs(a.heading_deg - b.heading_deg) < 0.1
+    for ka, kb in zip(runs[0].impacts, runs[1].impacts):
+        assert ka.energy_dissipated_j == pytest.approx(kb.energy_dissipated_j, rel=0.01, abs=5.0)
+
+
 def test_passing_through_ignores_later_contacts():
     scn = jari("t3")
     w = World(scn)
