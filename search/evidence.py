@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.compare import rest_errors
-from sim.geometry import to_world_many
+from sim.geometry import point_to_world, to_world_many
 from sim.scenario import Scenario
 from sim.trajectory import Trajectory
 
@@ -79,12 +79,6 @@ def marks_world(marks: list[np.ndarray], states: np.ndarray) -> list[np.ndarray]
     return [to_world_many(marks[c], states[:, c])[:, 0] for c in range(2)]
 
 
-def _placed(point, pose) -> tuple[float, float]:
-    """A body-frame point at one pose (x, y, heading), ground frame (``to_world_many`` of one)."""
-    ch, sh = math.cos(pose[2]), math.sin(pose[2])
-    return (pose[0] + ch * point[0] - sh * point[1], pose[1] + sh * point[0] + ch * point[1])
-
-
 def match_marks(scn: Scenario, traj: Trajectory) -> tuple[MarkMatch, ...]:
     """Every marked car's mark against the trajectory's second impact (empty without one)."""
     k = traj.impact(2)
@@ -127,7 +121,7 @@ def evaluate(scn: Scenario, traj: Trajectory) -> Fit:
     if both is not None:
         if k is not None:
             st = traj.state_at(k.time_s)
-            dist = 0.5 * sum(math.dist(_placed(both[c], st[c]), k.center) for c in range(2))
+            dist = 0.5 * sum(math.dist(point_to_world(*both[c], *st[c, :3]), k.center) for c in range(2))
         else:
             wa, wb = marks_world(both, traj.states)
             dist = float(np.min(np.hypot(*(wa - wb).T)))

@@ -38,6 +38,20 @@ def to_body(points: np.ndarray, x: float, y: float, heading_rad: float) -> np.nd
     return np.column_stack((c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1]))
 
 
+def point_to_world(px: float, py: float, x: float, y: float, heading_rad: float) -> tuple[float, float]:
+    """One body-frame point to the ground frame, in plain floats (:func:`to_world` of one point,
+    the same arithmetic, without numpy's per-call cost where it runs once per simulation)."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    return (x + c * px - s * py, y + s * px + c * py)
+
+
+def point_to_body(px: float, py: float, x: float, y: float, heading_rad: float) -> tuple[float, float]:
+    """One ground-frame point to the body frame, in plain floats (:func:`to_body` of one point)."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    ex, ey = px - x, py - y
+    return (c * ex + s * ey, -s * ex + c * ey)
+
+
 def area(poly: np.ndarray) -> float:
     """Signed area (positive for counter-clockwise)."""
     if len(poly) < 3:

@@ -557,9 +557,7 @@ class World:
         if k >= held_contact.MAX_SPOTS:
             return
         for c in range(2):
-            x, y, h = st[c][0], st[c][1], st[c][2]
-            ex, ey, ch, sh = center[0] - x, center[1] - y, math.cos(h), math.sin(h)
-            held.spots[c, k, 0], held.spots[c, k, 1] = ch * ex + sh * ey, -sh * ex + ch * ey  # geo.to_body
+            held.spots[c, k] = geo.point_to_body(center[0], center[1], st[c][0], st[c][1], st[c][2])
         held.nspots[0] = k + 1
 
     def _crush_shares(self, index: int) -> tuple[tuple[float, float], str]:

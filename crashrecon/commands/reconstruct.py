@@ -9,9 +9,9 @@ from sim.world import CRUSH_MODES, SimConfig, World
 
 from .. import report, speed_intervals
 from ..outputs import Outputs, printable
-from .common import (CRUSH_HELP, ENGINE_HELP, PYMUNK_DT_S, SIDESLIP_DEG, UsageError, add_model_flag, add_unknown_flags, model_settings,
-                     animation_over_cap, capped_exit, dask_engine, number, parse_wheels, per_car, progress,
-                     refuse_energy_gain, scenario_for_search, unknown_options, warn, with_analysis)
+from .common import (CRUSH_HELP, ENGINE_HELP, PYMUNK_DT_S, SIDESLIP_DEG, UsageError, add_model_flag, add_unknown_flags,
+                     animation_over_cap, capped_exit, dask_engine, model_settings, number, parse_wheels, per_car,
+                     progress, refuse_energy_gain, scenario_for_search, unknown_options, warn, with_analysis)
 from .media import add_media_flags, evidence, measured, write_media, write_report
 
 

@@ -13,8 +13,8 @@ from sim.world import CRUSH_MODES, Motion, SimConfig, World, initial_velocity
 from .. import report
 from ..outputs import Outputs, printable
 from .common import (CRUSH_HELP, DT_S, ENGINE_HELP, HEADING_DEG, PYMUNK_DT_S, SPEED_KMH, YAW_RATE_RAD_S,
-                     UsageError, add_model_flag, animation_over_cap, model_settings, capped_exit, check_outputs, number, pair, parse_wheels, per_car,
-                     refuse_energy_gain, warn)
+                     UsageError, add_model_flag, animation_over_cap, capped_exit, check_outputs, model_settings,
+                     number, pair, parse_wheels, per_car, refuse_energy_gain, warn)
 from .from_result import read_result_inputs
 from .same_scenario import check_same_scenario
 from .media import add_media_flags, evidence, measured, write_media, write_report

@@ -12,8 +12,8 @@ from search.posterior import SamplerOptions
 
 from .. import report
 from ..outputs import Outputs, printable
-from .common import (CRUSH_HELP, UsageError, add_model_flag, check_sampling, model_settings, dask_engine, group_help, parse_wheels, per_car,
-                     progress, scenario_for_search, warn, with_analysis)
+from .common import (CRUSH_HELP, UsageError, add_model_flag, check_sampling, dask_engine, group_help, model_settings,
+                     parse_wheels, per_car, progress, scenario_for_search, warn, with_analysis)
 from .media import evidence, measured, page_pictures
 
 
